@@ -1,0 +1,57 @@
+"""Vision and geometry for the uArm reacher: AprilTag calibration, 2D<->3D map, colour target, reward.
+
+Plain Python on OpenCV, pyapriltags and numpy; nothing here imports ROS, torch or the rest of the project.
+"""
+
+from calibration.camera_model import (
+    LensDistortion,
+    ProjectiveCameraModel,
+    ResidualStats,
+    fit_projective_camera,
+)
+from calibration.errors import CalibrationError, CalibrationFileError, ImageFormatError
+from calibration.interfaces import Arm, CameraSource, TwinCamera
+from calibration.reward import ReachReward, RewardResult, reach_reward
+from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples, fit_camera_calibration
+from calibration.storage import CalibrationQuality, CameraCalibration, load_calibration, save_calibration
+from calibration.tags import TagDetection, TagDetector
+from calibration.target import (
+    HsvRange,
+    TargetDetection,
+    TargetDetector,
+    TargetDetectorConfig,
+    TargetLocation,
+    TargetLocator,
+)
+
+__all__ = [
+    "Arm",
+    "CalibrationError",
+    "CalibrationFileError",
+    "CalibrationQuality",
+    "CameraCalibration",
+    "CameraSource",
+    "HsvRange",
+    "ImageFormatError",
+    "LensDistortion",
+    "PoseGrid",
+    "ProjectiveCameraModel",
+    "QualityThresholds",
+    "ReachReward",
+    "ResidualStats",
+    "RewardResult",
+    "TagDetection",
+    "TagDetector",
+    "TargetDetection",
+    "TargetDetector",
+    "TargetDetectorConfig",
+    "TargetLocation",
+    "TargetLocator",
+    "TwinCamera",
+    "collect_tag_samples",
+    "fit_camera_calibration",
+    "fit_projective_camera",
+    "load_calibration",
+    "reach_reward",
+    "save_calibration",
+]

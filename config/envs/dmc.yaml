@@ -1,0 +1,18 @@
+# DMControl settings of the paper's table (tab:hydmc) and the authors' code.
+render_size: 100          # "Image size before augmentation"
+frame_stack: 3
+action_repeat:            # per task; "4 otherwise"
+  default: 4
+  cartpole-swingup: 8
+  finger-spin: 2
+  walker-walk: 2
+  reacher-hard: 2
+  hopper-hop: 2
+camera_id:                # quadruped looks through camera 2 (DrQ-v2); every other task camera 0
+  default: 0
+  quadruped-walk: 2
+  quadruped-run: 2
+# Fast CPU render settings (performance notes: ~3x faster, under 1/255 mean pixel change).
+fast_render:
+  shadowsize: 512
+  offsamples: 0

@@ -1,0 +1,171 @@
+"""DMControl pixel tasks as Gymnasium envs: render, action repeat and frame stack, one wrapper each.
+
+``make_env("cheetah-run", seed=0)`` gives uint8 (3 * frame_stack, H, W) observations, an action Box in
+[-1, 1], rewards summed over the repeated steps, and ``truncated`` at the task's time limit (DMC never
+terminates, so the learner bootstraps through the limit as the authors do).
+"""
+
+from __future__ import annotations
+
+import os
+from collections import deque
+from importlib import resources
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def dmc_settings() -> dict[str, Any]:
+    text = resources.files("config").joinpath("envs/dmc.yaml").read_text()
+    return yaml.safe_load(text)
+
+
+def _per_task(table: dict[str, Any], task: str) -> Any:
+    return table.get(task, table["default"])
+
+
+class DMCPixels(gym.Env):
+    """One dm_control task; each step returns the rendered RGB frame, channels first."""
+
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, domain: str, task: str, *, seed: int = 0, image_size: int = 100, camera_id: int = 0,
+                 fast_render: bool = False, time_limit: float | None = None) -> None:
+        from dm_control import suite  # imported here: dm_control is heavy and needs MUJOCO_GL set first
+
+        if (domain, task) not in suite.ALL_TASKS:
+            known = ", ".join(f"{d}-{t}" for d, t in suite.ALL_TASKS)
+            raise ValueError(f"unknown DMControl task {domain}-{task}; known tasks: {known}")
+        self._random = np.random.RandomState(seed)
+        task_kwargs: dict[str, Any] = {"random": self._random}
+        if time_limit is not None:
+            task_kwargs["time_limit"] = float(time_limit)
+        self._env = suite.load(domain, task, task_kwargs=task_kwargs)
+        if fast_render:
+            quality = dmc_settings()["fast_render"]
+            self._env.physics.model.vis.quality.shadowsize = quality["shadowsize"]
+            self._env.physics.model.vis.quality.offsamples = quality["offsamples"]
+        self.image_size = image_size
+        self.camera_id = camera_id
+        spec = self._env.action_spec()
+        self._low, self._high = spec.minimum.astype(np.float32), spec.maximum.astype(np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=spec.shape, dtype=np.float32)
+        self.observation_space = gym.spaces.Box(0, 255, (3, image_size, image_size), dtype=np.uint8)
+
+    def _frame(self) -> np.ndarray:
+        pixels = self._env.physics.render(self.image_size, self.image_size, camera_id=self.camera_id)
+        return np.ascontiguousarray(pixels.transpose(2, 0, 1))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._random.seed(seed)
+        self._env.reset()
+        return self._frame(), {}
+
+    def step(self, action):
+        # Map [-1, 1] to the task's own bounds (all suite tasks use [-1, 1], but do not assume it).
+        scaled = self._low + (np.asarray(action, dtype=np.float32) + 1.0) * 0.5 * (self._high - self._low)
+        timestep = self._env.step(scaled)
+        reward = float(timestep.reward or 0.0)
+        last = timestep.last()
+        terminated = bool(last and timestep.discount == 0.0)
+        return self._frame(), reward, terminated, bool(last and not terminated), {}
+
+    def render(self):
+        return self._frame().transpose(1, 2, 0)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"random": self._random.get_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self._random.set_state(state["random"])
+
+    def close(self) -> None:
+        self._env.close()
+
+
+class CheckedAction(gym.ActionWrapper):
+    """Refuses NaN/inf, wrong shapes and out-of-range actions with a clear error instead of simulating them."""
+
+    def action(self, action):
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action contains NaN or inf: {action}")
+        if np.any(np.abs(action) > 1.0 + 1e-6):
+            raise ValueError(f"action outside [-1, 1]: {action}")
+        return action
+
+
+class ActionRepeat(gym.Wrapper):
+    """Repeat each action ``repeat`` times, summing rewards (dmc2gym's frame_skip)."""
+
+    def __init__(self, env: gym.Env, repeat: int) -> None:
+        super().__init__(env)
+        if repeat < 1:
+            raise ValueError("action_repeat must be >= 1")
+        self.action_repeat = repeat
+
+    def step(self, action):
+        total = 0.0
+        for _ in range(self.action_repeat):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            total += reward
+            if terminated or truncated:
+                break
+        return obs, total, terminated, truncated, info
+
+
+class FrameStack(gym.Wrapper):
+    """Concatenate the last ``k`` frames on the channel axis; a new episode repeats its first frame."""
+
+    def __init__(self, env: gym.Env, k: int) -> None:
+        super().__init__(env)
+        if k < 1:
+            raise ValueError("frame_stack must be >= 1")
+        self.frame_stack = k
+        self._frames: deque[np.ndarray] = deque(maxlen=k)
+        low = np.repeat(env.observation_space.low, k, axis=0)
+        high = np.repeat(env.observation_space.high, k, axis=0)
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.uint8)
+
+    def reset(self, **kwargs):
+        frame, info = self.env.reset(**kwargs)
+        for _ in range(self.frame_stack):
+            self._frames.append(frame)
+        return self._obs(), info
+
+    def step(self, action):
+        frame, reward, terminated, truncated, info = self.env.step(action)
+        self._frames.append(frame)
+        return self._obs(), reward, terminated, truncated, info
+
+    def _obs(self) -> np.ndarray:
+        return np.concatenate(list(self._frames), axis=0)
+
+
+def make_env(task: str, *, seed: int = 0, image_size: int | None = None, frame_stack: int | None = None,
+             action_repeat: int | None = None, fast_render: bool = False, camera_id: int | None = None,
+             time_limit: float | None = None) -> gym.Env:
+    """``task`` is ``domain-task`` (``cheetah-run``, ``ball_in_cup-catch``); unset options come from config/.
+
+    ``time_limit`` shortens episodes (seconds of simulated time; the suite's default is 20 s for most tasks).
+    """
+    if "-" not in task:
+        raise ValueError(f"DMControl task must be DOMAIN-TASK (e.g. cheetah-run), got {task!r}")
+    domain, name = task.split("-", 1)
+    settings = dmc_settings()
+    env: gym.Env = DMCPixels(domain, name, seed=seed, image_size=image_size or settings["render_size"],
+                             camera_id=_per_task(settings["camera_id"], task) if camera_id is None else camera_id,
+                             fast_render=fast_render, time_limit=time_limit)
+    env = CheckedAction(env)
+    env = ActionRepeat(env, action_repeat or _per_task(settings["action_repeat"], task))
+    env = FrameStack(env, frame_stack or settings["frame_stack"])
+    env.action_space.seed(seed)
+    return env

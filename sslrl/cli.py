@@ -1,0 +1,102 @@
+"""``sslrl`` subcommands. Each one is a thin adapter from arguments to a library call."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from sslrl_core.config import ConfigError, TrainConfig, available_agents, load_agent_config, parse_overrides
+
+
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train an agent preset on an environment",
+                       description="Train pixel SAC (+ augmentation + SSL losses) and evaluate it.")
+    p.add_argument("--env", default="dmc:cheetah-run", help="FAMILY:TASK, e.g. dmc:cheetah-run or twin:reacher")
+    p.add_argument("--agent", default="sac-aug-100", help="preset name (see `sslrl agents`) or a YAML file")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=100_000, help="environment steps (frames after action repeat)")
+    p.add_argument("--out", required=True, help="run directory (config, logs, checkpoint, replay)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--batch-size", type=int, help="override the preset's batch size")
+    p.add_argument("--seed-steps", type=int, help="agent steps of random actions before learning (default 1000)")
+    p.add_argument("--replay-capacity", type=int)
+    p.add_argument("--image-size", type=int, help="render size of stored frames (default 100)")
+    p.add_argument("--frame-stack", type=int)
+    p.add_argument("--action-repeat", type=int)
+    p.add_argument("--fast-render", action="store_true", help="cheap shadows, no MSAA: ~3x faster CPU renders")
+    p.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="extra env option, e.g. --env-arg time_limit=2 (DMControl episode length in seconds)")
+    p.add_argument("--eval-every", type=int, help="environment steps between evaluations (default 10000)")
+    p.add_argument("--eval-episodes", type=int, help="episodes per evaluation (default 10)")
+    p.add_argument("--checkpoint-every", type=int, help="environment steps between checkpoints (default 10000)")
+    p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
+    p.add_argument("--no-buffer", action="store_true", help="do not save the replay buffer with checkpoints")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an agent field, e.g. --set encoder.tanh=true --set hidden_dim=256")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from sslrl.envs import env_factory
+    from sslrl_core.workspace import Workspace
+
+    overrides = parse_overrides(args.set)
+    if args.batch_size is not None:
+        overrides["batch_size"] = args.batch_size
+    agent_cfg = load_agent_config(args.agent, overrides)
+    train_kwargs = {"env": args.env, "seed": args.seed, "steps": args.steps, "device": args.device,
+                    "num_threads": args.threads, "fast_render": args.fast_render, "save_buffer": not args.no_buffer,
+                    "env_kwargs": parse_overrides(args.env_arg)}
+    for arg_name, field_name in [("seed_steps", "seed_steps"), ("replay_capacity", "replay_capacity"),
+                                 ("image_size", "image_size"), ("frame_stack", "frame_stack"),
+                                 ("action_repeat", "action_repeat"), ("eval_every", "eval_every"),
+                                 ("eval_episodes", "eval_episodes"), ("checkpoint_every", "checkpoint_every")]:
+        value = getattr(args, arg_name)
+        if value is not None:
+            train_kwargs[field_name] = value
+    train_cfg = TrainConfig(**train_kwargs)
+    workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), args.out, resume=args.resume,
+                          progress=not args.quiet)
+    result = workspace.train()
+    print(json.dumps({"out": args.out, **result}))
+    return 0
+
+
+def _add_agents(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("agents", help="list the agent presets")
+    p.set_defaults(func=cmd_agents)
+
+
+def cmd_agents(args: argparse.Namespace) -> int:
+    for name in available_agents():
+        cfg = load_agent_config(name)
+        losses = ", ".join(f"{loss.name}={loss.weight:g}" for loss in cfg.ssl) or "no SSL"
+        print(f"{name:28s} {cfg.description or ''} [{losses}]")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sslrl", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_train(sub)
+    _add_agents(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
+        print(f"sslrl {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"sslrl {args.command}: interrupted", file=sys.stderr)
+        return 130
+

@@ -1,0 +1,277 @@
+"""Typed configuration: dataclasses filled from YAML presets that inherit from each other.
+
+A preset is data. ``config/agents/NAME.yaml`` may name a parent with ``inherit: OTHER``; the child's keys
+override the parent's, recursively for mappings. Unknown keys are errors, so a typo never silently
+falls back to a default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+CONFIG_ROOT = Path(__file__).resolve().parent.parent / "config"
+AGENTS_DIR = CONFIG_ROOT / "agents"
+
+
+class ConfigError(ValueError):
+    """A preset or override that cannot be turned into a valid configuration."""
+
+
+@dataclass
+class AugmentConfig:
+    """One image view: how a stored frame (render size) becomes the encoder's input."""
+
+    kind: str = "crop"
+    """none: centre crop to ``out_size``; crop: centre crop to ``magnitude`` then random crop to
+    ``out_size`` (m = 84 means no augmentation); shift: DrQ's replicate-pad by ``pad`` and random crop back;
+    translate: RAD's paste of the centre ``magnitude`` patch into a zero canvas of ``out_size``."""
+    magnitude: int | None = 100
+    """Centre-crop size before the random crop (the paper's m; the ELo search range is 84..116).
+    None means the whole stored frame."""
+    out_size: int = 84
+    """Encoder input size (crop, none, shift) or canvas size (translate)."""
+    pad: int = 4
+    """Padding of the random shift (DrQ)."""
+
+
+@dataclass
+class EncoderConfig:
+    """The pixel encoder of the paper (DMControl table) and its ablation variants."""
+
+    arch: str = "conv"
+    """conv: 4 conv layers; resnet: the last two conv layers replaced by a residual block of the same width."""
+    num_layers: int = 4
+    num_filters: int = 32
+    feature_dim: int = 50
+    tanh: bool = False
+    """Tanh after the LayerNorm (DrQ, SAC+AE use it; the paper's default does not)."""
+    extra_layers: int = 0
+    """Extra Linear+ReLU layers appended after the encoder (encoder-architecture ablation)."""
+    extra_dim: int = 128
+
+
+@dataclass
+class SSLLossConfig:
+    """One self-supervised loss in the weighted combination."""
+
+    name: str
+    weight: float = 1.0
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class AgentConfig:
+    """SAC (+ augmentation + weighted SSL losses). Defaults are the paper's DMControl table and the authors' code."""
+
+    name: str = "sac-aug-100"
+    description: str = ""
+    algo: str = "sac"
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    rl_aug: AugmentConfig = field(default_factory=AugmentConfig)
+    """View used for the SAC update (s_a, s_a' of Algorithm 1)."""
+    ssl_aug: AugmentConfig = field(default_factory=AugmentConfig)
+    """View used by the SSL losses (s_p, s_p' of Algorithm 1)."""
+    hidden_dim: int = 1024
+    discount: float = 0.99
+    init_temperature: float = 0.1
+    alpha_lr: float = 1e-4
+    alpha_beta: float = 0.5
+    actor_lr: float = 1e-3
+    actor_beta: float = 0.9
+    actor_log_std_min: float = -10.0
+    actor_log_std_max: float = 2.0
+    actor_update_freq: int = 2
+    critic_lr: float = 1e-3
+    critic_beta: float = 0.9
+    critic_tau: float = 0.01
+    encoder_tau: float = 0.05
+    critic_target_update_freq: int = 2
+    batch_size: int = 512
+    drq_k: int = 1
+    """DrQ: number of augmented next observations averaged in the target."""
+    drq_m: int = 1
+    """DrQ: number of augmented observations averaged in the Q loss."""
+    ssl: list[SSLLossConfig] = field(default_factory=list)
+    ssl_weight_scale: str = "linear"
+    """linear: weights as given (>= 0); log10: weight = 10**x, and x <= -4 switches the loss off."""
+    ssl_lr: float = 1e-3
+    ssl_beta: float = 0.9
+    separation: str = "A"
+    """A: SSL heads read the encoder output; B: the SSL branch splits after the conv layers."""
+
+
+@dataclass
+class TrainConfig:
+    """One training run. Step counts are environment steps (frames after action repeat) unless named agent steps."""
+
+    env: str = "dmc:cheetah-run"
+    seed: int = 0
+    steps: int = 100_000
+    seed_steps: int = 1000
+    """Agent steps of uniform random actions before the first update (the authors' init_steps)."""
+    replay_capacity: int = 100_000
+    image_size: int = 100
+    """Render size of every stored frame."""
+    frame_stack: int | None = None
+    action_repeat: int | None = None
+    fast_render: bool = False
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Extra keyword arguments of the env family's make_env (e.g. time_limit for DMControl)."""
+    eval_every: int = 10_000
+    eval_episodes: int = 10
+    checkpoint_every: int = 10_000
+    log_every: int = 1000
+    device: str = "auto"
+    num_threads: int = 0
+    """torch CPU threads; 0 keeps torch's default."""
+    save_buffer: bool = True
+
+
+def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
+    """Build dataclass ``cls`` from a mapping, recursively; unknown keys raise ConfigError."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where or cls.__name__}: expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where or cls.__name__}: unknown key(s) {unknown}; known: {sorted(names)}")
+    kwargs = {}
+    for key, value in data.items():
+        kwargs[key] = _coerce(hints[key], value, f"{where}.{key}".lstrip("."))
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"{where or cls.__name__}: {exc}") from exc
+
+
+def _coerce(tp: Any, value: Any, where: str) -> Any:
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return from_dict(tp, value, where)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        non_none = [a for a in args if a is not type(None)]
+        return _coerce(non_none[0], value, where)
+    if origin is list:
+        (item,) = typing.get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected a list")
+        return [_coerce(item, v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping")
+        return dict(value)
+    if tp is float and isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    if tp is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if tp in (int, float, str, bool) and not isinstance(value, tp):
+        raise ConfigError(f"{where}: expected {tp.__name__}, got {value!r}")
+    if tp is int and isinstance(value, bool):
+        raise ConfigError(f"{where}: expected int, got {value!r}")
+    return value
+
+
+def to_dict(obj: Any) -> Any:
+    return dataclasses.asdict(obj)
+
+
+def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def available_agents(agents_dir: Path = AGENTS_DIR) -> list[str]:
+    return sorted(p.stem for p in agents_dir.glob("*.yaml") if not p.stem.startswith("_"))
+
+
+def _load_preset_dict(name: str, agents_dir: Path, chain: tuple[str, ...] = ()) -> dict[str, Any]:
+    path = agents_dir / f"{name}.yaml"
+    if not path.is_file():
+        known = ", ".join(available_agents(agents_dir))
+        raise ConfigError(f"unknown agent preset {name!r}; known presets: {known} (or a path to a YAML file)")
+    if name in chain:
+        raise ConfigError(f"preset inheritance loop: {' -> '.join(chain + (name,))}")
+    data = yaml.safe_load(path.read_text()) or {}
+    parent = data.pop("inherit", None)
+    if parent is not None:
+        data = deep_merge(_load_preset_dict(parent, agents_dir, chain + (name,)), data)
+    return data
+
+
+def load_agent_config(name_or_path: str, overrides: dict[str, Any] | None = None,
+                      agents_dir: Path = AGENTS_DIR) -> AgentConfig:
+    """Load a named preset (``config/agents/NAME.yaml``) or a YAML file, apply overrides, validate."""
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") and path.is_file():
+        data = yaml.safe_load(path.read_text()) or {}
+        parent = data.pop("inherit", None)
+        if parent is not None:
+            data = deep_merge(_load_preset_dict(parent, agents_dir), data)
+        data.setdefault("name", path.stem)
+    else:
+        data = _load_preset_dict(name_or_path, agents_dir)
+        data["name"] = name_or_path
+    if overrides:
+        data = deep_merge(data, overrides)
+    cfg = from_dict(AgentConfig, data, "agent")
+    validate_agent_config(cfg)
+    return cfg
+
+
+def validate_agent_config(cfg: AgentConfig) -> None:
+    for view_name in ("rl_aug", "ssl_aug"):
+        view = getattr(cfg, view_name)
+        if view.kind not in ("none", "crop", "shift", "translate"):
+            raise ConfigError(f"agent.{view_name}.kind must be none, crop, shift or translate, got {view.kind!r}")
+        if view.magnitude is not None and view.kind == "crop" and view.magnitude < view.out_size:
+            raise ConfigError(f"agent.{view_name}: magnitude {view.magnitude} is smaller than out_size "
+                              f"{view.out_size}; a random crop needs magnitude >= out_size")
+    if cfg.encoder.arch not in ("conv", "resnet"):
+        raise ConfigError(f"agent.encoder.arch must be conv or resnet, got {cfg.encoder.arch!r}")
+    if cfg.encoder.arch == "resnet" and cfg.encoder.num_layers < 3:
+        raise ConfigError("agent.encoder: the resnet variant needs num_layers >= 3")
+    if cfg.ssl_weight_scale not in ("linear", "log10"):
+        raise ConfigError(f"agent.ssl_weight_scale must be linear or log10, got {cfg.ssl_weight_scale!r}")
+    if cfg.ssl_weight_scale == "linear":
+        for loss in cfg.ssl:
+            if loss.weight < 0:
+                raise ConfigError(f"agent.ssl: loss {loss.name!r} has negative linear weight {loss.weight}; "
+                                  "linear weights must be >= 0 (use ssl_weight_scale: log10 for log weights)")
+    if cfg.separation not in ("A", "B"):
+        raise ConfigError(f"agent.separation must be A or B, got {cfg.separation!r}")
+    if cfg.drq_k < 1 or cfg.drq_m < 1:
+        raise ConfigError("agent.drq_k and agent.drq_m must be >= 1")
+    if cfg.batch_size < 2:
+        raise ConfigError("agent.batch_size must be >= 2")
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["encoder.tanh=true", "batch_size=64"]`` -> nested dict, values parsed as YAML scalars."""
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r} is not KEY=VALUE")
+        key, raw = item.split("=", 1)
+        value = yaml.safe_load(raw)
+        node = out
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return out

@@ -1,0 +1,233 @@
+"""One training run: collect, update, evaluate, log, checkpoint, resume.
+
+Checkpoints are written at episode boundaries (agent, optimisers, replay buffer, every RNG, both envs'
+RNG states and the counters), so ``resume`` replays exactly the run that was killed.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+import yaml
+from tqdm import tqdm
+
+from sslrl_core.checkpoint import from_plain, load_checkpoint, save_checkpoint, to_plain
+from sslrl_core.config import AgentConfig, TrainConfig
+from sslrl_core.logger import RunLogger
+from sslrl_core.replay import FrameReplayBuffer
+from sslrl_core.sac import SACAgent
+
+EnvFactory = Callable[[int], gym.Env]
+"""Builds an env for a seed (the train env gets ``seed``, the eval env ``seed + EVAL_SEED_OFFSET``)."""
+
+EVAL_SEED_OFFSET = 100_000
+CHECKPOINT = "checkpoint.pt"
+REPLAY = "replay.npz"
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _env_state(env: gym.Env) -> dict[str, Any]:
+    fn = getattr(env.unwrapped, "state_dict", None)
+    return to_plain(fn()) if fn else {}
+
+
+def _load_env_state(env: gym.Env, state: dict[str, Any]) -> None:
+    fn = getattr(env.unwrapped, "load_state_dict", None)
+    if fn and state:
+        fn(from_plain(state))
+
+
+class Workspace:
+    def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
+                 out_dir: str | Path, resume: bool = False, progress: bool = True) -> None:
+        self.cfg = train_cfg
+        self.agent_cfg = agent_cfg
+        self.out_dir = Path(out_dir)
+        self.progress = progress
+        ckpt_path = self.out_dir / CHECKPOINT
+        if ckpt_path.exists() and not resume:
+            raise FileExistsError(f"{self.out_dir} already holds a run; pass --resume to continue it "
+                                  "or choose another --out")
+        if resume and not ckpt_path.exists():
+            raise FileNotFoundError(f"nothing to resume: {ckpt_path} does not exist")
+        if train_cfg.num_threads > 0:
+            torch.set_num_threads(train_cfg.num_threads)
+        torch.manual_seed(train_cfg.seed)
+        self.device = resolve_device(train_cfg.device)
+
+        self.env = env_factory(train_cfg.seed)
+        self.eval_env = env_factory(train_cfg.seed + EVAL_SEED_OFFSET)
+        obs_space = self.env.observation_space
+        if obs_space.dtype != np.uint8 or len(obs_space.shape) != 3:
+            raise ValueError(f"pixel SAC needs uint8 (C, H, W) observations, env gives {obs_space}")
+        self.obs_shape = tuple(obs_space.shape)
+        self.action_dim = int(np.prod(self.env.action_space.shape))
+        self.frame_stack = int(self.env.get_wrapper_attr("frame_stack"))
+        self.action_repeat = int(self.env.get_wrapper_attr("action_repeat"))
+
+        self.agent = SACAgent(agent_cfg, self.obs_shape, self.action_dim, self.device,
+                              num_frames=self.frame_stack, seed=train_cfg.seed)
+        self.replay = FrameReplayBuffer(train_cfg.replay_capacity, self.obs_shape, self.frame_stack,
+                                        self.env.action_space.shape)
+        self.rng = np.random.default_rng(train_cfg.seed)
+        self.env_steps = 0
+        self.agent_steps = 0
+        self.episode = 0
+        self.next_eval = 0
+        self.next_checkpoint = train_cfg.checkpoint_every
+        self.eval_history: list[dict[str, Any]] = []
+        if resume:
+            self._load(ckpt_path)
+        else:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            (self.out_dir / "config.yaml").write_text(yaml.safe_dump(
+                {"train": asdict(train_cfg), "agent": asdict(agent_cfg)}, sort_keys=False))
+        self.logger = RunLogger(self.out_dir, resume_step=self.env_steps if resume else None)
+
+    # --- the loop ------------------------------------------------------------------------------------
+    def train(self) -> dict[str, Any]:
+        cfg = self.cfg
+        bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=not self.progress,
+                   desc=f"{self.agent_cfg.name} {cfg.env} s{cfg.seed}", dynamic_ncols=True)
+        obs = None
+        episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
+        metrics: dict[str, list[float]] = defaultdict(list)
+        try:
+            while self.env_steps < cfg.steps:
+                if obs is None:
+                    self._episode_boundary()
+                    obs, _ = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
+                    self.replay.add_reset(obs)
+                    episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
+                if self.agent_steps < cfg.seed_steps:
+                    action = self.rng.uniform(-1.0, 1.0, self.env.action_space.shape).astype(np.float32)
+                else:
+                    action = self.agent.act(obs, self.agent_steps, eval_mode=False)
+                    batch = self.replay.sample(self.agent_cfg.batch_size, self.rng)
+                    for key, value in self.agent.update(batch, self.agent_steps).items():
+                        metrics[key].append(value)
+                next_obs, reward, terminated, truncated, _ = self.env.step(action)
+                self.replay.add(action, reward, next_obs, terminated, truncated)
+                obs = next_obs
+                episode_return += float(reward)
+                episode_len += 1
+                self.agent_steps += 1
+                self.env_steps += self.action_repeat
+                bar.update(self.action_repeat)
+                if terminated or truncated:
+                    obs = None
+                    self.episode += 1
+                    duration = time.time() - episode_t0
+                    record = {"step": self.env_steps, "episode": self.episode, "episode_return": episode_return,
+                              "episode_length": episode_len, "duration_s": duration,
+                              "fps": episode_len * self.action_repeat / max(duration, 1e-9)}
+                    record.update({k: float(np.mean(v)) for k, v in metrics.items()})
+                    metrics.clear()
+                    self.logger.log("train", record)
+                    bar.set_postfix(ret=f"{episode_return:.1f}", ep=self.episode)
+            self._evaluate()
+            self._save()
+        finally:
+            bar.close()
+            self.logger.close()
+        return {"final_eval": self.eval_history[-1] if self.eval_history else None,
+                "env_steps": self.env_steps, "episodes": self.episode}
+
+    def _episode_boundary(self) -> None:
+        """Evaluate and checkpoint only between episodes: the state is then fully captured."""
+        if self.env_steps >= self.next_eval and self.cfg.eval_every > 0 and self.env_steps > 0:
+            self._evaluate()
+            while self.next_eval <= self.env_steps:
+                self.next_eval += self.cfg.eval_every
+        if self.next_eval == 0:
+            self.next_eval = self.cfg.eval_every
+        if self.env_steps >= self.next_checkpoint:
+            self._save()
+            while self.next_checkpoint <= self.env_steps:
+                self.next_checkpoint += self.cfg.checkpoint_every
+
+    def _evaluate(self) -> None:
+        if self.eval_history and self.eval_history[-1]["step"] == self.env_steps:
+            return
+        returns = []
+        for _ in range(self.cfg.eval_episodes):
+            obs, _ = self.eval_env.reset(seed=self.cfg.seed + EVAL_SEED_OFFSET if not self.eval_history
+                                         and not returns else None)
+            done, total = False, 0.0
+            while not done:
+                action = self.agent.act(obs, self.agent_steps, eval_mode=True)
+                obs, reward, terminated, truncated, _ = self.eval_env.step(action)
+                total += float(reward)
+                done = terminated or truncated
+            returns.append(total)
+        record = {"step": self.env_steps, "episode": self.episode, "mean_return": float(np.mean(returns)),
+                  "std_return": float(np.std(returns)), "returns": returns}
+        self.eval_history.append(record)
+        self.logger.log("eval", record)
+        self.logger.flush()
+        if self.progress:
+            tqdm.write(f"eval @ {self.env_steps}: mean return {record['mean_return']:.1f} over {len(returns)} episodes")
+
+    # --- checkpoints ---------------------------------------------------------------------------------
+    def _save(self) -> None:
+        if self.cfg.save_buffer:
+            self.replay.save(self.out_dir / REPLAY)
+        state = {
+            "format": 1, "agent": self.agent.state_dict(),
+            "counters": {"env_steps": self.env_steps, "agent_steps": self.agent_steps, "episode": self.episode,
+                         "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint,
+                         "replay_transitions": self.replay.transitions_written},
+            "rng": to_plain(self.rng.bit_generator.state), "torch_rng": torch.get_rng_state(),
+            "env": _env_state(self.env), "eval_env": _env_state(self.eval_env),
+            "eval_history": json.dumps(self.eval_history),
+            "config": json.dumps({"train": asdict(self.cfg), "agent": asdict(self.agent_cfg)}),
+        }
+        if torch.cuda.is_available():
+            state["cuda_rng"] = torch.cuda.get_rng_state_all()
+        save_checkpoint(self.out_dir / CHECKPOINT, state)
+
+    def _load(self, path: Path) -> None:
+        state = load_checkpoint(path)
+        saved = json.loads(state["config"])
+        mine = {"train": asdict(self.cfg), "agent": asdict(self.agent_cfg)}
+        for section in ("agent",):
+            if saved[section] != mine[section]:
+                raise ValueError(f"cannot resume {self.out_dir}: the {section} configuration differs from the run's "
+                                 "saved config.yaml; resume with the same options")
+        for key in ("env", "seed", "image_size", "frame_stack", "action_repeat", "replay_capacity"):
+            if saved["train"][key] != mine["train"][key]:
+                raise ValueError(f"cannot resume {self.out_dir}: train option {key} was {saved['train'][key]!r}, "
+                                 f"now {mine['train'][key]!r}")
+        self.agent.load_state_dict(state["agent"])
+        counters = state["counters"]
+        if self.cfg.save_buffer:
+            self.replay = FrameReplayBuffer.load(self.out_dir / REPLAY)
+            if self.replay.transitions_written != counters["replay_transitions"]:
+                raise ValueError(f"{self.out_dir / REPLAY} does not match the checkpoint "
+                                 f"({self.replay.transitions_written} vs {counters['replay_transitions']} transitions)")
+        self.env_steps = counters["env_steps"]
+        self.agent_steps = counters["agent_steps"]
+        self.episode = counters["episode"]
+        self.next_eval = counters["next_eval"]
+        self.next_checkpoint = counters["next_checkpoint"]
+        self.rng.bit_generator.state = from_plain(state["rng"])
+        torch.set_rng_state(state["torch_rng"])
+        if "cuda_rng" in state and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda_rng"])
+        _load_env_state(self.env, state["env"])
+        _load_env_state(self.eval_env, state["eval_env"])
+        self.eval_history = json.loads(state["eval_history"])

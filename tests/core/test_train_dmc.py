@@ -1,0 +1,122 @@
+"""End to end: a tiny DMControl run trains, evaluates, checkpoints, is killed with SIGKILL and resumes
+to exactly the results of an uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from sim_twin.dmc import make_env
+from sslrl_core.checkpoint import load_checkpoint
+from sslrl_core.logger import read_jsonl
+
+TINY_RUN = [
+    "--env", "dmc:cartpole-swingup", "--env-arg", "time_limit=2", "--agent", "sac-aug-100", "--seed", "3",
+    "--steps", "1600", "--seed-steps", "50", "--batch-size", "8", "--image-size", "40",
+    "--set", "rl_aug.out_size=32", "--set", "rl_aug.magnitude=40", "--set", "ssl_aug.out_size=32",
+    "--set", "ssl_aug.magnitude=40", "--set", "hidden_dim=32", "--eval-every", "400", "--eval-episodes", "2",
+    "--checkpoint-every", "400", "--fast-render", "--threads", "1", "--quiet",
+]
+
+
+def _cmd(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "sslrl", "train", *TINY_RUN, "--out", str(out), *extra]
+
+
+def _wait_for(predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def test_dmc_env_contract():
+    env = make_env("cartpole-swingup", seed=0, image_size=40, fast_render=True, time_limit=1)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (9, 40, 40) and obs.dtype == np.uint8
+    assert np.array_equal(obs[:3], obs[6:])  # a fresh episode repeats its first frame
+    assert env.get_wrapper_attr("action_repeat") == 8 and env.get_wrapper_attr("frame_stack") == 3
+    steps, truncated = 0, False
+    while not truncated:
+        obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert not terminated
+        steps += 1
+    assert steps == 100 // 8 + 1  # 100 physics steps at action repeat 8
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.array([np.nan], np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, np.float32))
+    with pytest.raises(ValueError, match="unknown DMControl task"):
+        make_env("cheetah-fly")
+
+
+def test_dmc_env_is_deterministic_for_a_seed():
+    def rollout():
+        env = make_env("reacher-easy", seed=5, image_size=32, fast_render=True, time_limit=0.5)
+        obs, _ = env.reset(seed=5)
+        frames = [obs]
+        for _ in range(3):
+            frames.append(env.step(np.full(2, 0.3, np.float32))[0])
+        return np.stack(frames)
+
+    assert np.array_equal(rollout(), rollout())
+
+
+def test_train_kill_resume_matches_an_uninterrupted_run(tmp_path):
+    full = tmp_path / "full"
+    subprocess.run(_cmd(full), check=True, timeout=300, capture_output=True)
+
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(_cmd(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for(lambda: (killed / "checkpoint.pt").exists(), 240, "the first checkpoint")
+        ckpt_step = load_checkpoint(killed / "checkpoint.pt")["counters"]["env_steps"]
+        # Let it run past the checkpoint, so the kill loses work that the resume must redo.
+        _wait_for(lambda: any(r["step"] > ckpt_step for r in read_jsonl(killed / "train.jsonl")), 240,
+                  "training past the checkpoint")
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    with pytest.raises(subprocess.CalledProcessError):  # refusing to overwrite a run without --resume
+        subprocess.run(_cmd(killed), check=True, timeout=120, capture_output=True)
+    result = subprocess.run(_cmd(killed, "--resume"), check=True, timeout=300, capture_output=True, text=True)
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["env_steps"] == 1600
+
+    evals_full, evals_resumed = read_jsonl(full / "eval.jsonl"), read_jsonl(killed / "eval.jsonl")
+    assert [e["step"] for e in evals_full] == [400, 800, 1200, 1600]
+    assert evals_full == evals_resumed
+    train_full = [{k: v for k, v in r.items() if k not in ("duration_s", "fps")} for r in read_jsonl(full / "train.jsonl")]
+    train_res = [{k: v for k, v in r.items() if k not in ("duration_s", "fps")} for r in read_jsonl(killed / "train.jsonl")]
+    assert train_full == train_res
+    a = load_checkpoint(full / "checkpoint.pt")["agent"]["actor"]
+    b = load_checkpoint(killed / "checkpoint.pt")["agent"]["actor"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert (full / "tb").is_dir() and any((full / "tb").iterdir())
+    assert (killed / "replay.npz").exists() and (killed / "config.yaml").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--env", "dmc:cheetah-fly"], "unknown DMControl task"),
+    (["--env", "gym:cartpole"], "unknown environment family"),
+    (["--agent", "no-such-agent"], "unknown agent preset"),
+    (["--set", "encoder.arch=vit"], "encoder.arch"),
+])
+def test_bad_input_gives_a_clear_error(tmp_path, args, message):
+    env = dict(os.environ)
+    proc = subprocess.run([sys.executable, "-m", "sslrl", "train", "--steps", "10", "--out", str(tmp_path / "x"),
+                           "--quiet", *args], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 2
+    assert message in proc.stderr
