@@ -20,7 +20,7 @@ from sslrl_core.augment import build_augmentation
 from sslrl_core.config import AgentConfig
 from sslrl_core.encoder import PixelEncoder
 from sslrl_core.losses import LOSSES
-from sslrl_core.losses.base import LossSpec, SSLContext, momentum_copy, soft_update
+from sslrl_core.losses.base import LossSpec, SSLContext, soft_update
 from sslrl_core.losses.combination import SSLCombination
 from sslrl_core.networks import Actor, Critic
 from sslrl_core.replay import Batch
@@ -179,7 +179,8 @@ class SACAgent:
             "next_obs_ssl": lambda: self._prep(self.ssl_aug(next_obs)),
         }
         ctx = SSLContext(views=views, encoder=self.ssl_encoder, momentum_encoder=self.ssl_momentum_encoder,
-                         action=action, reward=reward, not_done=not_done, actor=self.actor, critic=self.critic)
+                         action=action, reward=reward, not_done=not_done, actor=self.actor, critic=self.critic,
+                         critic_target=self.critic_target)
         loss, metrics = self.ssl(ctx)
         self.ssl_opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -196,7 +197,8 @@ class SACAgent:
             "actor": self.actor.state_dict(), "log_alpha": self.log_alpha.detach().cpu(),
             "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
             "alpha_opt": self.alpha_opt.state_dict(), "ssl": self.ssl.state_dict(),
-            "ssl_encoder": self.ssl_encoder.state_dict(), "ssl_momentum_encoder": self.ssl_momentum_encoder.state_dict(),
+            "ssl_encoder": self.ssl_encoder.state_dict(),
+            "ssl_momentum_encoder": self.ssl_momentum_encoder.state_dict(),
             "num_updates": self.num_updates, "aug_generator": self.aug_generator.get_state(),
         }
         if self.ssl_opt is not None:

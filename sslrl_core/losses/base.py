@@ -44,6 +44,7 @@ class SSLContext:
     not_done: torch.Tensor | None = None
     actor: nn.Module | None = None
     critic: nn.Module | None = None
+    critic_target: nn.Module | None = None
     _images: dict[str, torch.Tensor] = field(default_factory=dict)
     _latents: dict[tuple[str, str], torch.Tensor] = field(default_factory=dict)
 
@@ -78,6 +79,11 @@ class SSLContext:
             with torch.no_grad():
                 self._latents[key] = self.momentum_encoder(self.image(view))
         return self._latents[key]
+
+
+def two_layer_mlp(in_dim: int, hidden_dim: int, out_dim: int) -> nn.Sequential:
+    """The paper's SSL heads: Linear, ReLU, Linear."""
+    return nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, out_dim))
 
 
 class SSLLoss(nn.Module, abc.ABC):

@@ -98,9 +98,10 @@ def test_train_kill_resume_matches_an_uninterrupted_run(tmp_path):
     evals_full, evals_resumed = read_jsonl(full / "eval.jsonl"), read_jsonl(killed / "eval.jsonl")
     assert [e["step"] for e in evals_full] == [400, 800, 1200, 1600]
     assert evals_full == evals_resumed
-    train_full = [{k: v for k, v in r.items() if k not in ("duration_s", "fps")} for r in read_jsonl(full / "train.jsonl")]
-    train_res = [{k: v for k, v in r.items() if k not in ("duration_s", "fps")} for r in read_jsonl(killed / "train.jsonl")]
-    assert train_full == train_res
+    def timeless(run):  # wall-clock fields differ between runs; everything else must not
+        return [{k: v for k, v in r.items() if k not in ("duration_s", "fps")} for r in read_jsonl(run / "train.jsonl")]
+
+    assert timeless(full) == timeless(killed)
     a = load_checkpoint(full / "checkpoint.pt")["agent"]["actor"]
     b = load_checkpoint(killed / "checkpoint.pt")["agent"]["actor"]
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -120,3 +121,26 @@ def test_bad_input_gives_a_clear_error(tmp_path, args, message):
                            "--quiet", *args], capture_output=True, text=True, timeout=120, env=env)
     assert proc.returncode == 2
     assert message in proc.stderr
+
+
+@pytest.mark.parametrize("preset, rl_m, ssl_m", [("elo-sac-v3", 36, 37), ("curl", 40, 40)])
+def test_ssl_agents_train_a_few_hundred_steps(tmp_path, preset, rl_m, ssl_m):
+    from sslrl.envs import env_factory
+    from sslrl_core.config import TrainConfig, load_agent_config
+    from sslrl_core.workspace import Workspace
+
+    agent_cfg = load_agent_config(preset, {"batch_size": 8, "hidden_dim": 32,
+                                           "rl_aug": {"out_size": 32, "magnitude": rl_m},
+                                           "ssl_aug": {"out_size": 32, "magnitude": ssl_m}})
+    train_cfg = TrainConfig(env="dmc:cartpole-swingup", seed=0, steps=1600, seed_steps=50, image_size=40,
+                            fast_render=True, eval_every=800, eval_episodes=1, checkpoint_every=10_000,
+                            env_kwargs={"time_limit": 2})
+    result = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), tmp_path, progress=False).train()
+    assert result["env_steps"] == 1600 and np.isfinite(result["final_eval"]["mean_return"])
+    records = read_jsonl(tmp_path / "train.jsonl")
+    ssl_keys = {k for r in records for k in r if k.startswith("train/ssl/")}
+    assert "train/ssl/total_loss" in ssl_keys
+    if preset == "elo-sac-v3":  # DINO is off at log10 -4: every other loss of the combination is live
+        active = {k.split("/")[2] for k in ssl_keys if k != "train/ssl/total_loss"}
+        assert active == {"curl", "predict-fr-balanced", "extract-ar-balanced", "ae", "rotation-cls"}
+    assert all(np.isfinite(r["train/ssl/total_loss"]) for r in records if "train/ssl/total_loss" in r)

@@ -1,0 +1,3 @@
+inherit: drq
+description: "DrQ without its tanh (tanh ablation)"
+encoder: {tanh: false}
