@@ -79,18 +79,52 @@ def cmd_agents(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_calibrate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="fit the camera maps (with --twin: against the MuJoCo twin, no ROS)",
+                       description="Calibrate the cameras from AprilTag detections; further options go to the "
+                                   "routine (see `sslrl calibrate --twin --help`).", add_help=False)
+    p.add_argument("--twin", action="store_true", help="run against the MuJoCo twin without ROS")
+    p.set_defaults(func=cmd_calibrate, passthrough=True)
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    if not args.twin:
+        raise ValueError("on the robot the calibration runs as the calibration node's service "
+                         "(`sslrl up robot`, then call /calibration/run); use --twin to calibrate the twin here")
+    from calibration.cli import calibrate_twin_main
+
+    return calibrate_twin_main(args.extra)
+
+
+def _add_twin_serial(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("twin-serial", help="serve the uArm serial protocol from the twin on a pseudo-terminal",
+                       add_help=False)
+    p.set_defaults(func=cmd_twin_serial, passthrough=True)
+
+
+def cmd_twin_serial(args: argparse.Namespace) -> int:
+    from sim_twin.serial_emulator import main as emulator_main
+
+    return emulator_main(args.extra)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sslrl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     _add_train(sub)
     _add_agents(sub)
+    _add_calibrate(sub)
+    _add_twin_serial(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "passthrough", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.extra = extra
     try:
         return args.func(args)
     except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:

@@ -23,7 +23,7 @@ from sslrl_core.losses import LOSSES
 from sslrl_core.losses.base import LossSpec, SSLContext, soft_update
 from sslrl_core.losses.combination import SSLCombination
 from sslrl_core.networks import Actor, Critic
-from sslrl_core.replay import Batch
+from sslrl_core.replay import Batch, FrameReplayBuffer
 
 
 class SACAgent:
@@ -35,6 +35,7 @@ class SACAgent:
         self.obs_shape = tuple(obs_shape)
         self.action_dim = action_dim
         self.channels_last = channels_last
+        self.num_frames = num_frames
         self.aug_generator = torch.Generator().manual_seed(seed)
         self.rl_aug = build_augmentation(cfg.rl_aug, self.aug_generator)
         self.ssl_aug = build_augmentation(cfg.ssl_aug, self.aug_generator)
@@ -104,7 +105,18 @@ class SACAgent:
         action, _, _ = self.actor(self._prep(view), deterministic=eval_mode)
         return action[0].cpu().numpy()
 
+    def random_action(self, rng: np.random.Generator) -> np.ndarray:
+        """Uniform in [-1, 1]: the seed steps before learning starts."""
+        return rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
+
     # --- learning ------------------------------------------------------------------------------------
+    def make_replay(self, capacity: int) -> FrameReplayBuffer:
+        return FrameReplayBuffer(capacity, self.obs_shape, self.num_frames, (self.action_dim,))
+
+    def train_step(self, replay: FrameReplayBuffer, rng: np.random.Generator, step: int = 0) -> dict[str, float]:
+        """Sample one batch and run one update (one update per agent step, as the paper)."""
+        return self.update(replay.sample(self.cfg.batch_size, rng), step)
+
     def update(self, batch: Batch, step: int = 0) -> dict[str, float]:
         cfg = self.cfg
         obs = self._to_device(batch.obs)

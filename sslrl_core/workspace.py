@@ -20,11 +20,11 @@ import torch
 import yaml
 from tqdm import tqdm
 
+from sslrl_core.agents import build_agent
 from sslrl_core.checkpoint import from_plain, load_checkpoint, save_checkpoint, to_plain
 from sslrl_core.config import AgentConfig, TrainConfig
 from sslrl_core.logger import RunLogger
-from sslrl_core.replay import FrameReplayBuffer
-from sslrl_core.sac import SACAgent
+from sslrl_core.observers import TransitionObserver
 
 EnvFactory = Callable[[int], gym.Env]
 """Builds an env for a seed (the train env gets ``seed``, the eval env ``seed + EVAL_SEED_OFFSET``)."""
@@ -53,8 +53,10 @@ def _load_env_state(env: gym.Env, state: dict[str, Any]) -> None:
 
 class Workspace:
     def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
-                 out_dir: str | Path, resume: bool = False, progress: bool = True) -> None:
+                 out_dir: str | Path, resume: bool = False, progress: bool = True,
+                 observers: list[TransitionObserver] | None = None) -> None:
         self.cfg = train_cfg
+        self.observers = list(observers or [])
         self.agent_cfg = agent_cfg
         self.out_dir = Path(out_dir)
         self.progress = progress
@@ -75,14 +77,12 @@ class Workspace:
         if obs_space.dtype != np.uint8 or len(obs_space.shape) != 3:
             raise ValueError(f"pixel SAC needs uint8 (C, H, W) observations, env gives {obs_space}")
         self.obs_shape = tuple(obs_space.shape)
-        self.action_dim = int(np.prod(self.env.action_space.shape))
         self.frame_stack = int(self.env.get_wrapper_attr("frame_stack"))
         self.action_repeat = int(self.env.get_wrapper_attr("action_repeat"))
 
-        self.agent = SACAgent(agent_cfg, self.obs_shape, self.action_dim, self.device,
-                              num_frames=self.frame_stack, seed=train_cfg.seed)
-        self.replay = FrameReplayBuffer(train_cfg.replay_capacity, self.obs_shape, self.frame_stack,
-                                        self.env.action_space.shape)
+        self.agent = build_agent(agent_cfg, obs_space, self.env.action_space, self.device,
+                                 frame_stack=self.frame_stack, seed=train_cfg.seed)
+        self.replay = self.agent.make_replay(train_cfg.replay_capacity)
         self.rng = np.random.default_rng(train_cfg.seed)
         self.env_steps = 0
         self.agent_steps = 0
@@ -110,18 +110,21 @@ class Workspace:
             while self.env_steps < cfg.steps:
                 if obs is None:
                     self._episode_boundary()
-                    obs, _ = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
+                    obs, reset_info = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
                     self.replay.add_reset(obs)
+                    for observer in self.observers:
+                        observer.on_reset(obs, reset_info)
                     episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
                 if self.agent_steps < cfg.seed_steps:
-                    action = self.rng.uniform(-1.0, 1.0, self.env.action_space.shape).astype(np.float32)
+                    action = self.agent.random_action(self.rng)
                 else:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
-                    batch = self.replay.sample(self.agent_cfg.batch_size, self.rng)
-                    for key, value in self.agent.update(batch, self.agent_steps).items():
+                    for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():
                         metrics[key].append(value)
-                next_obs, reward, terminated, truncated, _ = self.env.step(action)
+                next_obs, reward, terminated, truncated, info = self.env.step(action)
                 self.replay.add(action, reward, next_obs, terminated, truncated)
+                for observer in self.observers:
+                    observer.on_step(action, reward, next_obs, terminated, truncated, info)
                 obs = next_obs
                 episode_return += float(reward)
                 episode_len += 1
@@ -144,6 +147,8 @@ class Workspace:
         finally:
             bar.close()
             self.logger.close()
+            for observer in self.observers:
+                observer.close()
         return {"final_eval": self.eval_history[-1] if self.eval_history else None,
                 "env_steps": self.env_steps, "episodes": self.episode}
 
@@ -215,7 +220,7 @@ class Workspace:
         self.agent.load_state_dict(state["agent"])
         counters = state["counters"]
         if self.cfg.save_buffer:
-            self.replay = FrameReplayBuffer.load(self.out_dir / REPLAY)
+            self.replay = type(self.replay).load(self.out_dir / REPLAY)
             if self.replay.transitions_written != counters["replay_transitions"]:
                 raise ValueError(f"{self.out_dir / REPLAY} does not match the checkpoint "
                                  f"({self.replay.transitions_written} vs {counters['replay_transitions']} transitions)")

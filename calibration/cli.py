@@ -1,0 +1,210 @@
+"""``sslrl calibrate --twin``: run the calibration routine against the MuJoCo twin, without ROS.
+
+The lead's ``sslrl`` console script forwards its arguments to ``calibrate_twin_main``. The twin is imported
+inside the function so that ``calibration`` itself never depends on ``sim_twin``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from calibration.errors import CalibrationError
+from calibration.interfaces import TwinCamera
+from calibration.routine import (
+    PoseGrid,
+    QualityThresholds,
+    TagCollection,
+    collect_tag_samples,
+    fit_camera_calibration,
+    format_quality_report,
+)
+from calibration.storage import CameraCalibration, save_calibration
+from calibration.tags import TagDetector
+
+
+@dataclass
+class TwinCalibrationRun:
+    """Everything one run produced: accepted calibrations, refusals with their reasons, the raw samples."""
+
+    calibrations: dict[str, CameraCalibration] = field(default_factory=dict)
+    refused: dict[str, str] = field(default_factory=dict)
+    collection: TagCollection | None = None
+
+
+def run_twin_calibration(
+    twin: Any,
+    cameras: Sequence[str],
+    grid: PoseGrid,
+    tag_id: int,
+    tag_offset_mm: Sequence[float],
+    width: int = 640,
+    height: int = 480,
+    seed: int = 0,
+    heldout_fraction: float = 0.25,
+    thresholds: QualityThresholds | None = None,
+    show_progress: bool = True,
+    detector: TagDetector | None = None,
+) -> TwinCalibrationRun:
+    """Collect tag samples with the twin's arm and cameras, then fit and check each camera."""
+    sources = {name: TwinCamera(twin, name, width, height) for name in cameras}
+
+    def progress(index: int, total: int) -> None:
+        if show_progress and (index % 10 == 0 or index == total - 1):
+            print(f"calibration pose {index + 1}/{total}", file=sys.stderr, flush=True)
+
+    collection = collect_tag_samples(
+        twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress
+    )
+    run = TwinCalibrationRun(collection=collection)
+    for name in cameras:
+        try:
+            run.calibrations[name] = fit_camera_calibration(
+                collection.cameras[name],
+                tag_id,
+                tag_offset_mm,
+                thresholds or QualityThresholds(),
+                heldout_fraction,
+                seed=seed,
+                source=f"twin seed={seed} grid={grid.n_stretch}x{grid.n_angle} z={list(grid.heights_mm)}",
+            )
+        except CalibrationError as exc:
+            run.refused[name] = str(exc)
+    return run
+
+
+def _parse_grid(text: str) -> tuple[int, int]:
+    try:
+        n_stretch, n_angle = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"--grid wants STRETCHxANGLE counts such as 5x5, got {text!r}"
+        ) from exc
+    if n_stretch < 1 or n_angle < 1:
+        raise argparse.ArgumentTypeError("--grid counts must be >= 1")
+    return n_stretch, n_angle
+
+
+def _parse_floats(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one number")
+    return values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sslrl calibrate --twin", description="Calibrate the twin's cameras with the AprilTag routine."
+    )
+    parser.add_argument("--cameras", default="top,front", help="comma-separated camera names")
+    parser.add_argument(
+        "--out", type=Path, default=Path("config/calibration"), help="folder for <prefix>_<camera>.yaml"
+    )
+    parser.add_argument("--prefix", default="twin", help="file name prefix")
+    parser.add_argument(
+        "--heights",
+        type=_parse_floats,
+        default=PoseGrid().heights_mm,
+        help="tool heights in mm, comma-separated",
+    )
+    parser.add_argument(
+        "--grid",
+        type=_parse_grid,
+        default=(PoseGrid().n_stretch, PoseGrid().n_angle),
+        help="poses per height as STRETCHxANGLE, e.g. 5x5",
+    )
+    parser.add_argument(
+        "--stretch",
+        type=_parse_floats,
+        default=PoseGrid().stretch_mm,
+        help="min,max distance from the base axis in mm",
+    )
+    parser.add_argument(
+        "--angle", type=_parse_floats, default=PoseGrid().angle_deg, help="min,max base angle in degrees"
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--heldout-fraction", type=float, default=0.25)
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--height", type=int, default=480)
+    parser.add_argument(
+        "--tag-upsample",
+        type=int,
+        default=2,
+        help="enlarge frames before tag detection (finds more of the oblique camera's tags)",
+    )
+    parser.add_argument(
+        "--fast-render", action="store_true", help="the twin's cheaper renderer (about 3x faster)"
+    )
+    parser.add_argument("--dry-run", action="store_true", help="print the report, write nothing")
+    return parser
+
+
+def calibrate_twin_main(argv: list[str] | None = None) -> int:
+    """Run the routine against a fresh twin; 0 when every camera was calibrated and saved, else 1."""
+    args = build_parser().parse_args(argv)
+    if args.tag_upsample < 1:
+        print("--tag-upsample must be >= 1", file=sys.stderr)
+        return 2
+    if len(args.stretch) != 2 or len(args.angle) != 2:
+        print("--stretch and --angle take two numbers: min,max", file=sys.stderr)
+        return 2
+    cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
+    import sim_twin  # lazy: calibration must not depend on the twin
+
+    twin = sim_twin.UArmTwin(config=sim_twin.TwinConfig(fast_render=args.fast_render), seed=args.seed)
+    unknown = [c for c in cameras if c not in twin.camera_names]
+    if unknown:
+        print(f"the twin has no camera(s) {unknown}; it has {list(twin.camera_names)}", file=sys.stderr)
+        return 2
+    grid = PoseGrid(
+        stretch_mm=tuple(args.stretch),
+        angle_deg=tuple(args.angle),
+        heights_mm=tuple(args.heights),
+        n_stretch=args.grid[0],
+        n_angle=args.grid[1],
+    )
+    run = run_twin_calibration(
+        twin,
+        cameras,
+        grid,
+        sim_twin.TAG_ID,
+        np.asarray(sim_twin.TAG_OFFSET_MM, float),
+        args.width,
+        args.height,
+        args.seed,
+        args.heldout_fraction,
+        detector=TagDetector(upsample=args.tag_upsample),
+    )
+    collection = run.collection
+    assert collection is not None
+    print(
+        f"visited {collection.visited_poses} poses, {len(collection.unreachable_poses)} unreachable skipped"
+    )
+    for name in cameras:
+        if name in run.calibrations:
+            calibration = run.calibrations[name]
+            print(format_quality_report(calibration))
+            if not args.dry_run:
+                print(f"  saved {save_calibration(calibration, args.out / f'{args.prefix}_{name}.yaml')}")
+        else:
+            print(f"camera {name}: calibration refused: {run.refused[name]}")
+            if not args.dry_run:
+                samples_path = args.out / f"{args.prefix}_{name}_samples.npz"
+                samples_path.parent.mkdir(parents=True, exist_ok=True)
+                points, pixels = collection.cameras[name].arrays()
+                np.savez(samples_path, points_mm=points, pixels=pixels)
+                print(f"  kept the {len(points)} collected samples in {samples_path}")
+    return 0 if not run.refused else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(calibrate_twin_main())

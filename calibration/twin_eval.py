@@ -1,0 +1,103 @@
+"""Measure target localisation against a twin's ground truth (duck-typed: no import of ``sim_twin``).
+
+Shared by the twin tests and ``benchmarks/bench_calibration.py`` so both measure the same thing. The twin
+must offer ``place_cube``, ``hide_cube``, ``show_cube``, ``cube_position_mm``, ``settle``, ``move_to``,
+``is_reachable``, ``set_light_scale`` and ``render``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from calibration.target import TargetLocator
+
+# Where the arm waits while the cube is observed: beside the workspace, on the side away from the cube,
+# so it neither occludes the cube nor stands in the picture where the cube could be.
+PARK_MM = (150.0, 200.0, 160.0)
+
+
+@dataclass(frozen=True)
+class LocalisationReport:
+    placements: int
+    detected: int
+    mean_error_mm: float
+    max_error_mm: float
+    errors_mm: tuple[float, ...]
+
+
+def random_cube_spot(
+    rng: np.random.Generator,
+    stretch_mm: tuple[float, float] = (160.0, 290.0),
+    angle_deg: tuple[float, float] = (-50.0, 50.0),
+) -> tuple[float, float]:
+    """A spot in the reacher's workspace, uniform over the annulus sector."""
+    r = np.sqrt(rng.uniform(stretch_mm[0] ** 2, stretch_mm[1] ** 2))
+    a = np.deg2rad(rng.uniform(*angle_deg))
+    return float(r * np.cos(a)), float(r * np.sin(a))
+
+
+def park_arm(twin: Any, away_from_y: float) -> None:
+    """Move the arm to the park pose on the other side of the workspace."""
+    x, y, z = PARK_MM
+    twin.move_to(np.array([x, -y if away_from_y > 0 else y, z]))
+
+
+def measure_localisation(
+    twin: Any,
+    locator: TargetLocator,
+    camera: str,
+    placements: int,
+    seed: int,
+    width: int = 640,
+    height: int = 480,
+    settle_s: float = 1.0,
+) -> LocalisationReport:
+    """Place the cube at random spots; compare the located point with the twin's cube centre."""
+    rng = np.random.default_rng(seed)
+    twin.show_cube()
+    errors, detected = [], 0
+    for _ in range(placements):
+        x, y = random_cube_spot(rng)
+        park_arm(twin, y)
+        twin.place_cube(x, y, yaw_deg=float(rng.uniform(0.0, 90.0)))
+        twin.settle(settle_s)
+        location = locator.locate(twin.render(camera, width=width, height=height))
+        if location.found:
+            detected += 1
+            errors.append(float(np.linalg.norm(location.point_mm - np.asarray(twin.cube_position_mm()))))
+        else:
+            errors.append(float("inf"))
+    finite = np.asarray(errors)
+    return LocalisationReport(
+        placements, detected, float(np.mean(finite)), float(np.max(finite)), tuple(errors)
+    )
+
+
+def count_false_detections(
+    twin: Any,
+    locator: TargetLocator,
+    camera: str,
+    scenes: int,
+    seed: int,
+    width: int = 640,
+    height: int = 480,
+) -> int:
+    """Hide the cube, move the arm to random reachable poses, count frames in which a target is found."""
+    rng = np.random.default_rng(seed)
+    twin.hide_cube()
+    false = 0
+    try:
+        for _ in range(scenes):
+            for _attempt in range(20):
+                x, y = random_cube_spot(rng)
+                target = np.array([x, y, rng.uniform(20.0, 160.0)])
+                if twin.is_reachable(target):
+                    twin.move_to(target)
+                    break
+            false += int(locator.locate(twin.render(camera, width=width, height=height)).found)
+    finally:
+        twin.show_cube()
+    return false

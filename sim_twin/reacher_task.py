@@ -1,0 +1,120 @@
+"""The uArm reacher task on the twin, split as a dm_control Task is: episode initialisation (all randomness
+from the generator it is given), observation and reward. Variants are tagged factories in `TASKS`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from calibration.reward import DEFAULT_THRESHOLD_MM, ReachReward
+from sim_twin.arm import UArmTwin
+from sim_twin.reset_routine import Box, DropResetConfig, DropResult, pick_and_drop
+
+RESET_MODES = ("place", "drop")
+
+
+@dataclass(frozen=True)
+class ReacherConfig:
+    """The paper's robot setting; lengths in mm, boxes in the robot frame."""
+
+    # Motion range of the tip, limited "for safety and to avoid moving the target within an episode": the
+    # floor is `floor_clearance_mm` above the cube's top face, so the cup never pushes the cube.
+    action_xy: Box = Box((160.0, -110.0), (280.0, 110.0))
+    ceiling_mm: float = 140.0  # above the table
+    floor_clearance_mm: float = 5.0
+    start_mm: tuple[float, float, float] = (200.0, 0.0, 130.0)  # above the table
+    max_step_mm: float = 15.0  # an action of 1 on an axis moves the target this far
+    move_speed_mm_per_s: float = 150.0
+    # 30 mm: with the 25 mm cube the tip can come within 17.5 mm of the centre, so success needs the tip
+    # over the cube (within ~24 mm horizontally at the floor) yet tolerates calibration error on the robot.
+    distance_threshold_mm: float = DEFAULT_THRESHOLD_MM
+    episode_steps: int = 200
+    reset_mode: str = "place"
+    cube_xy: Box = Box((175.0, -95.0), (265.0, 95.0))  # where "place" puts the cube
+    drop: DropResetConfig = field(default_factory=DropResetConfig)
+
+    def __post_init__(self) -> None:
+        if self.reset_mode not in RESET_MODES:
+            raise ValueError(f"reset_mode must be one of {RESET_MODES}, got {self.reset_mode!r}")
+        if self.distance_threshold_mm <= 0 or self.max_step_mm <= 0 or self.episode_steps < 1:
+            raise ValueError("distance_threshold_mm and max_step_mm must be > 0 and episode_steps >= 1")
+
+
+class ReacherTask:
+    """Stateless apart from its config: the twin holds the physics, the caller holds the generator."""
+
+    def __init__(self, config: ReacherConfig) -> None:
+        self.config = config
+        self.last_reset: DropResult | None = None
+
+    def tip_box(self, twin: UArmTwin) -> Box:
+        c = self.config
+        floor = twin.table_height_mm + twin.cube_size_mm + c.floor_clearance_mm
+        return Box((*c.action_xy.low, floor), (*c.action_xy.high, twin.table_height_mm + c.ceiling_mm))
+
+    def start_mm(self, twin: UArmTwin) -> np.ndarray:
+        x, y, z = self.config.start_mm
+        return np.array([x, y, twin.table_height_mm + z])
+
+    def initialize_episode(self, twin: UArmTwin, random: np.random.Generator) -> None:
+        start = self.start_mm(twin)
+        if self.config.reset_mode == "drop":
+            self.last_reset = pick_and_drop(
+                twin,
+                twin.cube_position_mm,
+                random,
+                start,
+                twin.table_height_mm,
+                twin.cube_size_mm,
+                self.config.drop,
+            )
+            if self.last_reset.success:
+                return
+        # "place", or a drop reset that gave up: a fresh scene with the cube teleported.
+        x, y = self.config.cube_xy.sample(random)
+        yaw = random.uniform(-45.0, 45.0)
+        twin.reset(home_mm=tuple(start), cube_xy_mm=(x, y))
+        twin.place_cube(x, y, yaw)
+
+    def target_for_action(self, twin: UArmTwin, action: np.ndarray) -> np.ndarray:
+        """The bounded Cartesian move: last commanded target + action * max step, kept in the tip box."""
+        return self.tip_box(twin).clip(twin.commanded_target_mm() + action * self.config.max_step_mm)
+
+    def distance_mm(self, twin: UArmTwin) -> float:
+        return float(np.linalg.norm(twin.position_mm() - twin.cube_position_mm()))
+
+    def get_reward(self, twin: UArmTwin) -> tuple[float, float, bool]:
+        # The same reward object the ROS target node uses on the robot.
+        result = ReachReward(self.config.distance_threshold_mm)(twin.position_mm(), twin.cube_position_mm())
+        return result.reward, result.distance_mm, result.success
+
+    @staticmethod
+    def get_observation(twin: UArmTwin, image_size: int) -> np.ndarray:
+        """Top then front camera, RGB, channels first: (6, image_size, image_size) uint8, fresh memory."""
+        views = [twin.render(name, image_size, image_size) for name in ("top", "front")]
+        return np.concatenate([view.transpose(2, 0, 1) for view in views], axis=0)
+
+
+TASKS: dict[str, Callable[..., ReacherConfig]] = {}
+
+
+def register_task(name: str) -> Callable[[Callable[..., ReacherConfig]], Callable[..., ReacherConfig]]:
+    def decorator(factory: Callable[..., ReacherConfig]) -> Callable[..., ReacherConfig]:
+        TASKS[name] = factory
+        return factory
+
+    return decorator
+
+
+@register_task("reacher")
+def reacher(**overrides: object) -> ReacherConfig:
+    """The paper's uArm reacher, cube teleported at reset (fast)."""
+    return replace(ReacherConfig(), **overrides)
+
+
+@register_task("reacher_drop")
+def reacher_drop(**overrides: object) -> ReacherConfig:
+    """The paper's uArm reacher with the physical pick-and-drop reset."""
+    return replace(ReacherConfig(reset_mode="drop"), **overrides)

@@ -1,0 +1,290 @@
+"""A uArm Swift Pro on a pseudo-terminal, backed by the twin's physics (`sslrl twin-serial`).
+
+One thread owns the twin: it steps physics in real time, reads request lines from the pty master, lets
+`FirmwareEmulation` answer them and writes replies and events through the fault injector. Opening the port
+resets the board (Arduino DTR behaviour): banner, input ignored during boot. The "port vanishing" fault closes
+the master (the client's reads fail) and opens a new pty after a while, re-pointing an optional symlink.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import errno
+import os
+import select
+import signal
+import sys
+import threading
+import time
+import tty
+from pathlib import Path
+
+from sim_twin.arm import UArmTwin
+from sim_twin.config import TwinConfig
+from sim_twin.firmware import FirmwareEmulation, Output
+from sim_twin.serial_faults import FaultConfig, FaultInjector
+from sim_twin.serial_protocol import DIALECTS
+
+_POLL_S = 0.005
+_MAX_PHYSICS_CATCH_UP_S = 0.1  # after a stall, do not burst-simulate more than this at once
+
+
+class UArmSerialEmulator:
+    def __init__(
+        self,
+        twin: UArmTwin | None = None,
+        dialect: str = "4.x",
+        faults: FaultConfig | None = None,
+        seed: int | None = None,
+        boot_delay_s: float = 0.3,
+        link: str | os.PathLike | None = None,
+    ) -> None:
+        if dialect not in DIALECTS:
+            raise ValueError(f"dialect must be one of {sorted(DIALECTS)}, got {dialect!r}")
+        self.twin = twin or UArmTwin(TwinConfig(firmware=dialect, fast_render=True), seed=seed)
+        self.dialect = dialect
+        self.faults = FaultInjector(faults or FaultConfig(), seed)
+        self.firmware = FirmwareEmulation(self.twin, dialect)
+        self.boot_delay_s = boot_delay_s
+        self.link = Path(link) if link is not None else None
+        self._master: int | None = None
+        self._device_path = ""
+        self._connected = False
+        self._rx = bytearray()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._requests: list[tuple[str, float]] = []  # (kind, argument) injected from other threads
+        self._back_at: float | None = None
+        self._sim_clock: float | None = None
+        self.on_new_device = None  # optional callable(path) after the port came back
+        self.generation = 0  # counts pty (re)creations
+
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def device_path(self) -> str:
+        return self._device_path
+
+    @property
+    def connected(self) -> bool:
+        return self._connected
+
+    def start(self) -> UArmSerialEmulator:
+        self._open_pty()
+        self._thread = threading.Thread(target=self._run, name="uarm-serial-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        self._close_pty()
+
+    def __enter__(self) -> UArmSerialEmulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # ------------------------------------------------------------------ fault controls (thread-safe)
+    def inject_board_reset(self) -> None:
+        with self._lock:
+            self._requests.append(("reset", 0.0))
+
+    def inject_port_vanish(self, down_s: float | None = None) -> None:
+        with self._lock:
+            self._requests.append(("vanish", self.faults.config.vanish_for_s if down_s is None else down_s))
+
+    # ------------------------------------------------------------------ pty
+    def _open_pty(self) -> None:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        self._device_path = os.ttyname(slave)
+        # Closing our slave end makes the master report HUP until a client opens the port.
+        os.close(slave)
+        os.set_blocking(master, False)
+        self._master = master
+        self._connected = False
+        self._rx.clear()
+        self.generation += 1
+        if self.link is not None:
+            temporary = self.link.with_name(self.link.name + ".tmp")
+            with contextlib.suppress(FileNotFoundError):
+                temporary.unlink()
+            temporary.symlink_to(self._device_path)
+            os.replace(temporary, self.link)
+
+    def _close_pty(self) -> None:
+        if self._master is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._master)
+            self._master = None
+        self._connected = False
+
+    # ------------------------------------------------------------------ loop
+    def _run(self) -> None:
+        now = time.monotonic()
+        self._sim_clock = now
+        next_reset = now + self.faults.config.reset_every_s if self.faults.config.reset_every_s else None
+        next_vanish = now + self.faults.config.vanish_every_s if self.faults.config.vanish_every_s else None
+        while not self._stop.is_set():
+            now = time.monotonic()
+            self._advance_physics(now)
+            with self._lock:
+                requests, self._requests = self._requests, []
+            for kind, argument in requests:
+                self._apply(kind, argument, now)
+            if next_reset is not None and now >= next_reset:
+                self._apply("reset", 0.0, now)
+                next_reset = now + float(self.faults.config.reset_every_s or 0.0)
+            if next_vanish is not None and now >= next_vanish and self._master is not None:
+                self._apply("vanish", self.faults.config.vanish_for_s, now)
+                next_vanish = now + float(self.faults.config.vanish_every_s or 0.0)
+            if self._master is None:
+                if self._back_at is not None and now >= self._back_at:
+                    self._back_at = None
+                    self._open_pty()
+                    if self.on_new_device is not None:
+                        self.on_new_device(self._device_path)
+                else:
+                    self._stop.wait(_POLL_S)
+                continue
+            self._service_port(now)
+            self._write(self.firmware.tick(now))
+
+    def _apply(self, kind: str, argument: float, now: float) -> None:
+        if kind == "reset":
+            self._write(self.firmware.boot(now, self.boot_delay_s))
+        elif kind == "vanish" and self._master is not None:
+            self._close_pty()
+            self._back_at = now + argument
+
+    def _advance_physics(self, now: float) -> None:
+        assert self._sim_clock is not None
+        lag = min(now - self._sim_clock, _MAX_PHYSICS_CATCH_UP_S)
+        steps = int(lag / self.twin.model.opt.timestep)
+        if steps > 0:
+            self.twin.step(steps)
+        self._sim_clock = (
+            now
+            if now - self._sim_clock > _MAX_PHYSICS_CATCH_UP_S
+            else self._sim_clock + steps * self.twin.model.opt.timestep
+        )
+
+    def _service_port(self, now: float) -> None:
+        assert self._master is not None
+        poller = select.poll()
+        poller.register(self._master, select.POLLIN | select.POLLHUP | select.POLLERR)
+        events = poller.poll(_POLL_S * 1000)
+        flags = events[0][1] if events else 0
+        if flags & select.POLLHUP and not flags & select.POLLIN:
+            if self._connected:
+                self._connected = False
+            self._stop.wait(_POLL_S)  # nobody has the port open; HUP would otherwise wake poll at once
+            return
+        if not self._connected:
+            self._connected = True
+            self._write(self.firmware.boot(now, self.boot_delay_s))  # opening the port resets the board
+        if flags & select.POLLIN:
+            try:
+                chunk = os.read(self._master, 4096)
+            except OSError as error:
+                if error.errno in (errno.EIO, errno.EAGAIN):
+                    return
+                raise
+            self._rx.extend(chunk)
+            self._handle_lines(now)
+
+    def _handle_lines(self, now: float) -> None:
+        while True:
+            ends = [i for i in (self._rx.find(b"\n"), self._rx.find(b"\r")) if i >= 0]
+            if not ends:
+                return
+            end = min(ends)
+            raw = bytes(self._rx[:end])
+            del self._rx[: end + 1]
+            self._write(self.firmware.receive_line(raw.decode("ascii", errors="replace"), now))
+
+    def _write(self, outputs: list[Output]) -> None:
+        if self._master is None or not self._connected:
+            return
+        for output in outputs:
+            for data in self.faults.outgoing(output.data, output.is_reply):
+                try:
+                    os.write(self._master, data)
+                except OSError as error:
+                    if error.errno in (errno.EIO, errno.EAGAIN):
+                        return
+                    raise
+
+
+def build_arg_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sslrl twin-serial", description="Serve a simulated uArm Swift Pro on a pseudo-terminal."
+    )
+    parser.add_argument(
+        "--dialect", choices=sorted(DIALECTS), default="4.x", help="firmware family to emulate"
+    )
+    parser.add_argument("--seed", type=int, default=None, help="seed of the twin and of the fault injector")
+    parser.add_argument("--link", default=None, help="stable symlink to the (changing) device path")
+    parser.add_argument("--boot-delay", type=float, default=0.3, help="seconds of boot after a reset")
+    parser.add_argument("--drop-rate", type=float, default=0.0, help="probability an output line is lost")
+    parser.add_argument(
+        "--duplicate-rate", type=float, default=0.0, help="probability an output line repeats"
+    )
+    parser.add_argument(
+        "--garble-rate", type=float, default=0.0, help="probability an output line is corrupted"
+    )
+    parser.add_argument("--no-reply-rate", type=float, default=0.0, help="probability a reply never comes")
+    parser.add_argument("--reset-every", type=float, default=None, help="board reset period in seconds")
+    parser.add_argument("--vanish-every", type=float, default=None, help="port vanishing period in seconds")
+    parser.add_argument("--vanish-for", type=float, default=1.0, help="seconds the port stays away")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_arg_parser().parse_args(argv)
+    try:
+        faults = FaultConfig(
+            drop_rate=args.drop_rate,
+            duplicate_rate=args.duplicate_rate,
+            garble_rate=args.garble_rate,
+            no_reply_rate=args.no_reply_rate,
+            reset_every_s=args.reset_every,
+            vanish_every_s=args.vanish_every,
+            vanish_for_s=args.vanish_for,
+        )
+    except ValueError as error:
+        print(f"twin-serial: {error}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    emulator = UArmSerialEmulator(
+        dialect=args.dialect, faults=faults, seed=args.seed, boot_delay_s=args.boot_delay, link=args.link
+    )
+
+    def announce(path: str) -> None:
+        print(path, flush=True)
+
+    emulator.on_new_device = announce
+    emulator.start()
+    announce(emulator.device_path)
+    try:
+        while not stop.wait(0.2):
+            pass
+    finally:
+        emulator.stop()
+        emulator.twin.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,39 @@
+"""Agent families by ``AgentConfig.algo``: one builder per algorithm, one registry line each.
+
+Every agent offers the same verbs to the workspace:
+``make_replay(capacity)``, ``random_action(rng)``, ``act(obs, step, eval_mode)``,
+``train_step(replay, rng, step) -> metrics``, ``state_dict()`` and ``load_state_dict(state)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import torch
+
+from sslrl_core.config import AgentConfig, ConfigError
+
+
+def build_sac(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
+              frame_stack: int, seed: int) -> Any:
+    from sslrl_core.sac import SACAgent
+
+    if not isinstance(action_space, gym.spaces.Box):
+        raise ConfigError(f"SAC needs a continuous (Box) action space, the env has {action_space}; "
+                          "use a Rainbow preset for discrete actions")
+    return SACAgent(cfg, tuple(observation_space.shape), int(action_space.shape[0]), device,
+                    num_frames=frame_stack, seed=seed)
+
+
+AGENT_BUILDERS: dict[str, Callable[..., Any]] = {
+    "sac": build_sac,
+}
+
+
+def build_agent(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
+                frame_stack: int, seed: int) -> Any:
+    if cfg.algo not in AGENT_BUILDERS:
+        raise ConfigError(f"unknown algo {cfg.algo!r}; known: {', '.join(sorted(AGENT_BUILDERS))}")
+    return AGENT_BUILDERS[cfg.algo](cfg, observation_space, action_space, device, frame_stack, seed)

@@ -1,0 +1,130 @@
+"""The routine end to end on a synthetic tagged arm and two synthetic cameras, and its refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from tests.calibration.conftest import TAG_ID, TAG_OFFSET_MM, FakeArm, SceneCamera, front_camera, top_camera
+
+from calibration.errors import CalibrationError
+from calibration.interfaces import Arm, CameraSource, TwinCamera, as_camera_source
+from calibration.routine import (
+    CameraSamples,
+    PoseGrid,
+    QualityThresholds,
+    collect_tag_samples,
+    fit_camera_calibration,
+    format_quality_report,
+)
+
+SMALL_GRID = PoseGrid(heights_mm=(30.0, 90.0, 150.0), n_stretch=4, n_angle=4)
+
+
+@pytest.fixture(scope="module")
+def collection():
+    arm = FakeArm()
+    cameras = {"top": SceneCamera(top_camera(), arm), "front": SceneCamera(front_camera(), arm)}
+    return collect_tag_samples(arm, cameras, SMALL_GRID.poses(seed=0), TAG_ID, TAG_OFFSET_MM)
+
+
+def test_pose_grid_covers_heights_and_stays_in_the_annulus() -> None:
+    poses = PoseGrid().poses(seed=1)
+    assert poses.shape == (5 * 5 * 4, 3)
+    assert sorted(set(np.round(poses[:, 2] / 40))) == sorted(
+        set(np.round(np.array(PoseGrid().heights_mm) / 40))
+    )
+    stretch = np.hypot(poses[:, 0], poses[:, 1])
+    assert stretch.min() > 150 and stretch.max() < 300
+    assert not np.array_equal(poses, PoseGrid().poses(seed=2))
+    with pytest.raises(ValueError, match="at least one"):
+        PoseGrid(heights_mm=()).poses()
+
+
+def test_routine_collects_both_cameras_and_fits_within_targets(collection) -> None:
+    assert collection.visited_poses == 48 and not collection.unreachable_poses
+    for name in ("top", "front"):
+        samples = collection.cameras[name]
+        assert len(samples) >= 44, f"{name} missed {samples.missed_poses} poses"
+        calibration = fit_camera_calibration(samples, TAG_ID, TAG_OFFSET_MM, seed=0)
+        q = calibration.quality
+        assert calibration.image_size == (640, 480)
+        assert q.points_used + q.outliers_rejected + q.heldout_points + q.heldout_rejected == len(samples)
+        assert q.reprojection_px.rms < 0.3
+        assert q.heldout_mm.mean < 1.0 and q.heldout_mm.max < 2.5
+        report = format_quality_report(calibration)
+        assert f"camera {name}" in report and "held-out" in report
+
+
+def test_unreachable_poses_are_skipped_and_listed() -> None:
+    arm = FakeArm()
+    poses = np.array([[200.0, 0.0, 60.0], [400.0, 0.0, 60.0], [0.0, 0.0, 60.0]])
+    result = collect_tag_samples(arm, {"top": SceneCamera(top_camera(), arm)}, poses, TAG_ID, TAG_OFFSET_MM)
+    assert result.visited_poses == 1 and len(result.unreachable_poses) == 2
+    assert len(result.cameras["top"]) == 1
+
+    class NoReachabilityQuery:  # an arm that only raises, like a plain driver
+        def __init__(self) -> None:
+            self.inner = FakeArm()
+
+        def move_to(self, xyz_mm):
+            self.inner.move_to(xyz_mm)
+
+        def position_mm(self):
+            return self.inner.position_mm()
+
+    plain = NoReachabilityQuery()
+    assert isinstance(plain, Arm)
+    result = collect_tag_samples(
+        plain, {"top": SceneCamera(top_camera(), plain.inner)}, poses, TAG_ID, TAG_OFFSET_MM
+    )
+    assert result.visited_poses == 1 and len(result.unreachable_poses) == 2
+
+
+def test_too_few_detections_are_refused_with_advice(collection) -> None:
+    few = CameraSamples(
+        "top",
+        (640, 480),
+        collection.cameras["top"].points_mm[:10],
+        collection.cameras["top"].pixels[:10],
+        missed_poses=30,
+    )
+    with pytest.raises(CalibrationError, match=r"only 10 tag detections \(30 poses.*more poses.*lighting"):
+        fit_camera_calibration(few, TAG_ID, TAG_OFFSET_MM)
+
+
+def test_residuals_above_threshold_are_refused(collection) -> None:
+    samples = collection.cameras["front"]
+    rng = np.random.default_rng(0)
+    noisy = CameraSamples(
+        "front", samples.image_size, samples.points_mm, [p + rng.normal(0, 0.9, 2) for p in samples.pixels]
+    )
+    with pytest.raises(CalibrationError, match="reprojection RMS .* exceeds 0.5 px"):
+        fit_camera_calibration(noisy, TAG_ID, TAG_OFFSET_MM, QualityThresholds(max_reprojection_rms_px=0.5))
+    with pytest.raises(CalibrationError, match="held-out 3-D error"):
+        fit_camera_calibration(samples, TAG_ID, TAG_OFFSET_MM, QualityThresholds(max_heldout_max_mm=0.01))
+
+
+def test_many_outliers_are_refused(collection) -> None:
+    samples = collection.cameras["top"]
+    pixels = [p + (40.0 if i % 3 == 0 else 0.0) for i, p in enumerate(samples.pixels)]
+    broken = CameraSamples("top", samples.image_size, samples.points_mm, pixels)
+    with pytest.raises(CalibrationError, match="disagree with the fitted camera"):
+        fit_camera_calibration(broken, TAG_ID, TAG_OFFSET_MM)
+
+
+def test_camera_sources_and_twin_adapter() -> None:
+    frame = np.zeros((4, 4, 3), np.uint8)
+    assert as_camera_source(lambda: frame).grab() is frame
+
+    class Renderer:
+        camera_names = ("top",)
+
+        def render(self, camera, width, height):
+            return np.zeros((height, width, 3), np.uint8)
+
+    camera = TwinCamera(Renderer(), "top", 32, 24)
+    assert isinstance(camera, CameraSource) and camera.grab().shape == (24, 32, 3)
+    with pytest.raises(ValueError, match="no camera 'side'"):
+        TwinCamera(Renderer(), "side")
+    with pytest.raises(TypeError, match="grab"):
+        as_camera_source(42)

@@ -1,0 +1,233 @@
+"""The emulator against a pyserial client: the reference's example exchanges and every injected fault."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+import serial
+
+from sim_twin.serial_emulator import UArmSerialEmulator, main
+from sim_twin.serial_faults import FaultConfig
+
+
+def read_until(
+    port: serial.Serial, done: Callable[[list[bytes]], bool], timeout_s: float = 3.0
+) -> list[bytes]:
+    """Lines read until `done(lines)` or the timeout (never a fixed sleep)."""
+    lines: list[bytes] = []
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not done(lines):
+        line = port.readline()
+        if line:
+            lines.append(line)
+    return lines
+
+
+def fields(line: bytes) -> dict[str, float]:
+    """{"X": 230.0, ...} from a reply or report line."""
+    return {token[:1]: float(token[1:]) for token in line.decode().split()[2:] if token[:1].isalpha()}
+
+
+def has(text: bytes) -> Callable[[list[bytes]], bool]:
+    return lambda lines: any(text in line for line in lines)
+
+
+def ask(port: serial.Serial, command: str, expect: bytes, timeout_s: float = 3.0) -> list[bytes]:
+    port.write(command.encode() + b"\n")
+    return read_until(port, has(expect), timeout_s)
+
+
+@pytest.fixture()
+def open_port(
+    request: pytest.FixtureRequest,
+) -> Iterator[Callable[..., tuple[UArmSerialEmulator, serial.Serial]]]:
+    started: list[tuple[UArmSerialEmulator, serial.Serial]] = []
+
+    def start(dialect: str, faults: FaultConfig | None = None, **kwargs: object):
+        emulator = UArmSerialEmulator(
+            dialect=dialect, faults=faults, seed=0, boot_delay_s=0.1, **kwargs
+        ).start()
+        port = serial.Serial(emulator.device_path, 115200, timeout=0.05)
+        ready = b"@5 V1" if dialect == "3.x" else b"@1"
+        banner = read_until(port, has(ready))
+        assert any(ready in line for line in banner), banner
+        started.append((emulator, port))
+        return emulator, port, banner
+
+    yield start
+    for emulator, port in started:
+        port.close()
+        emulator.stop()
+        emulator.twin.close()
+
+
+def test_v3_example_exchange(open_port) -> None:
+    _, port, banner = open_port("3.x")
+    assert banner[0] == b"start\r\n" and b"echo:Marlin 1.1.0-RC7\r\n" in banner
+    assert ask(port, "#1 P2203", b"$1 ")[-1] == b"$1 ok V3.2.0\r\n"
+    assert ask(port, "#2 P2201", b"$2 ")[-1] == b"$2 ok VSwiftPro\r\n"
+    assert ask(port, "#3 P2234", b"$3 ")[-1] == b"$3 ok V1\r\n"
+    assert ask(port, "#4 M2400 S0", b"$4 ")[-1] == b"$4 ok\n"
+    assert ask(port, "#5 M17", b"$5 ")[-1] == b"$5 ok\n"
+    assert ask(port, "#6 G0 X220 Y0 Z120 F6000", b"$6 ")[-1] == b"$6 ok \r\n"  # ok when queued
+    assert ask(port, "#7 M2200", b"$7 ")[-1] == b"$7 ok V1\r\n"  # still moving
+    assert ask(port, "#8 P2220", b"$8 ")[-1] == b"$8 ok X220.00 Y0.00 Z120.00\r\n"  # commanded target
+    assert ask(port, "#9 G2204 X5 Y0 Z-5 F5000", b"$9 ")[-1] == b"$9 ok \r\n"
+    lines = ask(port, "#10 G0 X0 Y0 Z45 F5000", b"$10 ")
+    assert lines[-1] == b"$10 ok E22 unreachable\r\n"
+    assert read_until(port, lambda got: len(got) >= 1, 1.0) == [b"\r\n"]
+    assert ask(port, "#11 M2222 X200 Y0 Z150 P0", b"$11 ")[-1] == b"$11 ok V1\r\n"
+    assert ask(port, "#12 M2231 V1", b"$12 ")[-1] == b"$12 ok\n"
+    assert ask(port, "#13 P2231", b"$13 ")[-1] == b"$13 ok V1\r\n"
+    assert ask(port, "#14 P2233", b"$14 ")[-1] == b"$14 ok V0\r\n"
+    assert ask(port, "#15 M2120 V0.05", b"@3 ")[-1].startswith(b"@3 X")
+    assert ask(port, "#16 M2120 V0", b"$16 ")
+    lines = ask(port, "#17 M9999", b"Unknown", 1.0)
+    assert b'echo:Unknown command: "M9999"\r\n' in lines
+    assert not read_until(port, has(b"$17"), 0.5)  # no $17 reply at all: the host times out
+    assert ask(port, "P2220", b"ok X")[-1] == b"ok X225.00 Y0.00 Z115.00\r\n"
+
+
+def test_v3_tip_switch_event_and_grab(open_port) -> None:
+    emulator, port, _ = open_port("3.x")
+    cube = emulator.twin.cube_position_mm()
+    top = cube[2] + emulator.twin.cube_size_mm / 2
+    ask(port, f"#1 G0 X{cube[0]:.2f} Y{cube[1]:.2f} Z{top + 10:.2f} F12000", b"$1 ")
+    ask(port, "#2 M2231 V1", b"$2 ")
+    ask(port, f"#3 G0 X{cube[0]:.2f} Y{cube[1]:.2f} Z{top - 0.5:.2f} F3000", b"$3 ")
+    assert b"@6 N0 V1\r\n" in read_until(port, has(b"@6 N0 V1"))
+    assert ask(port, "#4 P2231", b"$4 ")[-1] == b"$4 ok V2\r\n"
+
+
+def test_v4_example_exchange(open_port) -> None:
+    _, port, banner = open_port("4.x")
+    assert banner == [
+        b"device name : SwiftPro\n",
+        b"soft ver : V4.10.0\n",
+        b"api ver : V4.0.5\n",
+        b"work mode : 0\n",
+        b"@1\n",
+    ]
+    assert ask(port, "#1 P2203", b"$1 ")[-1] == b"$1 ok V4.10.0\n"
+    port.write(b"#2 G0 X230 Y0 Z120 F100\n")
+    assert not read_until(port, has(b"$2 "), 0.15)  # no reply while moving ...
+    assert ask(port, "#3 P2220", b"$3 ")[-1].startswith(b"$3 ok X")  # ... but P commands answer at once
+    assert read_until(port, has(b"$2 "))[-1] == b"$2 ok\n"  # after the arm is idle
+    pose = ask(port, "#3 P2220", b"$3 ")[-1]  # from the encoders: the measured pose, 4 decimals
+    assert pose.startswith(b"$3 ok X229.9") or pose.startswith(b"$3 ok X230.0")
+    assert abs(fields(pose)["Z"] - 120.0) < 0.3 and pose.endswith(b"\n") and b"." in pose
+    assert ask(port, "#4 G0 X-50 Y0 Z100 F100", b"$4 ")[-1] == b"$4 E22\n"
+    assert ask(port, "#5 M2200", b"$5 ")[-1] == b"$5 E20\n"
+    assert ask(port, "#6 G2204 X5 Y5", b"$6 ")[-1] == b"$6 E21\n"
+    assert ask(port, "#7 M2122 V1", b"$7 ")[-1] == b"$7 ok\n"
+    lines = ask(port, "#71 G2204 X5 Y0 Z0 F100", b"@9 V0")
+    assert b"$71 ok\n" in lines and lines[-1] == b"@9 V0\n"
+    report = ask(port, "#8 M2120 V0.1", b"@3 ")[-1]
+    assert report.startswith(b"@3 X") and report.endswith(b" R90.0000\n")
+    assert abs(float(report.split()[1][1:]) - 235.0) < 0.3
+    ask(port, "#81 M2121", b"$81 ")
+    assert ask(port, "#9 M2019", b"$9 ")[-1] == b"$9 ok\n"
+    assert ask(port, "#10 G0 X200 Y0 Z150 F100", b"$10 ")[-1] == b"$10 E27\n"
+
+
+@pytest.mark.parametrize("dialect", ["3.x", "4.x"])
+def test_dropped_lines_are_never_received(open_port, dialect: str) -> None:
+    emulator, port, _ = open_port(dialect)
+    emulator.faults.config = FaultConfig(drop_rate=1.0)
+    assert not ask(port, "#1 P2203", b"$1 ", 0.5)
+    assert emulator.faults.counts["dropped"] >= 1
+
+
+def test_duplicated_lines_arrive_twice(open_port) -> None:
+    emulator, port, _ = open_port("4.x")
+    emulator.faults.config = FaultConfig(duplicate_rate=1.0)
+    port.write(b"#1 P2203\n")
+    lines = read_until(port, lambda got: len(got) >= 2)
+    assert lines == [b"$1 ok V4.10.0\n", b"$1 ok V4.10.0\n"]
+
+
+def test_garbled_lines_differ_from_the_true_reply(open_port) -> None:
+    emulator, port, _ = open_port("4.x")
+    emulator.faults.config = FaultConfig(garble_rate=1.0)
+    for seq in range(1, 6):
+        port.write(f"#{seq} P2203\n".encode())
+        lines = read_until(port, lambda got: len(got) >= 1, 1.0)
+        assert lines and lines[0] != f"${seq} ok V4.10.0\n".encode()
+    assert emulator.faults.counts["garbled"] == 5
+
+
+def test_missing_reply_but_the_command_still_runs(open_port) -> None:
+    emulator, port, _ = open_port("4.x")
+    emulator.faults.config = FaultConfig(no_reply_rate=1.0)
+    assert not ask(port, "#1 M2231 V1", b"$1 ", 0.5)
+    emulator.faults.config = FaultConfig()
+    assert ask(port, "#2 P2231", b"$2 ")[-1] == b"$2 ok V1\n"
+
+
+@pytest.mark.parametrize("dialect", ["3.x", "4.x"])
+def test_board_reset_prints_the_banner_and_keeps_the_pose(open_port, dialect: str) -> None:
+    emulator, port, banner = open_port(dialect)
+    ask(port, "#1 G0 X240 Y20 Z110 F6000", b"$1 ")
+    read_until(port, lambda got: not emulator.firmware.is_moving(), 3.0)
+    emulator.inject_board_reset()
+    after_reset = read_until(port, lambda got: got[-len(banner) :] == banner)
+    assert after_reset[-len(banner) :] == banner
+    pose = ask(port, "#2 P2220", b"$2 ")[-1]
+    assert b"X240.00" in pose or b"X240.0000" in pose or b"X239.9" in pose
+
+
+def test_port_vanishes_and_comes_back_behind_the_link(open_port, tmp_path: Path) -> None:
+    link = tmp_path / "ttyUARM"
+    emulator, port, _ = open_port("4.x", link=link)
+    assert link.resolve() == Path(emulator.device_path).resolve()
+    emulator.inject_port_vanish(0.3)
+    with pytest.raises(serial.SerialException):
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            port.write(b"#1 P2203\n")
+            port.readline()
+    port.close()
+    deadline = time.monotonic() + 3.0
+    while emulator.generation < 2 and time.monotonic() < deadline:
+        emulator._stop.wait(0.01)
+    assert emulator.generation == 2 and emulator.device_path  # a new pty (the kernel may reuse the number)
+    assert link.resolve() == Path(emulator.device_path).resolve()
+    again = serial.Serial(str(link), 115200, timeout=0.05)
+    try:
+        assert read_until(again, has(b"@1"))
+        assert ask(again, "#2 P2203", b"$2 ")[-1] == b"$2 ok V4.10.0\n"
+    finally:
+        again.close()
+
+
+def test_main_prints_the_device_path_and_stops_on_sigterm(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from sim_twin.serial_emulator import main; sys.exit(main(sys.argv[1:]))",
+            "--dialect",
+            "3.x",
+            "--seed",
+            "1",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        path = process.stdout.readline().strip()
+        assert path.startswith("/dev/")
+        port = serial.Serial(path, 115200, timeout=0.05)
+        assert read_until(port, has(b"@5 V1"), 5.0)
+        assert ask(port, "#1 P2203", b"$1 ")[-1] == b"$1 ok V3.2.0\r\n"
+        port.close()
+    finally:
+        process.terminate()
+        assert process.wait(timeout=10) == 0
+    assert callable(main)
