@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.calibration.conftest import front_camera, top_camera
 
 from calibration.camera_model import (
     LensDistortion,
@@ -13,6 +12,7 @@ from calibration.camera_model import (
     fit_projective_camera,
 )
 from calibration.errors import CalibrationError
+from tests.calibration.conftest import front_camera, top_camera
 
 
 def workspace_points(n: int, seed: int) -> np.ndarray:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.calibration.conftest import TAG_ID, TAG_OFFSET_MM, FakeArm, SceneCamera, front_camera, top_camera
 
 from calibration.errors import CalibrationError
 from calibration.interfaces import Arm, CameraSource, TwinCamera, as_camera_source
@@ -16,6 +15,7 @@ from calibration.routine import (
     fit_camera_calibration,
     format_quality_report,
 )
+from tests.calibration.conftest import TAG_ID, TAG_OFFSET_MM, FakeArm, SceneCamera, front_camera, top_camera
 
 SMALL_GRID = PoseGrid(heights_mm=(30.0, 90.0, 150.0), n_stretch=4, n_angle=4)
 

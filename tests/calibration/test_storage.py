@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from tests.calibration.conftest import front_camera
 
 from calibration.camera_model import LensDistortion, ProjectiveCameraModel, ResidualStats
 from calibration.errors import CalibrationFileError
@@ -19,6 +18,7 @@ from calibration.storage import (
     save_calibration,
     utc_now_iso,
 )
+from tests.calibration.conftest import front_camera
 
 
 def make_calibration(lens: LensDistortion | None = None) -> CameraCalibration:

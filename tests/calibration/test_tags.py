@@ -5,11 +5,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from tests.calibration.conftest import HEIGHT, TAG_ID, WIDTH, background, draw_tag, front_camera, top_camera
 
 from calibration.camera_model import LensDistortion, ProjectiveCameraModel
 from calibration.tag_image import tag36h11_image
 from calibration.tags import TagDetector
+from tests.calibration.conftest import HEIGHT, TAG_ID, WIDTH, background, draw_tag, front_camera, top_camera
 
 POSITIONS = [(200.0, 0.0, 100.0), (160.0, -110.0, 50.0), (290.0, 90.0, 150.0)]
 

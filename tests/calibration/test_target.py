@@ -5,10 +5,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from tests.calibration.conftest import background, draw_cube, top_camera
 
 from calibration.camera_model import ProjectiveCameraModel
 from calibration.target import HsvRange, TargetDetector, TargetDetectorConfig, TargetLocator
+from tests.calibration.conftest import background, draw_cube, top_camera
 
 TABLE_MM, CUBE_MM = 0.0, 30.0
 
