@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_agents(sub)
     _add_calibrate(sub)
     _add_twin_serial(sub)
+    from ros_nodes.cli import add_parsers as _add_ros
+
+    _add_ros(sub)
     return parser
 
 

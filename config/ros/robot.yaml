@@ -1,0 +1,26 @@
+# `sslrl up robot`: two USB cameras, the uArm on its serial port, and the rest of the stack.
+# Name stable devices (udev rules) rather than /dev/video0 and /dev/ttyACM0 where you can.
+nodes:
+  top_camera: {module: ros_nodes.camera_node}
+  front_camera: {module: ros_nodes.camera_node}
+  uarm_driver: {module: ros_nodes.driver_node}
+  target: {module: ros_nodes.target_node}
+  calibration: {module: ros_nodes.calibration_node}
+  reset: {module: ros_nodes.reset_node}
+  learner: {module: ros_nodes.learner_node, main: true}
+parameters:
+  top_camera: {camera: top, device: "0", width: 640, height: 480, fps: 30.0, small_size: 100}
+  front_camera: {camera: front, device: "1", width: 640, height: 480, fps: 30.0, small_size: 100}
+  uarm_driver:
+    port: /dev/ttyACM0
+    workspace_min: [0.10, -0.20, 0.0]
+    workspace_max: [0.32, 0.20, 0.20]
+    move_min: [0.16, -0.11, 0.03]
+    move_max: [0.28, 0.11, 0.14]
+    max_step_m: 0.015
+    speed_mm_per_s: 100.0
+    watchdog_timeout_s: 1.0
+  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025}
+  calibration: {cameras: [top, front], directory: config/calibration, prefix: robot}
+  reset: {start_mm: [200.0, 0.0, 130.0], table_height_mm: 0.0, cube_size_mm: 25.0}
+  learner: {agent: sac-aug-100, out: runs/robot, steps: 100000, mode: async}

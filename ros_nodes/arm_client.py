@@ -1,0 +1,137 @@
+"""The arm as routines see it over topics: ``move_to`` (GOAL, wait for its COMMAND_RESULT), pump, pose.
+
+It offers the same methods as the twin API that ``sim_twin.reset_routine.pick_and_drop`` and
+``calibration.routine`` call, so those routines run unchanged against the robot. The owning node must spin in
+another thread (a MultiThreadedExecutor) because every call here blocks until a callback delivers the answer.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from ros_nodes import contract
+from sim_twin.kinematics import UnreachableError
+
+_MM = 1000.0
+
+
+class RosArm:
+    def __init__(self, node: Node, timeout_s: float = 30.0) -> None:
+        self.node = node
+        self.timeout_s = timeout_s
+        group = ReentrantCallbackGroup()
+        self._cond = threading.Condition()
+        self._results: dict[str, object] = {}
+        self._pose: PointStamped | None = None
+        self._pump_status: int | None = None
+        self._target: PointStamped | None = None
+        self.goal_pub = node.create_publisher(contract.GOAL.type, contract.GOAL.name, contract.GOAL.qos_pub)
+        node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, self._on_result,
+                                 contract.COMMAND_RESULT.qos_sub, callback_group=group)
+        node.create_subscription(contract.POSE.type, contract.POSE.name, self._on_pose, contract.POSE.qos_sub,
+                                 callback_group=group)
+        node.create_subscription(contract.PUMP_STATUS.type, contract.PUMP_STATUS.name, self._on_pump_status,
+                                 contract.PUMP_STATUS.qos_sub, callback_group=group)
+        node.create_subscription(contract.TARGET.type, contract.TARGET.name, self._on_target,
+                                 contract.TARGET.qos_sub, callback_group=group)
+        self.pump_client = node.create_client(contract.PUMP.type, contract.PUMP.name, callback_group=group)
+
+    # --- callbacks ------------------------------------------------------------------------------------
+    def _on_result(self, msg) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        with self._cond:
+            self._results[values.get("command_stamp", "")] = msg
+            self._cond.notify_all()
+
+    def _on_pose(self, msg) -> None:
+        with self._cond:
+            self._pose = msg
+            self._cond.notify_all()
+
+    def _on_pump_status(self, msg) -> None:
+        with self._cond:
+            self._pump_status = int(msg.data)
+            self._cond.notify_all()
+
+    def _on_target(self, msg) -> None:
+        with self._cond:
+            self._target = msg
+            self._cond.notify_all()
+
+    def _wait(self, predicate, timeout_s: float, what: str):
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                value = predicate()
+                if value is not None:
+                    return value
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise TimeoutError(f"timed out after {timeout_s:.1f} s waiting for {what}")
+                self._cond.wait(remaining)
+
+    # --- the routine API (mm, robot frame) ------------------------------------------------------------
+    def wait_until_ready(self, timeout_s: float = 20.0) -> None:
+        if not self.pump_client.wait_for_service(timeout_sec=timeout_s):
+            raise TimeoutError(f"the arm's {contract.PUMP.name} service did not appear in {timeout_s} s: "
+                               "is the driver (or twin) node running?")
+        self._wait(lambda: self._pose, timeout_s, f"a pose on {contract.POSE.name}")
+
+    def move_to(self, xyz_mm, speed_mm_per_s: float | None = None) -> None:
+        """Absolute move; the driver's speed applies. Raises UnreachableError when the driver refuses it."""
+        msg = PointStamped()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = contract.BASE_FRAME
+        msg.point.x, msg.point.y, msg.point.z = (float(c) / _MM for c in np.asarray(xyz_mm, float))
+        key = contract.stamp_to_str(msg.header.stamp)
+        self.goal_pub.publish(msg)
+        result = self._wait(lambda: self._results.pop(key, None), self.timeout_s, f"the result of goal {key}")
+        if result.level != result.OK:
+            if result.message.startswith("refused"):
+                raise UnreachableError(result.message)
+            raise RuntimeError(f"arm move to {np.round(xyz_mm, 1).tolist()} mm failed: {result.message}")
+
+    def position_mm(self) -> np.ndarray:
+        pose = self._wait(lambda: self._pose, self.timeout_s, "a pose")
+        return np.array([pose.point.x, pose.point.y, pose.point.z]) * _MM
+
+    def set_pump(self, on: bool) -> None:
+        request = contract.PUMP.type.Request(data=bool(on))
+        future = self.pump_client.call_async(request)
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(self.timeout_s):
+            raise TimeoutError(f"{contract.PUMP.name} did not answer in {self.timeout_s} s")
+        response = future.result()
+        if not response.success:
+            raise RuntimeError(f"pump {'on' if on else 'off'} failed: {response.message}")
+        status = int(response.message.rsplit(" ", 1)[-1]) if response.message[-1:].isdigit() else None
+        if status is not None:
+            with self._cond:
+                self._pump_status = status
+
+    def pump_status(self) -> int:
+        return self._wait(lambda: self._pump_status, self.timeout_s, "the pump status")
+
+    def run_for(self, seconds: float) -> None:
+        time.sleep(seconds)  # the world runs on its own; waiting is all a client can do
+
+    def fresh_target_mm(self, timeout_s: float) -> np.ndarray | None:
+        """The first target detection stamped after now, or None if no cube is seen within the timeout."""
+        since = contract.stamp_to_ns(self.node.get_clock().now().to_msg())
+
+        def fresh():
+            t = self._target
+            return t if t is not None and contract.stamp_to_ns(t.header.stamp) > since else None
+
+        try:
+            target = self._wait(fresh, timeout_s, "a target detection")
+        except TimeoutError:
+            return None
+        return np.array([target.point.x, target.point.y, target.point.z]) * _MM

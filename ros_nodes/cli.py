@@ -1,0 +1,59 @@
+"""``sslrl up`` and ``sslrl status``: the ROS side of the command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from sslrl_core.config import parse_overrides
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    up = sub.add_parser("up", help="start a ROS 2 stack (twin or robot), each node in its own process",
+                        description="Start every node of config/ros/STACK.yaml; Ctrl-C stops them all.")
+    up.add_argument("stack", help="twin, robot, or a stack YAML file")
+    up.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="override a node parameter, e.g. --set learner.steps=2000 --set twin.real_time=false")
+    up.add_argument("--only", help="comma-separated nodes to start (e.g. twin,target for a viewer session)")
+    up.add_argument("--calibrate", action="store_true",
+                    help="run the calibration service before the learner starts")
+    up.add_argument("--log-dir", help="where node logs go (default: a new temporary folder)")
+    up.add_argument("--quiet", action="store_true", help="do not echo node output")
+    up.set_defaults(func=cmd_up)
+
+    status = sub.add_parser("status", help="show running nodes, topics and their rates (rclpy graph API)")
+    status.add_argument("--seconds", type=float, default=2.0, help="how long to measure topic rates")
+    status.set_defaults(func=cmd_status)
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    from ros_nodes.launcher import Stack, call_trigger, load_stack
+
+    overrides = parse_overrides(args.set)
+    for node, values in overrides.items():
+        if not isinstance(values, dict):
+            raise ValueError(f"--set {node}=... must name NODE.PARAM=VALUE")
+    specs = load_stack(args.stack, overrides, args.only.split(",") if args.only else None)
+    stack = Stack(specs, args.log_dir, echo=not args.quiet)
+    print(f"sslrl up: {len(specs)} nodes ({', '.join(s.name for s in specs)}); logs in {stack.log_dir}",
+          file=sys.stderr)
+
+    def calibrate() -> None:
+        if not args.calibrate:
+            return
+        ok, message = call_trigger("/calibration/run", timeout_s=900.0)
+        print(f"sslrl up: calibration {'done' if ok else 'FAILED'}: {message}", file=sys.stderr)
+        if not ok:
+            raise RuntimeError(f"calibration failed: {message}")
+
+    try:
+        return stack.run(before_main=calibrate)
+    except RuntimeError as exc:
+        print(f"sslrl up: {exc}", file=sys.stderr)
+        return 1
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    from ros_nodes.status import print_status
+
+    return print_status(args.seconds)

@@ -1,0 +1,141 @@
+"""Every topic, service, message type, frame and QoS of the stack, in one place.
+
+Units on the wire are SI (metres, seconds); millimetres live only inside the uArm driver and the twin.
+Positions are in frame ``uarm_base`` (x forward, y left, z up, origin at the arm's base axis on the
+mounting plane, as the firmware reports). Everything a learning step must line up carries a header stamp.
+Tests and nodes import these names instead of repeating strings.
+
+Step protocol (DESIGN.md): the learner publishes a bounded relative move on ``MOVE``; the driver executes it
+(or refuses it) and answers on ``COMMAND_RESULT`` with the command's stamp echoed and the reached pose, and
+publishes the reached pose on ``POSE``; the learner then takes the first small camera frames and the first
+reward stamped after that pose. At the end of an episode it calls ``RESET``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped, Vector3Stamped
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import UInt8
+from std_srvs.srv import SetBool, Trigger
+
+BASE_FRAME = "uarm_base"
+CAMERAS = ("top", "front")
+
+# QoS: drivers publish reliable; consumers of sensor streams subscribe with the sensor-data profile;
+# latched state (the calibration) is transient-local so late joiners get it.
+DRIVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE)
+SENSOR_QOS = qos_profile_sensor_data
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: type
+    qos_pub: QoSProfile
+    qos_sub: QoSProfile
+    doc: str
+
+
+@dataclass(frozen=True)
+class Service:
+    name: str
+    type: type
+    doc: str
+
+
+def image_raw(camera: str) -> Topic:
+    return Topic(f"/{camera}/image_raw", Image, DRIVER_QOS, SENSOR_QOS,
+                 "rgb8 at the camera's native size (640x480), stamped at capture")
+
+
+def image_small(camera: str) -> Topic:
+    return Topic(f"/{camera}/image_small", Image, DRIVER_QOS, SENSOR_QOS,
+                 "rgb8 resized for the learner (100x100 by default), same stamp as its raw frame")
+
+
+def calibration(camera: str) -> Topic:
+    return Topic(f"/calibration/{camera}", CameraInfo, LATCHED_QOS, LATCHED_QOS,
+                 "fitted map: p = 3x4 projection from uarm_base metres to pixels, width/height of the fit")
+
+
+# The arm (served by the uArm driver node on the robot, by the twin node in simulation).
+MOVE = Topic("/uarm/move", Vector3Stamped, COMMAND_QOS, COMMAND_QOS,
+             "relative tool move in metres (uarm_base); the driver bounds and workspace-checks it")
+GOAL = Topic("/uarm/goal", PointStamped, COMMAND_QOS, COMMAND_QOS,
+             "absolute tool target in metres (uarm_base), for reset and calibration routines")
+POSE = Topic("/uarm/pose", PointStamped, DRIVER_QOS, SENSOR_QOS,
+             "measured tool (suction-cup tip) position in metres, after every command and periodically")
+COMMAND_RESULT = Topic("/uarm/command_result", DiagnosticStatus, COMMAND_QOS, COMMAND_QOS,
+                       "one per MOVE/GOAL: level OK or ERROR, message, values command_stamp, reached_stamp, "
+                       "x, y, z (metres)")
+PUMP_STATUS = Topic("/uarm/pump_status", UInt8, DRIVER_QOS, COMMAND_QOS,
+                    "0 off, 1 on and nothing held, 2 holding an object (firmware P2231)")
+DRIVER_STATUS = Topic("/uarm/status", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
+                      "driver health: dialect, connection, faults seen, watchdog")
+PUMP = Service("/uarm/pump", SetBool, "suction pump on (true) or off (false)")
+STOP = Service("/uarm/stop", Trigger, "stop the arm now and drop queued moves; the pump keeps its state")
+
+# Perception and reward.
+TARGET = Topic("/target/position", PointStamped, DRIVER_QOS, SENSOR_QOS,
+               "cube centre in metres (uarm_base), stamped with the image it was seen in; not published "
+               "when no cube is found")
+REWARD = Topic("/target/reward", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
+               "stamped with the pose it was computed from; status[0].values: reward, distance_m, success, "
+               "target_stamp")
+
+TARGET_FORGET = Service("/target/forget", Trigger, "drop the held cube estimate (the reset moved the cube)")
+
+# Routines.
+RESET = Service("/reset", Trigger, "the paper's automatic reset: pick the cube, drop it at random, re-detect it, "
+                                   "go to the start pose")
+CALIBRATE = Service("/calibration/run", Trigger, "drive the arm through the calibration poses, fit and save "
+                                                 "the map, publish it latched")
+
+TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, TARGET, REWARD,
+          *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
+SERVICES = [PUMP, STOP, TARGET_FORGET, RESET, CALIBRATE]
+
+
+def stamp_to_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def stamp_to_str(stamp) -> str:
+    return f"{int(stamp.sec)}.{int(stamp.nanosec):09d}"
+
+
+def str_to_ns(text: str) -> int:
+    sec, nsec = text.split(".")
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def markdown_table() -> str:
+    """The README's interface table, generated from this module."""
+    rows = ["| name | kind | type | QoS (pub / sub) | meaning |", "|---|---|---|---|---|"]
+
+    def qos_name(q: QoSProfile) -> str:
+        durability = "transient-local" if q.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile"
+        reliability = "reliable" if q.reliability == ReliabilityPolicy.RELIABLE else "best-effort"
+        return f"{reliability} {durability} depth {q.depth}"
+
+    for topic in TOPICS:
+        kind = topic.type.__module__.split(".")[0]
+        rows.append(f"| `{topic.name}` | topic | `{kind}/{topic.type.__name__}` | "
+                    f"{qos_name(topic.qos_pub)} / {qos_name(topic.qos_sub)} | {topic.doc} |")
+    for service in SERVICES:
+        kind = service.type.__module__.split(".")[0]
+        rows.append(f"| `{service.name}` | service | `{kind}/{service.type.__name__}` | - | {service.doc} |")
+    return "\n".join(rows)

@@ -1,0 +1,179 @@
+"""``sslrl up twin|robot``: every node of a stack as its own process, with its YAML parameters and the Fast DDS
+profile for large images. Output is prefixed with the node's name and kept in ``<log_dir>/<node>.log``.
+Ctrl-C stops everything cleanly; a node that dies stops the stack with a non-zero exit naming it; when the
+stack's main node (the learner) finishes, the others are stopped and its exit code is returned.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "config" / "ros"
+FASTDDS_PROFILE = CONFIG / "fastdds_localhost.xml"
+STOP_GRACE_S = 10.0
+
+
+@dataclass
+class NodeSpec:
+    name: str
+    module: str
+    main: bool = False
+    parameters: dict = field(default_factory=dict)
+
+
+def load_stack(name_or_path: str, overrides: dict[str, dict] | None = None,
+               only: list[str] | None = None) -> list[NodeSpec]:
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = CONFIG / f"{name_or_path}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in CONFIG.glob("*.yaml")))
+        raise ValueError(f"unknown stack {name_or_path!r}; known stacks: {known} (or a YAML path)")
+    doc = yaml.safe_load(path.read_text()) or {}
+    params = doc.get("parameters", {}) or {}
+    specs = []
+    for node_name, entry in (doc.get("nodes") or {}).items():
+        if not isinstance(entry, dict) or "module" not in entry:
+            raise ValueError(f"{path}: node {node_name!r} needs a module")
+        merged = dict(params.get(node_name, {}) or {})
+        merged.update((overrides or {}).get(node_name, {}))
+        specs.append(NodeSpec(node_name, entry["module"], bool(entry.get("main", False)), merged))
+    unknown = set(overrides or {}) - {s.name for s in specs}
+    if unknown:
+        raise ValueError(f"--set names unknown node(s) {sorted(unknown)}; stack nodes: {[s.name for s in specs]}")
+    if only:
+        missing = set(only) - {s.name for s in specs}
+        if missing:
+            raise ValueError(f"--only names unknown node(s) {sorted(missing)}")
+        specs = [s for s in specs if s.name in only]
+    return specs
+
+
+def stack_environment(base: dict[str, str] | None = None) -> dict[str, str]:
+    env = dict(os.environ if base is None else base)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
+    env.setdefault("MUJOCO_GL", "egl")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Stack:
+    def __init__(self, specs: list[NodeSpec], log_dir: Path | None = None, echo: bool = True) -> None:
+        self.specs = specs
+        self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="sslrl-stack-"))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.echo = echo
+        self.processes: dict[str, subprocess.Popen] = {}
+        self._threads: list[threading.Thread] = []
+        self.params_file = self.log_dir / "parameters.yaml"
+        self.params_file.write_text(yaml.safe_dump(
+            {f"/{s.name}": {"ros__parameters": s.parameters} for s in specs if s.parameters}, sort_keys=False))
+
+    def command(self, spec: NodeSpec) -> list[str]:
+        return [sys.executable, "-m", spec.module, "--ros-args", "-r", f"__node:={spec.name}",
+                "--params-file", str(self.params_file)]
+
+    def start(self, spec: NodeSpec) -> subprocess.Popen:
+        log = open(self.log_dir / f"{spec.name}.log", "w")  # noqa: SIM115 - closed by the pump thread
+        proc = subprocess.Popen(self.command(spec), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                env=stack_environment(), cwd=ROOT, text=True, bufsize=1)
+        self.processes[spec.name] = proc
+        thread = threading.Thread(target=self._pump, args=(spec.name, proc, log), daemon=True)
+        thread.start()
+        self._threads.append(thread)
+        return proc
+
+    def _pump(self, name: str, proc: subprocess.Popen, log) -> None:
+        with log:
+            for line in proc.stdout:
+                log.write(line)
+                log.flush()
+                if self.echo:
+                    sys.stdout.write(f"[{name}] {line}")
+                    sys.stdout.flush()
+
+    def stop(self) -> None:
+        """SIGINT everyone (nodes shut down cleanly: pump off, arm stopped), then SIGKILL stragglers."""
+        for proc in self.processes.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for proc in self.processes.values():
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+
+    def run(self, before_main=None) -> int:
+        """Start the support nodes, then (after ``before_main``) the main node; supervise until done."""
+        mains = [s for s in self.specs if s.main]
+        for spec in self.specs:
+            if not spec.main:
+                self.start(spec)
+        try:
+            if before_main is not None:
+                before_main()
+            for spec in mains:
+                self.start(spec)
+            return self._supervise({s.name for s in mains})
+        except KeyboardInterrupt:
+            print("sslrl up: interrupted, stopping the stack", file=sys.stderr)
+            return 130
+        finally:
+            self.stop()
+
+    def _supervise(self, mains: set[str]) -> int:
+        while True:
+            for name, proc in self.processes.items():
+                code = proc.poll()
+                if code is None:
+                    continue
+                if name in mains and code == 0:
+                    print(f"sslrl up: {name} finished; stopping the stack", file=sys.stderr)
+                    return 0
+                print(f"sslrl up: node {name!r} died with exit code {code}; stopping the stack "
+                      f"(log: {self.log_dir / (name + '.log')})", file=sys.stderr)
+                return 1
+            time.sleep(0.2)
+
+
+def call_trigger(service: str, timeout_s: float) -> tuple[bool, str]:
+    """Call a std_srvs/Trigger service from this process (the launcher's --calibrate)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
+
+    os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("sslrl_up", context=context)
+    try:
+        client = node.create_client(Trigger, service)
+        if not client.wait_for_service(timeout_sec=30.0):
+            return False, f"{service} did not appear in 30 s"
+        future = client.call_async(Trigger.Request())
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        if not future.done():
+            return False, f"{service} did not answer in {timeout_s} s"
+        return future.result().success, future.result().message
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -1,0 +1,102 @@
+"""The learner: any preset of the learning library on the reacher over topics, in its own (torch) process.
+
+Parameters (``--ros-args -p name:=value`` or the launcher's YAML): agent, out, steps, seed, seed_steps,
+batch_size, eval_every, eval_episodes, checkpoint_every, image_size, max_step_m, step_period_s, mode
+(sync: one update per step, as the paper; async: updates in another process, see ``async_updates``),
+max_updates_per_step, device. A run directory that holds a checkpoint is resumed.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+from rcl_interfaces.msg import ParameterDescriptor
+
+from ros_nodes.ros_env import RosReacherEnv
+from sslrl_core.config import TrainConfig, load_agent_config
+from sslrl_core.workspace import CHECKPOINT, Workspace
+
+PARAMETERS = {
+    "agent": ("sac-aug-100", "preset name or YAML path"),
+    "out": ("runs/robot", "run directory (resumed when it holds a checkpoint)"),
+    "steps": (100_000, "environment steps"),
+    "seed": (0, "seed"),
+    "seed_steps": (1000, "random-action steps before learning"),
+    "batch_size": (512, "batch size"),
+    "hidden_dim": (1024, "MLP width (smaller for smoke runs)"),
+    "eval_every": (10_000, "env steps between evaluations (0: only at the end)"),
+    "eval_episodes": (10, "episodes per evaluation"),
+    "checkpoint_every": (1000, "env steps between checkpoints (at episode ends)"),
+    "image_size": (100, "side of the small camera frames"),
+    "crop_size": (84, "encoder input side after augmentation"),
+    "episode_steps": (200, "steps per episode"),
+    "max_step_m": (0.015, "largest relative move per axis"),
+    "step_timeout_s": (5.0, "how long one step may wait for its messages"),
+    "mode": ("sync", "sync: one update per step; async: updates in another process"),
+    "max_updates_per_step": (1.0, "async: bound on updates per env step"),
+    "device": ("auto", "auto, cpu or cuda"),
+    "threads": (1, "torch CPU threads"),
+}
+
+
+def read_parameters(node) -> dict:
+    values = {}
+    for name, (default, description) in PARAMETERS.items():
+        values[name] = node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+    if values["mode"] not in ("sync", "async"):
+        raise ValueError(f"learner: mode must be sync or async, got {values['mode']!r}")
+    for name in ("steps", "batch_size", "episode_steps", "image_size", "crop_size"):
+        if values[name] < 1:
+            raise ValueError(f"learner: {name} must be >= 1, got {values[name]}")
+    if values["crop_size"] > values["image_size"]:
+        raise ValueError(f"learner: crop_size {values['crop_size']} exceeds image_size {values['image_size']}")
+    return values
+
+
+def run(args: list[str] | None = None) -> dict:
+    env = RosReacherEnv(node_name="learner", args=args)
+    try:
+        p = read_parameters(env.node)
+        env.image_size = p["image_size"]
+        env.max_step_m = p["max_step_m"]
+        env.episode_steps = p["episode_steps"]
+        env.step_timeout_s = p["step_timeout_s"]
+        env.observation_space = type(env.observation_space)(0, 255, (6, p["image_size"], p["image_size"]),
+                                                            env.observation_space.dtype)
+        crop = {"out_size": p["crop_size"], "magnitude": p["image_size"]}
+        agent_cfg = load_agent_config(p["agent"], {"batch_size": p["batch_size"], "hidden_dim": p["hidden_dim"],
+                                                   "rl_aug": dict(crop), "ssl_aug": dict(crop)})
+        train_cfg = TrainConfig(env="ros:reacher", seed=p["seed"], steps=p["steps"], seed_steps=p["seed_steps"],
+                                image_size=p["image_size"], frame_stack=1, action_repeat=1,
+                                eval_every=p["eval_every"], eval_episodes=p["eval_episodes"],
+                                checkpoint_every=p["checkpoint_every"], device=p["device"], num_threads=p["threads"])
+        out = Path(p["out"])
+        resume = (out / CHECKPOINT).exists()
+        if resume:
+            env.node.get_logger().info(f"resuming the run in {out}")
+        workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress=False)
+        result = workspace.train()
+        result["env_stats"] = dict(env.stats)
+        return result
+    finally:
+        env.close()
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(args: list[str] | None = None) -> None:
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        result = run(args if args is not None else sys.argv)
+    except KeyboardInterrupt:
+        return
+    print(json.dumps(result), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,87 @@
+"""The paper's automatic reset as a service: find the cube, pick it, drop it from height at a random spot in
+the safe box, let it settle, re-detect it (bounded retries), go to the start pose. The routine is
+``sim_twin.reset_routine.pick_and_drop``, the same code the twin env runs, driven over topics here."""
+
+from __future__ import annotations
+
+import sys
+import threading
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from ros_nodes import contract
+from ros_nodes.arm_client import RosArm
+from ros_nodes.node_main import run_node
+from sim_twin.reset_routine import DropResetConfig, pick_and_drop
+
+
+class ResetNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("reset", **kwargs)
+
+        def declare(name, default, description):
+            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+
+        self.start_mm = np.array(declare("start_mm", [200.0, 0.0, 130.0], "start pose of every episode, mm"))
+        self.detect_pose_mm = np.array(declare("detect_pose_mm", [110.0, -190.0, 150.0], "where the arm waits, "
+                                               "out of the top camera's view of the cube, while it is detected"))
+        self.table_height_mm = declare("table_height_mm", 0.0, "table top z, mm")
+        self.cube_size_mm = declare("cube_size_mm", 25.0, "cube side, mm")
+        self.detect_timeout_s = declare("detect_timeout_s", 3.0, "how long one detection may take")
+        self.max_attempts = declare("max_attempts", 4, "pick-and-drop attempts before the reset fails")
+        seed = declare("seed", 0, "seed of the release points")
+        if self.max_attempts < 1 or self.detect_timeout_s <= 0 or self.start_mm.shape != (3,):
+            raise ValueError("reset: max_attempts >= 1, detect_timeout_s > 0 and start_mm [x, y, z] required")
+        self.rng = np.random.default_rng(seed)
+        self.config = DropResetConfig(max_attempts=int(self.max_attempts))
+        self.arm = RosArm(self)
+        group = ReentrantCallbackGroup()
+        self.forget_client = self.create_client(contract.TARGET_FORGET.type, contract.TARGET_FORGET.name,
+                                                callback_group=group)
+        self.create_service(contract.RESET.type, contract.RESET.name, self._on_reset, callback_group=group)
+        self.resets = 0
+
+    def _forget_target(self) -> None:
+        if not self.forget_client.wait_for_service(timeout_sec=5.0):
+            raise TimeoutError(f"{contract.TARGET_FORGET.name} is not available: is the target node running?")
+        future = self.forget_client.call_async(contract.TARGET_FORGET.type.Request())
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())  # the executor's other threads complete it
+        if not done.wait(5.0):
+            raise TimeoutError(f"{contract.TARGET_FORGET.name} did not answer in 5 s")
+
+    def locate_cube(self) -> np.ndarray | None:
+        """Move out of the way, forget the old estimate, wait for a fresh detection."""
+        self.arm.move_to(self.detect_pose_mm)
+        self._forget_target()
+        return self.arm.fresh_target_mm(self.detect_timeout_s)
+
+    def _on_reset(self, request, response):
+        try:
+            self.arm.wait_until_ready(timeout_s=10.0)
+            result = pick_and_drop(self.arm, self.locate_cube, self.rng, self.start_mm, self.table_height_mm,
+                                   self.cube_size_mm, self.config)
+        except (TimeoutError, RuntimeError, ValueError) as exc:
+            response.success, response.message = False, f"reset failed: {exc}"
+            self.get_logger().error(response.message)
+            return response
+        self.resets += 1
+        if result.success:
+            cube = np.round(result.cube_mm, 1).tolist()
+            response.success, response.message = True, f"cube at {cube} mm after {result.attempts} attempt(s)"
+        else:
+            response.success = False
+            response.message = f"reset failed after {result.attempts} attempt(s): {result.reason}"
+            self.get_logger().error(response.message)
+        return response
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(ResetNode, args, threads=3))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,189 @@
+"""The reacher as a Gymnasium env over ROS topics (the step protocol of DESIGN.md).
+
+step(a): publish the bounded relative move a * max_step on MOVE, stamped t; wait for the COMMAND_RESULT of
+t (the driver's reached pose and its stamp); then take the first small frame of each camera and the first
+reward stamped after that pose. reset(): call the reset service, then wait for fresh frames. The node spins
+in a background thread; the caller's thread only waits on conditions with timeouts.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ros_nodes import contract
+from ros_nodes.images import from_msg
+
+_MM = 1000.0
+
+
+class RosTimeout(RuntimeError):
+    """A message the step protocol needs did not arrive in time; the message names it."""
+
+
+class RosReacherEnv(gym.Env):
+    metadata = {"render_modes": []}
+
+    def __init__(self, *, image_size: int = 100, max_step_m: float = 0.015, episode_steps: int = 200,
+                 step_timeout_s: float = 5.0, reset_timeout_s: float = 120.0, node_name: str = "learner_env",
+                 args: list[str] | None = None) -> None:
+        self.image_size = image_size
+        self.max_step_m = max_step_m
+        self.episode_steps = episode_steps
+        self.step_timeout_s = step_timeout_s
+        self.reset_timeout_s = reset_timeout_s
+        self.frame_stack = 1
+        self.action_repeat = 1
+        self.observation_space = gym.spaces.Box(0, 255, (3 * len(contract.CAMERAS), image_size, image_size), np.uint8)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self._cond = threading.Condition()
+        self._frames: dict[str, Any] = {}
+        self._results: dict[str, Any] = {}
+        self._reward = None
+        self._t = 0
+        self.context = Context()
+        # No rclpy signal handlers: Ctrl-C reaches the training loop, which checkpoints and closes the env.
+        rclpy.init(args=args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(node_name, context=self.context)
+        self.move_pub = self.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
+        for camera in contract.CAMERAS:
+            topic = contract.image_small(camera)
+            self.node.create_subscription(topic.type, topic.name, lambda m, c=camera: self._store(self._frames, c, m),
+                                          topic.qos_sub)
+        self.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, self._on_result,
+                                      contract.COMMAND_RESULT.qos_sub)
+        self.node.create_subscription(contract.REWARD.type, contract.REWARD.name, self._on_reward,
+                                      contract.REWARD.qos_sub)
+        self.reset_client = self.node.create_client(contract.RESET.type, contract.RESET.name)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
+        self._spinner.start()
+        self.stats = {"steps": 0, "refused_moves": 0, "step_wait_s": 0.0}
+
+    # --- callbacks --------------------------------------------------------------------------------------
+    def _store(self, table: dict, key: str, msg) -> None:
+        with self._cond:
+            table[key] = msg
+            self._cond.notify_all()
+
+    def _on_result(self, msg) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        self._store(self._results, values.get("command_stamp", ""), msg)
+
+    def _on_reward(self, msg) -> None:
+        with self._cond:
+            self._reward = msg
+            self._cond.notify_all()
+
+    def _wait(self, predicate, timeout_s: float, what: str):
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                value = predicate()
+                if value is not None:
+                    return value
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise RosTimeout(f"timed out after {timeout_s:.1f} s waiting for {what}")
+                self._cond.wait(remaining)
+
+    # --- observation assembly -------------------------------------------------------------------------
+    def _frames_after(self, since_ns: int, timeout_s: float) -> np.ndarray:
+        def ready():
+            msgs = [self._frames.get(c) for c in contract.CAMERAS]
+            if all(m is not None and contract.stamp_to_ns(m.header.stamp) > since_ns for m in msgs):
+                return msgs
+            return None
+
+        msgs = self._wait(ready, timeout_s, f"frames of {', '.join(contract.CAMERAS)} stamped after the pose")
+        views = []
+        for msg in msgs:
+            image = from_msg(msg)
+            if image.shape[:2] != (self.image_size, self.image_size):
+                raise ValueError(f"small frames are {image.shape[1]}x{image.shape[0]}, the learner expects "
+                                 f"{self.image_size}x{self.image_size}: set the camera's small_size")
+            views.append(image.transpose(2, 0, 1))
+        return np.ascontiguousarray(np.concatenate(views, axis=0))
+
+    def _reward_after(self, since_ns: int) -> dict[str, str]:
+        def ready():
+            r = self._reward
+            return r if r is not None and contract.stamp_to_ns(r.header.stamp) >= since_ns else None
+
+        msg = self._wait(ready, self.step_timeout_s, f"a reward on {contract.REWARD.name} computed after the pose")
+        return {kv.key: kv.value for kv in msg.status[0].values}
+
+    # --- Gymnasium API ------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if not self.reset_client.wait_for_service(timeout_sec=20.0):
+            raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?")
+        future = self.reset_client.call_async(contract.RESET.type.Request())
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(self.reset_timeout_s):
+            raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s")
+        response = future.result()
+        if not response.success:
+            raise RuntimeError(f"the reset failed: {response.message}")
+        self._t = 0
+        now = contract.stamp_to_ns(self.node.get_clock().now().to_msg())
+        return self._frames_after(now, self.step_timeout_s), {"reset": response.message}
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (3,) or not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be 3 finite numbers in [-1, 1], got {action}")
+        if np.any(np.abs(action) > 1.0 + 1e-6):
+            raise ValueError(f"action outside [-1, 1]: {action}")
+        t0 = time.monotonic()
+        msg = Vector3Stamped()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = contract.BASE_FRAME
+        msg.vector.x, msg.vector.y, msg.vector.z = (float(a) * self.max_step_m for a in action)
+        key = contract.stamp_to_str(msg.header.stamp)
+        self.move_pub.publish(msg)
+        result = self._wait(lambda: self._results.pop(key, None), self.step_timeout_s,
+                            f"the driver's result for move {key}")
+        values = {kv.key: kv.value for kv in result.values}
+        if result.level != result.OK:
+            self.stats["refused_moves"] += 1
+            since = contract.stamp_to_ns(msg.header.stamp)
+        else:
+            since = contract.str_to_ns(values["reached_stamp"])
+        obs = self._frames_after(since, self.step_timeout_s)
+        reward_values = self._reward_after(since)
+        self._t += 1
+        self.stats["steps"] += 1
+        self.stats["step_wait_s"] += time.monotonic() - t0
+        info = {"distance_mm": float(reward_values["distance_m"]) * _MM,
+                "success": reward_values["success"] == "True",
+                "target_found": reward_values["target_found"] == "True",
+                "move": result.message}
+        if "x" in values:
+            info["tool_position_m"] = [float(values[a]) for a in "xyz"]
+        return obs, float(reward_values["reward"]), False, self._t >= self.episode_steps, info
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}  # the randomness of a robot episode lives in the reset node and the world
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        return None
+
+    def close(self) -> None:
+        if self.context.ok():
+            self.executor.shutdown()
+            self._spinner.join(timeout=5.0)
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.context)

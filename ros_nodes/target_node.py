@@ -1,0 +1,112 @@
+"""Colour-threshold cube detection on the top camera, its 3-D position through the calibration, and the
+paper's reward from every new pose. Stamped output: targets with their image's stamp, rewards with their
+pose's stamp, so a learner can take the first reward computed after the pose it caused."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from calibration.reward import ReachReward
+from calibration.target import TargetLocator
+from calibration.tracking import TargetTracker
+from ros_nodes import contract
+from ros_nodes.calibration_msgs import model_from_camera_info
+from ros_nodes.images import from_msg
+from ros_nodes.node_main import run_node
+
+_MM = 1000.0
+
+
+class TargetNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("target", **kwargs)
+
+        def declare(name, default, description):
+            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+
+        self.camera = declare("camera", "top", "camera whose raw images are searched")
+        self.threshold_m = declare("threshold_m", 0.03, "success distance between tool tip and cube centre")
+        self.table_height_m = declare("table_height_m", 0.0, "table top z in uarm_base")
+        self.cube_size_m = declare("cube_size_m", 0.025, "cube side")
+        self.occlusion_radius_m = declare("occlusion_radius_m", 0.06, "hold the estimate while the tool is this "
+                                          "close (xy) to it")
+        if self.camera not in contract.CAMERAS:
+            raise ValueError(f"target: camera must be one of {contract.CAMERAS}, got {self.camera!r}")
+        if not 0 < self.threshold_m < 0.5 or self.cube_size_m <= 0:
+            raise ValueError("target: threshold_m must be in (0, 0.5) m and cube_size_m > 0")
+        self.reward = ReachReward(self.threshold_m * _MM)
+        self.tracker: TargetTracker | None = None
+        self.calibration_size: tuple[int, int] | None = None
+        self.tool_mm: np.ndarray | None = None
+        self.target_pub = self.create_publisher(contract.TARGET.type, contract.TARGET.name, contract.TARGET.qos_pub)
+        self.reward_pub = self.create_publisher(contract.REWARD.type, contract.REWARD.name, contract.REWARD.qos_pub)
+        cal = contract.calibration(self.camera)
+        raw = contract.image_raw(self.camera)
+        self.create_subscription(cal.type, cal.name, self._on_calibration, cal.qos_sub)
+        self.create_subscription(raw.type, raw.name, self._on_image, raw.qos_sub)
+        self.create_subscription(contract.POSE.type, contract.POSE.name, self._on_pose, contract.POSE.qos_sub)
+        self.create_service(contract.TARGET_FORGET.type, contract.TARGET_FORGET.name, self._on_forget)
+
+    def _on_calibration(self, msg) -> None:
+        locator = TargetLocator.for_cube(model_from_camera_info(msg), self.table_height_m * _MM, self.cube_size_m * _MM)
+        self.tracker = TargetTracker(locator, self.reward, self.occlusion_radius_m * _MM)
+        self.calibration_size = (int(msg.width), int(msg.height))
+        self.get_logger().info(f"calibration for {self.camera} received ({msg.width}x{msg.height})")
+
+    def _on_forget(self, request, response):
+        if self.tracker is not None:
+            self.tracker.forget()
+        response.success, response.message = True, "target estimate cleared"
+        return response
+
+    def _on_image(self, msg) -> None:
+        if self.tracker is None:
+            return
+        if (msg.width, msg.height) != self.calibration_size:
+            self.get_logger().error(f"{self.camera} frames are {msg.width}x{msg.height} but the calibration is "
+                                    f"{self.calibration_size[0]}x{self.calibration_size[1]}: recalibrate",
+                                    throttle_duration_sec=5.0)
+            return
+        try:
+            image = from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().error(f"bad image on {self.camera}: {exc}", throttle_duration_sec=5.0)
+            return
+        if self.tracker.observe(image, self.tool_mm) or self.tracker.state.position_mm is not None:
+            target = PointStamped()
+            target.header.stamp = msg.header.stamp
+            target.header.frame_id = contract.BASE_FRAME
+            target.point.x, target.point.y, target.point.z = (float(c) / _MM for c in self.tracker.state.position_mm)
+            self.target_pub.publish(target)
+
+    def _on_pose(self, msg) -> None:
+        self.tool_mm = np.array([msg.point.x, msg.point.y, msg.point.z]) * _MM
+        if self.tracker is None:
+            return
+        result = self.tracker.reward_for(self.tool_mm)
+        out = DiagnosticArray()
+        out.header.stamp = msg.header.stamp  # the pose this reward was computed from
+        out.header.frame_id = contract.BASE_FRAME
+        if result is None:
+            values = {"reward": self.reward.failure_reward, "distance_m": float("nan"), "success": False,
+                      "target_found": False}
+        else:
+            values = {"reward": result.reward, "distance_m": result.distance_mm / _MM, "success": result.success,
+                      "target_found": True}
+        out.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name="reward", message="",
+                                       values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
+        self.reward_pub.publish(out)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(TargetNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""The MuJoCo twin standing where the hardware stands: both cameras' topics and the uArm driver's topics and
+services, with the same names, types and QoS (nav2's loopback-simulator idea, with the stepping in plain
+classes). One thread owns MuJoCo: it steps physics (in real time by default), renders and publishes frames.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+
+from ros_nodes import contract
+from ros_nodes.arm_backend import ArmError, ArmRefused
+from ros_nodes.arm_node import ArmNode
+from ros_nodes.images import to_msg
+from ros_nodes.node_main import run_node
+from sim_twin import TwinConfig, UArmTwin, UnreachableError
+
+_PHYSICS_CHUNK_S = 0.01
+
+
+class TwinWorld:
+    """The twin plus the thread that advances it; everything else talks to the twin through ``lock``."""
+
+    def __init__(self, twin: UArmTwin, real_time: bool = True) -> None:
+        self.twin = twin
+        self.real_time = real_time
+        self.lock = threading.Lock()
+        self.moving = threading.Event()
+        self.render_requests: list[str] = []
+        self._stop = threading.Event()
+
+    def run(self, on_tick) -> None:
+        """Physics loop. Idle: real-time pace. Moving in fast mode: as fast as the CPU allows."""
+        next_wall = time.monotonic()
+        while not self._stop.is_set():
+            with self.lock:
+                self.twin.run_for(_PHYSICS_CHUNK_S)
+                if self.moving.is_set() and not self.twin.is_moving():
+                    self.moving.clear()
+            on_tick()
+            next_wall += _PHYSICS_CHUNK_S
+            if self.real_time or not self.moving.is_set():
+                delay = next_wall - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    next_wall = time.monotonic()  # fell behind: do not burst to catch up
+            else:
+                next_wall = time.monotonic()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+class TwinArmBackend:
+    """``ArmBackend`` over the twin world: moves are started here and completed by the physics thread."""
+
+    def __init__(self, world: TwinWorld, move_timeout_s: float = 15.0) -> None:
+        self.world = world
+        self.move_timeout_s = move_timeout_s
+        self._interrupted = threading.Event()
+
+    def connect(self) -> None:
+        pass
+
+    def close(self) -> None:
+        with self.world.lock:
+            self.world.twin.set_pump(False)
+            self.world.twin.stop()
+
+    def is_reachable(self, xyz_mm: np.ndarray) -> bool:
+        with self.world.lock:
+            return self.world.twin.is_reachable(xyz_mm)
+
+    def move_to(self, xyz_mm: np.ndarray, speed_mm_per_s: float) -> np.ndarray:
+        self._interrupted.clear()
+        with self.world.lock:
+            try:
+                self.world.twin.begin_move(xyz_mm, speed_mm_per_s)
+            except UnreachableError as exc:
+                raise ArmRefused(str(exc)) from exc
+            self.world.moving.set()
+        deadline = time.monotonic() + self.move_timeout_s
+        while self.world.moving.is_set():
+            if self._interrupted.is_set():
+                break
+            if time.monotonic() > deadline:
+                raise ArmError(f"move to {np.round(xyz_mm, 1).tolist()} mm did not finish in {self.move_timeout_s} s")
+            time.sleep(0.001)
+        return self.position_mm()
+
+    def position_mm(self) -> np.ndarray:
+        with self.world.lock:
+            return self.world.twin.position_mm()
+
+    def set_pump(self, on: bool) -> None:
+        with self.world.lock:
+            self.world.twin.set_pump(on)
+
+    def pump_status(self) -> int:
+        with self.world.lock:
+            return int(self.world.twin.pump_status())
+
+    def stop(self) -> None:
+        with self.world.lock:
+            self.world.twin.stop()
+        self.world.moving.clear()
+        self._interrupted.set()
+
+    def health(self) -> dict[str, str]:
+        return {"connected": "true", "backend": "twin", "real_time": str(self.world.real_time).lower()}
+
+
+class TwinNode(ArmNode):
+    """Arm topics from ``ArmNode`` plus ``/<camera>/image_raw`` and ``/<camera>/image_small``."""
+
+    def __init__(self, **kwargs) -> None:
+        twin = UArmTwin(TwinConfig(fast_render=True), seed=0)
+        self.world = TwinWorld(twin, real_time=True)
+        super().__init__(TwinArmBackend(self.world), node_name="twin", **kwargs)
+
+        def declare(name, default, description):
+            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+
+        self.world.real_time = declare("real_time", True, "step physics in real time (false: as fast as possible)")
+        self.raw_rate_hz = declare("raw_rate_hz", 5.0, "640x480 frames per second per camera (0: off)")
+        self.small_rate_hz = declare("small_rate_hz", 10.0, "small frames per second per camera")
+        self.small_size = declare("small_size", 100, "side of the learner's square frames")
+        self.raw_width = declare("raw_width", 640, "native width")
+        self.raw_height = declare("raw_height", 480, "native height")
+        cube_xy = declare("cube_xy_mm", [230.0, 0.0], "where the cube rests at start, mm")
+        start = declare("start_mm", [200.0, 0.0, 130.0], "start pose of the tool, mm")
+        if self.small_rate_hz <= 0 or self.raw_rate_hz < 0 or self.small_size < 16:
+            raise ValueError("twin: small_rate_hz must be > 0, raw_rate_hz >= 0 and small_size >= 16")
+        with self.world.lock:
+            twin.reset(home_mm=tuple(start), cube_xy_mm=tuple(cube_xy))
+        self.raw_pubs = {c: self.create_publisher(contract.image_raw(c).type, contract.image_raw(c).name,
+                                                  contract.image_raw(c).qos_pub) for c in contract.CAMERAS}
+        self.small_pubs = {c: self.create_publisher(contract.image_small(c).type, contract.image_small(c).name,
+                                                    contract.image_small(c).qos_pub) for c in contract.CAMERAS}
+        self._next_raw = 0.0
+        self._next_small = 0.0
+        self._small_now = threading.Event()
+        self._physics = threading.Thread(target=self.world.run, args=(self._on_tick,), name="twin-physics",
+                                         daemon=True)
+        self._physics.start()
+
+    def _execute(self, cmd) -> None:
+        super()._execute(cmd)
+        if cmd.kind in ("move", "goal"):
+            self._small_now.set()  # the learner waits for frames after the pose: render them at once
+
+    def _on_tick(self) -> None:
+        """Physics thread: render and publish what is due (MuJoCo's GL context lives in this thread)."""
+        now = time.monotonic()
+        if self._small_now.is_set() or now >= self._next_small:
+            self._small_now.clear()
+            self._next_small = now + 1.0 / self.small_rate_hz
+            self._publish_frames(self.small_pubs, self.small_size, self.small_size)
+        if self.raw_rate_hz > 0 and now >= self._next_raw:
+            self._next_raw = now + 1.0 / self.raw_rate_hz
+            self._publish_frames(self.raw_pubs, self.raw_width, self.raw_height)
+
+    def _publish_frames(self, pubs, width: int, height: int) -> None:
+        with self.world.lock:
+            stamp = self.get_clock().now().to_msg()
+            frames = {c: self.world.twin.render(c, width, height) for c in pubs}
+        for camera, frame in frames.items():
+            pubs[camera].publish(to_msg(frame, stamp, f"{camera}_camera"))
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self.world.stop()
+        self._physics.join(timeout=5.0)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(TwinNode, args))
+
+
+if __name__ == "__main__":
+    main()
