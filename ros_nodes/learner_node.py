@@ -95,6 +95,9 @@ def main(args: list[str] | None = None) -> None:
         result = run(args if args is not None else sys.argv)
     except KeyboardInterrupt:
         return
+    except (ValueError, FileExistsError, FileNotFoundError) as exc:  # bad parameters or run directory
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        sys.exit(2)
     print(json.dumps(result), flush=True)
 
 

@@ -1,0 +1,68 @@
+"""One camera: OpenCV capture (device index, device path or a video file for replays), newest frame only,
+``/<camera>/image_raw`` at native size and ``/<camera>/image_small`` for the learner, with the same stamp.
+Run once per camera under its own name: ``--ros-args -r __node:=top_camera -p camera:=top -p device:=0``."""
+
+from __future__ import annotations
+
+import sys
+
+import cv2
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.time import Time
+
+from ros_nodes import contract
+from ros_nodes.frame_grabber import FrameGrabber
+from ros_nodes.images import to_msg
+from ros_nodes.node_main import run_node
+
+
+class CameraNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("camera", **kwargs)
+
+        def declare(name, default, description):
+            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+
+        self.camera = declare("camera", "top", "camera name: the topic namespace")
+        self.device = str(declare("device", "0", "device index, /dev/video* path, or a video file"))
+        self.width = declare("width", 640, "frame width")
+        self.height = declare("height", 480, "frame height")
+        self.fps = declare("fps", 30.0, "publication rate")
+        self.small_size = declare("small_size", 100, "side of the learner's frames")
+        self.loop_file = declare("loop_file", True, "replay a video file from the start at its end")
+        if self.camera not in contract.CAMERAS:
+            raise ValueError(f"camera: camera must be one of {contract.CAMERAS}, got {self.camera!r}")
+        if self.width < 16 or self.height < 16 or not 0 < self.fps <= 120 or self.small_size < 8:
+            raise ValueError("camera: width/height >= 16, 0 < fps <= 120 and small_size >= 8 required")
+        raw, small = contract.image_raw(self.camera), contract.image_small(self.camera)
+        self.raw_pub = self.create_publisher(raw.type, raw.name, raw.qos_pub)
+        self.small_pub = self.create_publisher(small.type, small.name, small.qos_pub)
+        self.grabber = FrameGrabber(self.device, self.width, self.height, self.fps, self.loop_file,
+                                    log=lambda m: self.get_logger().warning(m)).start()
+        self._last_index = 0
+        self.published = 0
+        self.create_timer(1.0 / self.fps, self._publish)
+
+    def _publish(self) -> None:
+        frame = self.grabber.latest()
+        if frame is None or frame.index == self._last_index:
+            return
+        self._last_index = frame.index
+        stamp = Time(nanoseconds=int(frame.wall_time * 1e9)).to_msg()  # capture time, not publication time
+        frame_id = f"{self.camera}_camera"
+        self.raw_pub.publish(to_msg(frame.image, stamp, frame_id))
+        small = cv2.resize(frame.image, (self.small_size, self.small_size), interpolation=cv2.INTER_AREA)
+        self.small_pub.publish(to_msg(small, stamp, frame_id))
+        self.published += 1
+
+    def shutdown(self) -> None:
+        self.grabber.stop()
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(CameraNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,123 @@
+"""The ROS 2 stack on the twin, every node its own process (real rclpy, Fast DDS on localhost)."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Vector3Stamped
+
+from ros_nodes import contract
+from sslrl_core.checkpoint import load_checkpoint
+from sslrl_core.logger import read_jsonl
+from tests.ros.helpers import FAST_STACK, Probe, sslrl, start, stop, wait_for
+
+
+def _last_json(text: str) -> dict:
+    for line in reversed(text.strip().splitlines()):
+        line = line.split("] ", 1)[-1]
+        if line.startswith("{"):
+            return json.loads(line)
+    raise AssertionError(f"no JSON summary in output:\n{text[-3000:]}")
+
+
+def test_twin_stack_calibrates_and_trains_two_episodes_with_resets(tmp_path):
+    run = tmp_path / "run"
+    proc = sslrl("up", "twin", "--calibrate", "--log-dir", str(tmp_path / "logs"),
+                 "--set", f"calibration.directory={tmp_path}", "--set", f"learner.out={run}",
+                 "--set", "learner.steps=40", *FAST_STACK, timeout=400)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "calibration done" in proc.stderr
+    assert (tmp_path / "twin_top.yaml").exists()
+    summary = _last_json(proc.stdout)
+    assert summary["env_steps"] == 40 and summary["episodes"] == 2
+    assert summary["env_stats"]["steps"] == 40 + 20  # two training episodes and one evaluation episode
+    episodes = read_jsonl(run / "train.jsonl")
+    assert [e["episode_length"] for e in episodes] == [20, 20]
+    assert all(np.isfinite(e["episode_return"]) for e in episodes)
+    assert read_jsonl(run / "eval.jsonl")[-1]["step"] == 40
+    reset_log = (tmp_path / "logs" / "reset.log").read_text()
+    assert "Traceback" not in reset_log
+    for log in (tmp_path / "logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(), log.name
+
+
+@pytest.fixture
+def support_stack(tmp_path):
+    """Twin, target, calibration (saved twin map) and reset nodes, without a learner."""
+    proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--quiet",
+                 "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_mm_per_s=150.0")
+    yield proc
+    stop(proc)
+
+
+def test_learner_resumes_after_a_kill(tmp_path, support_stack):
+    run = tmp_path / "run"
+    args = ["-m", "ros_nodes.learner_node", "--ros-args", "-p", f"out:={run}", "-p", "steps:=80",
+            "-p", "seed_steps:=30", "-p", "batch_size:=8", "-p", "hidden_dim:=32", "-p", "episode_steps:=20",
+            "-p", "eval_every:=0", "-p", "eval_episodes:=1", "-p", "checkpoint_every:=20",
+            "-p", "image_size:=48", "-p", "crop_size:=40"]
+    learner = start(*args)
+    wait_for(lambda: (run / "checkpoint.pt").exists(), 240, "the learner's first checkpoint")
+    learner.kill()
+    learner.wait()
+    saved = load_checkpoint(run / "checkpoint.pt")["counters"]["env_steps"]
+    assert 0 < saved < 80
+    resumed = start(*args)
+    out = resumed.communicate(timeout=300)[0]
+    assert resumed.returncode == 0, out[-3000:]
+    assert "resuming the run" in out
+    summary = _last_json(out)
+    assert summary["env_steps"] == 80
+    assert summary["env_stats"]["steps"] == 80 - saved + 20  # only the lost part is redone, plus the evaluation
+
+
+def test_watchdog_stops_a_move_when_commands_stop(tmp_path):
+    twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_mm_per_s:=5.0",
+                 "-p", "watchdog_timeout_s:=0.4", "-p", "small_rate_hz:=2.0", "-p", "raw_rate_hz:=0.0")
+    probe = Probe()
+    try:
+        poses, results = [], []
+        probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
+        probe.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, results.append,
+                                       contract.COMMAND_RESULT.qos_sub)
+        pub = probe.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
+        wait_for(lambda: pub.get_subscription_count() > 0 and poses, 30, "the twin node")
+        start_x = poses[-1].point.x
+        msg = Vector3Stamped()
+        msg.header.stamp = probe.node.get_clock().now().to_msg()
+        msg.vector.x = 0.015  # 15 mm at 5 mm/s would take 3 s: the watchdog must cut it after 0.4 s
+        t0 = time.monotonic()
+        pub.publish(msg)
+        result = wait_for(lambda: results[-1] if results else None, 10, "the move's result")
+        elapsed = time.monotonic() - t0
+        travelled = float(result.values[-3].value) - start_x
+        assert elapsed < 2.0, f"the move ran {elapsed:.2f} s: the watchdog did not stop it"
+        assert 0.0 < travelled < 0.012, travelled
+        time.sleep(0.5)  # a stopped arm stays put: compare two poses half a second apart
+        first = poses[-1].point.x
+        wait_for(lambda: len(poses) > 3, 5, "more poses")
+        assert abs(poses[-1].point.x - first) < 1e-4
+    finally:
+        probe.close()
+        stop(twin)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["-m", "ros_nodes.twin_node", "--ros-args", "-p", "max_step_m:=0.5"], "max_step_m"),
+    (["-m", "ros_nodes.target_node", "--ros-args", "-p", "camera:=side"], "camera must be one of"),
+    (["-m", "ros_nodes.learner_node", "--ros-args", "-p", "mode:=turbo"], "mode must be sync or async"),
+])
+def test_invalid_parameters_are_refused_at_start(args, message):
+    proc = start(*args)
+    out = proc.communicate(timeout=60)[0]
+    assert proc.returncode == 2, out[-2000:]
+    assert message in out
+
+
+def test_the_launcher_names_a_node_that_dies(tmp_path):
+    proc = sslrl("up", "twin", "--quiet", "--log-dir", str(tmp_path), "--set", "twin.max_step_m=0.5", timeout=120)
+    assert proc.returncode == 1
+    assert "node 'twin' died with exit code 2" in proc.stderr
