@@ -96,9 +96,9 @@ def test_watchdog_stops_a_move_when_commands_stop(tmp_path):
         travelled = float(result.values[-3].value) - start_x
         assert elapsed < 2.0, f"the move ran {elapsed:.2f} s: the watchdog did not stop it"
         assert 0.0 < travelled < 0.012, travelled
-        time.sleep(0.5)  # a stopped arm stays put: compare two poses half a second apart
-        first = poses[-1].point.x
-        wait_for(lambda: len(poses) > 3, 5, "more poses")
+        # A stopped arm stays put: compare poses across the next few idle publications (10 Hz).
+        seen, first = len(poses), poses[-1].point.x
+        wait_for(lambda: len(poses) >= seen + 4, 5, "more poses")
         assert abs(poses[-1].point.x - first) < 1e-4
     finally:
         probe.close()
