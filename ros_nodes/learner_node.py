@@ -13,6 +13,7 @@ import signal
 import sys
 from pathlib import Path
 
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 
 from ros_nodes.ros_env import RosReacherEnv
@@ -35,6 +36,7 @@ PARAMETERS = {
     "episode_steps": (200, "steps per episode"),
     "max_step_m": (0.015, "largest relative move per axis"),
     "step_timeout_s": (5.0, "how long one step may wait for its messages"),
+    "step_period_s": (0.0, "control period: moves are sent on this cycle (0: as soon as the step is ready)"),
     "mode": ("sync", "sync: one update per step; async: updates in another process"),
     "max_updates_per_step": (1.0, "async: bound on updates per env step"),
     "device": ("auto", "auto, cpu or cuda"),
@@ -64,6 +66,7 @@ def run(args: list[str] | None = None) -> dict:
         env.max_step_m = p["max_step_m"]
         env.episode_steps = p["episode_steps"]
         env.step_timeout_s = p["step_timeout_s"]
+        env.step_period_s = p["step_period_s"]
         env.observation_space = type(env.observation_space)(0, 255, (6, p["image_size"], p["image_size"]),
                                                             env.observation_space.dtype)
         crop = {"out_size": p["crop_size"], "magnitude": p["image_size"]}
@@ -77,9 +80,15 @@ def run(args: list[str] | None = None) -> dict:
         resume = (out / CHECKPOINT).exists()
         if resume:
             env.node.get_logger().info(f"resuming the run in {out}")
-        workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress=False)
+        workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress=False,
+                              async_updates=p["mode"] == "async", max_updates_per_step=p["max_updates_per_step"])
         result = workspace.train()
-        result["env_stats"] = dict(env.stats)
+        stats = dict(env.stats)
+        starts = np.diff(stats.pop("step_starts"))
+        if len(starts):  # the achieved control period (within episodes; resets excluded)
+            within = starts[starts < 3 * max(p["step_period_s"], 1e-3)]
+            stats["step_period_median_s"] = float(np.median(within)) if len(within) else None
+        result["env_stats"] = stats
         return result
     finally:
         env.close()

@@ -35,13 +35,16 @@ class RosReacherEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, *, image_size: int = 100, max_step_m: float = 0.015, episode_steps: int = 200,
-                 step_timeout_s: float = 5.0, reset_timeout_s: float = 120.0, node_name: str = "learner_env",
+                 step_timeout_s: float = 5.0, reset_timeout_s: float = 120.0, step_period_s: float = 0.0,
+                 node_name: str = "learner_env",
                  args: list[str] | None = None) -> None:
         self.image_size = image_size
         self.max_step_m = max_step_m
         self.episode_steps = episode_steps
         self.step_timeout_s = step_timeout_s
         self.reset_timeout_s = reset_timeout_s
+        self.step_period_s = step_period_s  # > 0: moves are sent on this fixed cycle (the control period)
+        self._next_step_at: float | None = None
         self.frame_stack = 1
         self.action_repeat = 1
         self.observation_space = gym.spaces.Box(0, 255, (3 * len(contract.CAMERAS), image_size, image_size), np.uint8)
@@ -69,7 +72,7 @@ class RosReacherEnv(gym.Env):
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
         self._spinner.start()
-        self.stats = {"steps": 0, "refused_moves": 0, "step_wait_s": 0.0}
+        self.stats = {"steps": 0, "refused_moves": 0, "step_wait_s": 0.0, "late_steps": 0, "step_starts": []}
 
     # --- callbacks --------------------------------------------------------------------------------------
     def _store(self, table: dict, key: str, msg) -> None:
@@ -138,6 +141,7 @@ class RosReacherEnv(gym.Env):
         if not response.success:
             raise RuntimeError(f"the reset failed: {response.message}")
         self._t = 0
+        self._next_step_at = None  # the cycle restarts after a reset
         now = contract.stamp_to_ns(self.node.get_clock().now().to_msg())
         return self._frames_after(now, self.step_timeout_s), {"reset": response.message}
 
@@ -147,7 +151,16 @@ class RosReacherEnv(gym.Env):
             raise ValueError(f"action must be 3 finite numbers in [-1, 1], got {action}")
         if np.any(np.abs(action) > 1.0 + 1e-6):
             raise ValueError(f"action outside [-1, 1]: {action}")
+        if self.step_period_s > 0 and self._next_step_at is not None:
+            delay = self._next_step_at - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)  # keep the control cycle: this wait is the real-time schedule itself
+            else:
+                self.stats["late_steps"] += 1
         t0 = time.monotonic()
+        if self.step_period_s > 0:
+            self._next_step_at = max(t0, self._next_step_at or t0) + self.step_period_s
+            self.stats["step_starts"].append(t0)
         msg = Vector3Stamped()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = contract.BASE_FRAME

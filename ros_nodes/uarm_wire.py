@@ -37,7 +37,7 @@ _ERROR_TOKEN = re.compile(r"^E(\d+)$")
 _FIELD = re.compile(r"^([A-Z])([-+]?\d+(?:\.\d+)?)$")
 _VERSION = re.compile(r"^V(\d+)\.(\d+)\.(\d+)$")
 # Lines a board prints while it boots (V3 Marlin first lines; V4 banner before `@1`).
-_V3_BOOT = ("start", "echo: External Reset", "echo:Marlin")
+_V3_BOOT = ("start", "echo: External Reset", "echo:Marlin", "echo: Free Memory")
 _V4_BOOT = ("device name :", "soft ver :", "api ver :", "work mode :")
 
 
@@ -202,9 +202,7 @@ def dialect_of_version(version: tuple[int, int, int]) -> str:
         return "3.x"
     if major >= 4:
         return "4.x"
-    raise ValueError(
-        f"firmware V{'.'.join(map(str, version))} speaks the old 2.x protocol; flash firmware 3.x or 4.x"
-    )
+    raise ValueError(f"firmware V{'.'.join(map(str, version))} speaks the old 2.x protocol; flash firmware 3.x or 4.x")
 
 
 def is_boot_line(line: str) -> bool:

@@ -54,7 +54,8 @@ def _load_env_state(env: gym.Env, state: dict[str, Any]) -> None:
 class Workspace:
     def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
                  out_dir: str | Path, resume: bool = False, progress: bool = True,
-                 observers: list[TransitionObserver] | None = None) -> None:
+                 observers: list[TransitionObserver] | None = None, async_updates: bool = False,
+                 max_updates_per_step: float = 1.0) -> None:
         self.cfg = train_cfg
         self.observers = list(observers or [])
         self.agent_cfg = agent_cfg
@@ -80,8 +81,19 @@ class Workspace:
         self.frame_stack = int(self.env.get_wrapper_attr("frame_stack"))
         self.action_repeat = int(self.env.get_wrapper_attr("action_repeat"))
 
-        self.agent = build_agent(agent_cfg, obs_space, self.env.action_space, self.device,
-                                 frame_stack=self.frame_stack, seed=train_cfg.seed)
+        if async_updates:  # real-time control: updates in another process (sslrl_core.async_updates)
+            from sslrl_core.async_updates import AsyncSACAgent
+
+            self.agent = AsyncSACAgent(agent_cfg, self.obs_shape, int(np.prod(self.env.action_space.shape)),
+                                       self.device, self.frame_stack, train_cfg.seed, train_cfg.replay_capacity,
+                                       max_updates_per_step, threads=max(1, train_cfg.num_threads))
+        else:
+            self.agent = build_agent(agent_cfg, obs_space, self.env.action_space, self.device,
+                                     frame_stack=self.frame_stack, seed=train_cfg.seed)
+        if train_cfg.init_encoder and not resume:  # Pretrain-X: a fresh run starts from a pre-trained encoder
+            from sslrl_core.pretrain import init_agent_encoder
+
+            init_agent_encoder(self.agent, train_cfg.init_encoder)
         self.replay = self.agent.make_replay(train_cfg.replay_capacity)
         self.rng = np.random.default_rng(train_cfg.seed)
         self.env_steps = 0
@@ -149,6 +161,9 @@ class Workspace:
             self.logger.close()
             for observer in self.observers:
                 observer.close()
+            close = getattr(self.agent, "close", None)
+            if close is not None:
+                close()
         return {"final_eval": self.eval_history[-1] if self.eval_history else None,
                 "env_steps": self.env_steps, "episodes": self.episode}
 
@@ -220,7 +235,8 @@ class Workspace:
         self.agent.load_state_dict(state["agent"])
         counters = state["counters"]
         if self.cfg.save_buffer:
-            self.replay = type(self.replay).load(self.out_dir / REPLAY)
+            load_replay = getattr(self.agent, "load_replay", None) or type(self.replay).load
+            self.replay = load_replay(self.out_dir / REPLAY)
             if self.replay.transitions_written != counters["replay_transitions"]:
                 raise ValueError(f"{self.out_dir / REPLAY} does not match the checkpoint "
                                  f"({self.replay.transitions_written} vs {counters['replay_transitions']} transitions)")
