@@ -11,6 +11,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,10 +44,11 @@ def _kv(key: str, value: object) -> KeyValue:
 class ArmNode(Node):
     """Serves MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, STATUS, PUMP and STOP for a backend."""
 
-    def __init__(self, backend: ArmBackend, node_name: str = "uarm_driver", **kwargs) -> None:
+    def __init__(self, backend_factory: Callable[[Node], ArmBackend], node_name: str = "uarm_driver",
+                 **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        self.backend = backend
         self._declare_parameters()
+        self.backend = backend_factory(self)  # may declare its own parameters (port, ...) on this node
         self._commanded_mm: np.ndarray | None = None
         self._queue: queue.Queue[_Command] = queue.Queue(maxsize=4)
         self._busy_with: _Command | None = None

@@ -25,9 +25,10 @@ _PHYSICS_CHUNK_S = 0.01
 class TwinWorld:
     """The twin plus the thread that advances it; everything else talks to the twin through ``lock``."""
 
-    def __init__(self, twin: UArmTwin, real_time: bool = True) -> None:
+    def __init__(self, twin: UArmTwin, real_time: bool = True, step_physics: bool = True) -> None:
         self.twin = twin
         self.real_time = real_time
+        self.step_physics = step_physics  # False when another thread (the serial emulator) steps the twin
         self.lock = threading.Lock()
         self.moving = threading.Event()
         self.render_requests: list[str] = []
@@ -37,10 +38,11 @@ class TwinWorld:
         """Physics loop. Idle: real-time pace. Moving in fast mode: as fast as the CPU allows."""
         next_wall = time.monotonic()
         while not self._stop.is_set():
-            with self.lock:
-                self.twin.run_for(_PHYSICS_CHUNK_S)
-                if self.moving.is_set() and not self.twin.is_moving():
-                    self.moving.clear()
+            if self.step_physics:
+                with self.lock:
+                    self.twin.run_for(_PHYSICS_CHUNK_S)
+                    if self.moving.is_set() and not self.twin.is_moving():
+                        self.moving.clear()
             on_tick()
             next_wall += _PHYSICS_CHUNK_S
             if self.real_time or not self.moving.is_set():
@@ -115,18 +117,17 @@ class TwinArmBackend:
         return {"connected": "true", "backend": "twin", "real_time": str(self.world.real_time).lower()}
 
 
-class TwinNode(ArmNode):
-    """Arm topics from ``ArmNode`` plus ``/<camera>/image_raw`` and ``/<camera>/image_small``."""
+class TwinCameras:
+    """Both cameras' raw and small streams, rendered in the world's thread and published by a node."""
 
-    def __init__(self, **kwargs) -> None:
-        twin = UArmTwin(TwinConfig(fast_render=True), seed=0)
-        self.world = TwinWorld(twin, real_time=True)
-        super().__init__(TwinArmBackend(self.world), node_name="twin", **kwargs)
+    def __init__(self, node, world: TwinWorld) -> None:
+        self.node = node
+        self.world = world
 
         def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+            return node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
 
-        self.world.real_time = declare("real_time", True, "step physics in real time (false: as fast as possible)")
+        world.real_time = declare("real_time", True, "step physics in real time (false: as fast as possible)")
         self.raw_rate_hz = declare("raw_rate_hz", 5.0, "640x480 frames per second per camera (0: off)")
         self.small_rate_hz = declare("small_rate_hz", 10.0, "small frames per second per camera")
         self.small_size = declare("small_size", 100, "side of the learner's square frames")
@@ -136,29 +137,25 @@ class TwinNode(ArmNode):
         start = declare("start_mm", [200.0, 0.0, 130.0], "start pose of the tool, mm")
         if self.small_rate_hz <= 0 or self.raw_rate_hz < 0 or self.small_size < 16:
             raise ValueError("twin: small_rate_hz must be > 0, raw_rate_hz >= 0 and small_size >= 16")
-        with self.world.lock:
-            twin.reset(home_mm=tuple(start), cube_xy_mm=tuple(cube_xy))
-        self.raw_pubs = {c: self.create_publisher(contract.image_raw(c).type, contract.image_raw(c).name,
+        with world.lock:
+            world.twin.reset(home_mm=tuple(start), cube_xy_mm=tuple(cube_xy))
+        self.raw_pubs = {c: node.create_publisher(contract.image_raw(c).type, contract.image_raw(c).name,
                                                   contract.image_raw(c).qos_pub) for c in contract.CAMERAS}
-        self.small_pubs = {c: self.create_publisher(contract.image_small(c).type, contract.image_small(c).name,
+        self.small_pubs = {c: node.create_publisher(contract.image_small(c).type, contract.image_small(c).name,
                                                     contract.image_small(c).qos_pub) for c in contract.CAMERAS}
         self._next_raw = 0.0
         self._next_small = 0.0
-        self._small_now = threading.Event()
-        self._physics = threading.Thread(target=self.world.run, args=(self._on_tick,), name="twin-physics",
-                                         daemon=True)
-        self._physics.start()
+        self.small_now = threading.Event()
+        self._thread = threading.Thread(target=world.run, args=(self._on_tick,), name="twin-world", daemon=True)
 
-    def _execute(self, cmd) -> None:
-        super()._execute(cmd)
-        if cmd.kind in ("move", "goal"):
-            self._small_now.set()  # the learner waits for frames after the pose: render them at once
+    def start(self) -> None:
+        self._thread.start()
 
     def _on_tick(self) -> None:
-        """Physics thread: render and publish what is due (MuJoCo's GL context lives in this thread)."""
+        """World thread: render and publish what is due (MuJoCo's GL context lives in this thread)."""
         now = time.monotonic()
-        if self._small_now.is_set() or now >= self._next_small:
-            self._small_now.clear()
+        if self.small_now.is_set() or now >= self._next_small:
+            self.small_now.clear()
             self._next_small = now + 1.0 / self.small_rate_hz
             self._publish_frames(self.small_pubs, self.small_size, self.small_size)
         if self.raw_rate_hz > 0 and now >= self._next_raw:
@@ -167,15 +164,33 @@ class TwinNode(ArmNode):
 
     def _publish_frames(self, pubs, width: int, height: int) -> None:
         with self.world.lock:
-            stamp = self.get_clock().now().to_msg()
+            stamp = self.node.get_clock().now().to_msg()
             frames = {c: self.world.twin.render(c, width, height) for c in pubs}
         for camera, frame in frames.items():
             pubs[camera].publish(to_msg(frame, stamp, f"{camera}_camera"))
 
+    def stop(self) -> None:
+        self.world.stop()
+        self._thread.join(timeout=5.0)
+
+
+class TwinNode(ArmNode):
+    """The driver's topics and services (``ArmNode`` on the twin) plus both cameras' streams."""
+
+    def __init__(self, **kwargs) -> None:
+        self.world = TwinWorld(UArmTwin(TwinConfig(fast_render=True), seed=0), real_time=True)
+        super().__init__(lambda node: TwinArmBackend(self.world), node_name="twin", **kwargs)
+        self.cameras = TwinCameras(self, self.world)
+        self.cameras.start()
+
+    def _execute(self, cmd) -> None:
+        super()._execute(cmd)
+        if cmd.kind in ("move", "goal"):
+            self.cameras.small_now.set()  # the learner waits for frames after the pose: render them at once
+
     def shutdown(self) -> None:
         super().shutdown()
-        self.world.stop()
-        self._physics.join(timeout=5.0)
+        self.cameras.stop()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -668,7 +668,9 @@ class SerialArmBackend:
         if link is None or not link.alive:
             with self._lock:
                 self._fault_to_report = None
-            raise ArmError(f"{self.port}: not connected ({link.reason if link else 'port not open'})")
+            if link is None or not self._wanted_open:
+                raise ArmError(f"{self.port}: not connected ({link.reason if link else 'port not open'})")
+            raise ArmError(f"{self.port}: serial link lost ({link.reason}); the port is re-opened on the next call")
         data = wire.format_request(0, command)  # validates the characters before an id is taken
         with self._lock:
             if self._booting and not while_booting:

@@ -39,7 +39,10 @@ class UArmSerialEmulator:
         seed: int | None = None,
         boot_delay_s: float = 0.3,
         link: str | os.PathLike | None = None,
+        twin_lock: threading.Lock | None = None,
     ) -> None:
+        """``twin_lock``: held while this emulator steps or reads the twin, for a twin shared with a renderer
+        in another thread (the ROS twin node in serial mode)."""
         if dialect not in DIALECTS:
             raise ValueError(f"dialect must be one of {sorted(DIALECTS)}, got {dialect!r}")
         self.twin = twin or UArmTwin(TwinConfig(firmware=dialect, fast_render=True), seed=seed)
@@ -55,6 +58,7 @@ class UArmSerialEmulator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
+        self._twin_lock = twin_lock if twin_lock is not None else contextlib.nullcontext()
         self._requests: list[tuple[str, float]] = []  # (kind, argument) injected from other threads
         self._back_at: float | None = None
         self._sim_clock: float | None = None
@@ -132,7 +136,8 @@ class UArmSerialEmulator:
         next_vanish = now + self.faults.config.vanish_every_s if self.faults.config.vanish_every_s else None
         while not self._stop.is_set():
             now = time.monotonic()
-            self._advance_physics(now)
+            with self._twin_lock:
+                self._advance_physics(now)
             with self._lock:
                 requests, self._requests = self._requests, []
             for kind, argument in requests:
@@ -153,7 +158,8 @@ class UArmSerialEmulator:
                     self._stop.wait(_POLL_S)
                 continue
             self._service_port(now)
-            self._write(self.firmware.tick(now))
+            with self._twin_lock:
+                self._write(self.firmware.tick(now))
 
     def _apply(self, kind: str, argument: float, now: float) -> None:
         if kind == "reset":
@@ -196,7 +202,8 @@ class UArmSerialEmulator:
                     return
                 raise
             self._rx.extend(chunk)
-            self._handle_lines(now)
+            with self._twin_lock:
+                self._handle_lines(now)
 
     def _handle_lines(self, now: float) -> None:
         while True:

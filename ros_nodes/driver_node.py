@@ -1,0 +1,56 @@
+"""The uArm Swift Pro driver: ``ArmNode``'s topics and services over the serial client of ``uarm_serial``.
+
+Parameters beyond ArmNode's: port (a stable udev name is best), baudrate, dialect (auto, 3.x, 4.x),
+command_timeout_s, move_timeout_s. A port that cannot be opened stops the node at start with the reason.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor
+
+from ros_nodes.arm_backend import ArmError
+from ros_nodes.arm_node import ArmNode
+from ros_nodes.node_main import run_node
+from ros_nodes.uarm_serial import SerialArmBackend
+
+
+def _serial_backend(node) -> SerialArmBackend:
+    def declare(name, default, description):
+        return node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+
+    port = declare("port", "/dev/ttyACM0", "serial device of the arm (e.g. /dev/uarm from the udev rules)")
+    baudrate = declare("baudrate", 115200, "serial speed")
+    dialect = declare("dialect", "auto", "firmware family: auto (ask P2203), 3.x or 4.x")
+    command_timeout_s = declare("command_timeout_s", 2.0, "reply timeout of one command")
+    move_timeout_s = declare("move_timeout_s", 15.0, "longest move")
+    wait_for_port_s = declare("wait_for_port_s", 10.0, "how long to wait for the port to appear at start")
+    deadline = time.monotonic() + wait_for_port_s
+    while not os.path.exists(port) and time.monotonic() < deadline:
+        time.sleep(0.1)  # udev (or the twin's emulator) may create the device a moment after we start
+    if not os.path.exists(port):
+        raise ValueError(f"uarm_driver: serial port {port} does not exist after {wait_for_port_s} s: is the arm "
+                         "plugged in and powered, and is `port` right (see `sslrl doctor --udev-rules`)?")
+    if dialect not in ("auto", "3.x", "4.x"):
+        raise ValueError(f"uarm_driver: dialect must be auto, 3.x or 4.x, got {dialect!r}")
+    return SerialArmBackend(port, baudrate, dialect=None if dialect == "auto" else dialect,
+                            command_timeout_s=command_timeout_s, move_timeout_s=move_timeout_s)
+
+
+class DriverNode(ArmNode):
+    def __init__(self, **kwargs) -> None:
+        try:
+            super().__init__(_serial_backend, node_name="uarm_driver", **kwargs)
+        except ArmError as exc:
+            raise ValueError(f"uarm_driver: cannot start: {exc}") from exc
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(DriverNode, args))
+
+
+if __name__ == "__main__":
+    main()

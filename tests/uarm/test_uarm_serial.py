@@ -1,0 +1,310 @@
+"""`SerialArmBackend` against the serial emulator (MuJoCo twin behind a pseudo-terminal), both dialects.
+
+Every test talks the real wire protocol through pyserial; faults are injected by the emulator (or, for
+deterministic junk, by a stand-in for its injector) and must be observed in `health()`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ros_nodes import uarm_serial
+from ros_nodes.arm_backend import ArmError, ArmRefused
+from ros_nodes.uarm_serial import MoveInterrupted, SerialArmBackend
+from sim_twin.serial_faults import FaultConfig
+from tests.uarm.helpers import JunkInjector, Rig, wait_until
+
+HOME = np.array([200.0, 0.0, 150.0])  # the twin's start pose
+
+
+# ---------------------------------------------------------------------------------------------- connect
+def test_connect_detects_the_dialect_and_initialises(rig: Rig, dialect: str) -> None:
+    health = rig.backend.health()
+    assert health["dialect"] == dialect and health["state"] == "ready" and health["connected"] == "true"
+    assert health["firmware"].startswith("V3." if dialect == "3.x" else "V4.")
+    firmware = rig.emulator.firmware
+    assert firmware.report_interval_s == pytest.approx(rig.backend.report_interval_s)  # M2120
+    assert firmware.stop_events and all(firmware.motors_attached)  # M2122 V1, M17
+    assert rig.received[0].endswith("P2203")  # the first thing asked is the firmware version
+    np.testing.assert_allclose(rig.backend.position_mm(), HOME, atol=0.5)
+
+
+def test_a_configured_dialect_that_the_firmware_contradicts_fails_clearly(rigs, dialect: str) -> None:
+    other = "4.x" if dialect == "3.x" else "3.x"
+    rig = rigs(dialect, connect=False, dialect=other, reconnect_attempts=1)
+    with pytest.raises(ArmError, match=f"dialect='{other}' was configured"):
+        rig.backend.connect()
+
+
+def test_an_absent_port_is_named_with_what_to_check(tmp_path: Path) -> None:
+    path = tmp_path / "ttyUSB-missing"
+    backend = SerialArmBackend(str(path), reconnect_attempts=2, reconnect_backoff_s=0.01)
+    with pytest.raises(ArmError, match="cannot open the serial port") as raised:
+        backend.connect()
+    assert str(path) in str(raised.value) and "after 2 attempt" in str(raised.value)
+    assert backend.health()["state"] == "disconnected"
+    backend.close()  # never raises on a port that never opened
+
+
+def test_a_board_that_never_becomes_ready_times_out_naming_the_port(rigs) -> None:
+    rig = rigs("4.x", connect=False, boot_delay_s=2.0, boot_timeout_s=0.2, command_timeout_s=0.2, reconnect_attempts=1)
+    with pytest.raises(ArmError, match="no ready line") as raised:
+        rig.backend.connect()
+    assert rig.emulator.device_path in str(raised.value) and "boot_timeout_s" in str(raised.value)
+
+
+def test_calls_before_connect_raise_and_stop_close_are_harmless() -> None:
+    backend = SerialArmBackend("/dev/null-uarm")
+    with pytest.raises(ArmError, match="call connect"):
+        backend.position_mm()
+    backend.stop()
+    backend.close()
+    assert not backend.is_reachable(np.array([-10.0, 0.0, 100.0]))
+    assert backend.is_reachable(np.array([200.0, 0.0, 100.0]))
+
+
+# ---------------------------------------------------------------------------------------------- moves
+def test_move_reaches_the_target_and_returns_the_measured_pose(rig: Rig, dialect: str) -> None:
+    target = np.array([215.0, 12.0, 135.0])
+    mark = len(rig.received)
+    measured = rig.backend.move_to(target, 120.0)
+    assert np.linalg.norm(measured - target) < 1.0
+    assert np.linalg.norm(rig.twin.position_mm() - target) < 1.0
+    assert np.linalg.norm(measured - rig.twin.position_mm()) < 0.5
+    sent = rig.received_since(mark)
+    assert sum(" G0 " in f" {line} " for line in sent) == 1
+    if dialect == "3.x":
+        # P2220 would echo the commanded target on 3.x; completion by M2200, pose from the @3 reports.
+        assert any(line.endswith("M2200") for line in sent)
+        assert not any(line.endswith("P2220") for line in sent)
+    assert rig.count("moves") == 1 and rig.count("timeouts") == 0
+
+
+@pytest.mark.parametrize(
+    ("target", "rule"),
+    [((-50.0, 0.0, 100.0), "x < 0"), ((420.0, 0.0, 100.0), "span"), ((220.0, 0.0, 190.0), "unreachable")],
+)
+def test_an_unreachable_target_is_refused_before_anything_is_written(
+    rig: Rig, target: tuple[float, float, float], rule: str
+) -> None:
+    commanded = rig.twin.commanded_target_mm()
+    mark = len(rig.received)
+    assert not rig.backend.is_reachable(np.array(target))
+    with pytest.raises(ArmRefused, match=rule):
+        rig.backend.move_to(np.array(target), 100.0)
+    assert rig.received_since(mark) == []  # not a single byte reached the firmware
+    np.testing.assert_allclose(rig.twin.commanded_target_mm(), commanded)
+    assert rig.count("refusals") == 1 and rig.count("firmware_refusals") == 0
+
+
+def test_a_firmware_refusal_is_refused_never_success(rig: Rig, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Pretend the host's check disagrees with the firmware's (as at the workspace boundary).
+    monkeypatch.setattr(uarm_serial, "check_reachable", lambda *args, **kwargs: None)
+    mark = len(rig.received)
+    with pytest.raises(ArmRefused, match="firmware .* refused the move .*E22"):
+        rig.backend.move_to(np.array([420.0, 0.0, 100.0]), 100.0)
+    assert any(" G0 X420.00" in f" {line}" for line in rig.received_since(mark))
+    assert rig.count("firmware_refusals") == 1
+    target = np.array([205.0, 5.0, 145.0])  # the refusal left no reply behind to confuse the next move
+    assert np.linalg.norm(rig.backend.move_to(target, 120.0) - target) < 1.0
+
+
+def test_the_pump_holds_the_cube_placed_under_the_tip(rigs, dialect: str) -> None:
+    rig = rigs(dialect, cube_xy_mm=(210.0, 0.0))
+    backend = rig.backend
+    top = rig.twin.cube_position_mm()[2] + rig.twin.cube_size_mm / 2.0
+    backend.move_to(np.array([210.0, 0.0, top + 15.0]), 150.0)
+    assert backend.pump_status() == 0
+    backend.set_pump(True)
+    assert backend.pump_status() == 1  # on, nothing held
+    backend.move_to(np.array([210.0, 0.0, top - 0.5]), 40.0)
+    wait_until(lambda: backend.pump_status() == 2, 2.0, "pump status 2 (grabbing)")
+    wait_until(lambda: backend.health()["tip_switch"] == "pressed", 2.0, "@6 tip switch event")
+    cube_z = rig.twin.cube_position_mm()[2]
+    backend.move_to(np.array([210.0, 0.0, top + 20.0]), 80.0)
+    assert backend.pump_status() == 2
+    assert rig.twin.cube_position_mm()[2] > cube_z + 10.0  # the cube came up with the cup
+    backend.set_pump(False)
+    assert backend.pump_status() == 0
+
+
+def test_stop_interrupts_a_slow_move_from_another_thread(rig: Rig) -> None:
+    outcome: dict[str, object] = {}
+
+    def slow_move() -> None:
+        try:
+            outcome["result"] = rig.backend.move_to(np.array([200.0, 0.0, 90.0]), 15.0)  # about 4 s
+        except Exception as exc:  # collected for the assertions in the test thread
+            outcome["error"] = exc
+
+    mover = threading.Thread(target=slow_move)
+    mover.start()
+    wait_until(lambda: rig.twin.position_mm()[2] < HOME[2] - 3.0, 3.0, "the arm to start moving down")
+    started = time.monotonic()
+    rig.backend.stop()
+    mover.join(timeout=3.0)
+    assert not mover.is_alive() and time.monotonic() - started < 1.5
+    error = outcome.get("error")
+    assert isinstance(error, MoveInterrupted), outcome
+    assert error.position_mm is not None and error.position_mm[2] > 100.0
+    wait_until(lambda: not rig.emulator.firmware.is_moving(), 2.0, "the arm to be still")
+    assert rig.twin.position_mm()[2] > 100.0  # it stopped well short of the target
+    assert rig.count("interrupted_moves") == 1 and rig.count("stops") == 1
+    target = np.array([205.0, 0.0, 140.0])  # motion is not left suspended (4.x) or queued (3.x)
+    assert np.linalg.norm(rig.backend.move_to(target, 120.0) - target) < 1.0
+
+
+# ---------------------------------------------------------------------------------------------- faults
+def test_dropped_lines_and_missing_replies_time_out_then_the_next_command_works(rig: Rig) -> None:
+    faults = rig.emulator.faults
+    faults.config = FaultConfig(drop_rate=1.0)
+    with pytest.raises(ArmError, match="no reply to .*P2231"):
+        rig.backend.pump_status()
+    faults.config = FaultConfig()
+    assert rig.backend.pump_status() == 0
+
+    faults.config = FaultConfig(no_reply_rate=1.0)
+    with pytest.raises(ArmError, match="no reply to .*M2231 V1"):
+        rig.backend.set_pump(True)
+    faults.config = FaultConfig()
+    assert rig.backend.pump_status() == 1  # the command ran; only its reply was lost
+    assert rig.count("timeouts") == 2 and faults.counts["dropped"] >= 1 and faults.counts["reply_lost"] == 1
+
+
+def test_a_move_whose_reply_is_lost_fails_and_the_next_move_is_not_queued_behind_it(rigs, dialect: str) -> None:
+    rig = rigs(dialect, move_timeout_s=1.0)
+    rig.emulator.faults.config = FaultConfig(no_reply_rate=1.0)
+    with pytest.raises(ArmError, match="no reply to .*G0"):
+        rig.backend.move_to(np.array([210.0, 0.0, 140.0]), 150.0)
+    rig.emulator.faults.config = FaultConfig()
+    mark = len(rig.received)
+    target = np.array([200.0, 10.0, 145.0])
+    assert np.linalg.norm(rig.backend.move_to(target, 150.0) - target) < 1.0
+    sent = rig.received_since(mark)
+    stop = "M2000" if dialect == "3.x" else "S1100"
+    first_move = next(i for i, line in enumerate(sent) if " G0 " in f" {line} ")
+    assert any(line.endswith(stop) for line in sent[:first_move])  # unsettled motion was stopped first
+
+
+def test_duplicated_replies_are_ignored(rig: Rig) -> None:
+    rig.emulator.faults.config = FaultConfig(duplicate_rate=1.0)
+    backend = rig.backend
+    assert backend.pump_status() == 0
+    backend.set_pump(True)
+    assert backend.pump_status() == 1
+    target = np.array([210.0, -8.0, 140.0])
+    assert np.linalg.norm(backend.move_to(target, 150.0) - target) < 1.0
+    assert np.linalg.norm(backend.position_mm() - target) < 1.0
+    backend.set_pump(False)
+    assert backend.pump_status() == 0
+    assert rig.count("duplicate_replies") >= 5
+    assert rig.count("timeouts") == 0 and rig.count("late_replies") == 0
+
+
+def test_junk_before_replies_and_between_lines_is_tolerated(rig: Rig) -> None:
+    rig.emulator.faults = JunkInjector()
+    backend = rig.backend
+    assert backend.pump_status() == 0
+    target = np.array([212.0, 6.0, 138.0])
+    assert np.linalg.norm(backend.move_to(target, 150.0) - target) < 1.0
+    assert np.linalg.norm(backend.position_mm() - target) < 1.0
+    assert rig.count("junk_lines") >= 1 and rig.count("timeouts") == 0 and rig.count("garbled_lines") == 0
+
+
+def test_randomly_garbled_lines_never_give_a_wrong_answer(rig: Rig) -> None:
+    rig.emulator.faults.config = FaultConfig(garble_rate=0.5)
+    outcomes = []
+    for _ in range(10):
+        try:
+            outcomes.append(rig.backend.pump_status())
+        except ArmError as exc:
+            outcomes.append(type(exc))
+    assert set(outcomes) <= {0, ArmError}, outcomes
+    rig.emulator.faults.config = FaultConfig()
+    assert rig.emulator.faults.counts["garbled"] >= 1
+    assert rig.count("garbled_lines") + rig.count("junk_lines") + rig.count("timeouts") >= 1
+    assert rig.backend.pump_status() == 0
+    np.testing.assert_allclose(rig.backend.position_mm(), HOME, atol=0.5)
+
+
+def test_a_board_reset_mid_session_is_detected_and_reinitialised(rig: Rig, dialect: str) -> None:
+    backend, firmware = rig.backend, rig.emulator.firmware
+    backend.set_pump(True)
+    rig.emulator.inject_board_reset()
+    wait_until(lambda: rig.count("board_resets") == 1, 3.0, "the reset to be seen")
+    assert not rig.twin.suction.pump_on and firmware.report_interval_s is None  # the reset cleared both
+    np.testing.assert_allclose(backend.position_mm(), HOME, atol=0.5)  # re-initialises first
+    assert backend.health()["state"] == "ready" and rig.count("board_resets") == 1
+    assert firmware.report_interval_s == pytest.approx(backend.report_interval_s) and firmware.stop_events
+    assert all(firmware.motors_attached) and backend.pump_status() == 1  # pump state re-applied
+
+    # A reset in the middle of a move fails that move; the next one works.
+    outcome: dict[str, object] = {}
+
+    def slow_move() -> None:
+        try:
+            outcome["result"] = backend.move_to(np.array([200.0, 0.0, 100.0]), 20.0)
+        except Exception as exc:  # collected for the assertions in the test thread
+            outcome["error"] = exc
+
+    mover = threading.Thread(target=slow_move)
+    mover.start()
+    wait_until(lambda: rig.twin.position_mm()[2] < HOME[2] - 3.0, 3.0, "the arm to start moving")
+    rig.emulator.inject_board_reset()
+    mover.join(timeout=3.0)
+    assert not mover.is_alive() and isinstance(outcome.get("error"), ArmError), outcome
+    wait_until(lambda: rig.count("board_resets") == 2, 3.0, "the second reset to be seen")
+    target = np.array([205.0, 0.0, 130.0])
+    assert np.linalg.norm(backend.move_to(target, 150.0) - target) < 1.0
+    assert rig.count("board_resets") == 2
+
+
+def test_a_vanished_port_raises_then_reconnects_behind_the_symlink(
+    rigs: Callable[..., Rig], dialect: str, tmp_path: Path
+) -> None:
+    link = tmp_path / "ttyUARM"
+    rig = rigs(dialect, link=link)
+    backend = rig.backend
+    rig.emulator.inject_port_vanish(0.2)
+    wait_until(lambda: backend.health()["connected"] == "false", 3.0, "the link loss to be noticed")
+    with pytest.raises(ArmError, match="serial link lost"):
+        backend.pump_status()  # the fault is reported once ...
+    wait_until(lambda: rig.emulator.generation == 2, 3.0, "the emulator's new pty")
+    assert backend.pump_status() == 0  # ... and the next call re-opens the same path
+    health = backend.health()
+    assert health["reconnects"] == "1" and health["link_faults"] == "1" and health["dialect"] == dialect
+    target = np.array([210.0, 5.0, 140.0])
+    assert np.linalg.norm(backend.move_to(target, 150.0) - target) < 1.0
+
+    # Vanishing in the middle of a move fails that move itself; the next call reconnects.
+    outcome: dict[str, object] = {}
+
+    def slow_move() -> None:
+        try:
+            outcome["result"] = backend.move_to(np.array([210.0, 5.0, 100.0]), 20.0)
+        except Exception as exc:  # collected for the assertions in the test thread
+            outcome["error"] = exc
+
+    mover = threading.Thread(target=slow_move)
+    mover.start()
+    wait_until(lambda: rig.twin.position_mm()[2] < 137.0, 3.0, "the arm to start moving")
+    rig.emulator.inject_port_vanish(0.2)
+    mover.join(timeout=3.0)
+    error = outcome.get("error")
+    assert not mover.is_alive() and isinstance(error, ArmError) and "serial link lost" in str(error), outcome
+    wait_until(lambda: rig.emulator.generation == 3, 3.0, "the emulator's third pty")
+    np.testing.assert_allclose(backend.position_mm()[:2], target[:2], atol=1.0)
+    assert rig.count("reconnects") == 2 and rig.count("link_faults") == 2
+
+    rig.emulator.inject_port_vanish(5.0)
+    wait_until(lambda: backend.health()["connected"] == "false", 3.0, "the second link loss")
+    backend.stop()  # the watchdog may call it now: it never raises, the failure is counted
+    assert rig.count("stop_failures") == 1 and "stop not delivered" in backend.health()["last_error"]
+    backend.close()  # pump off / stop are skipped on a dead port; never raises
+    assert backend.health()["state"] == "closed"
