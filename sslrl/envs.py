@@ -12,6 +12,7 @@ from sslrl_core.config import TrainConfig
 ENV_FAMILIES: dict[str, str] = {
     "dmc": "sim_twin.dmc:make_env",
     "twin": "sim_twin.reacher_env:make_env",
+    "atari": "sslrl.atari:make_env",
 }
 
 

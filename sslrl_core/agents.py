@@ -27,8 +27,20 @@ def build_sac(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.
                     num_frames=frame_stack, seed=seed)
 
 
+def build_rainbow(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
+                  frame_stack: int, seed: int) -> Any:
+    from sslrl_core.rainbow.agent import RainbowAgent
+
+    if not isinstance(action_space, gym.spaces.Discrete):
+        raise ConfigError(f"Rainbow needs a discrete action space, the env has {action_space}; "
+                          "use a SAC preset for continuous actions")
+    return RainbowAgent(cfg, tuple(observation_space.shape), int(action_space.n), device,
+                        num_frames=frame_stack, seed=seed)
+
+
 AGENT_BUILDERS: dict[str, Callable[..., Any]] = {
     "sac": build_sac,
+    "rainbow": build_rainbow,
 }
 
 

@@ -67,6 +67,62 @@ class SSLLossConfig:
 
 
 @dataclass
+class RainbowConfig:
+    """Data-efficient Rainbow for Atari (paper, Table tab:hyatari; the authors' elo-rainbow code where it is silent).
+
+    Rainbow also reads these AgentConfig fields: ``batch_size`` (32 in the presets), ``discount`` (0.99),
+    ``drq_k``/``drq_m`` (DrQ*), ``ssl`` and ``ssl_weight_scale``. It ignores the SAC-only fields.
+    """
+
+    atoms: int = 51
+    """Support size of the return distribution (C51)."""
+    v_min: float = -10.0
+    """Lowest atom of the support."""
+    v_max: float = 10.0
+    """Highest atom of the support."""
+    n_step: int = 20
+    """Multi-step return length: 20 in curl_rainbow/elo-rainbow and Data-Efficient Rainbow; the paper's table is
+    silent. SSL losses see s_{t+n} as the next state and the n-step return as the reward, as the authors' code."""
+    priority_exponent: float = 0.5
+    """omega: sampling probability is proportional to priority^omega."""
+    priority_weight: float = 0.4
+    """beta at the first update; annealed linearly to 1."""
+    priority_weight_steps: int = 98_400
+    """Updates over which beta reaches 1 (the authors anneal over T_max - learn_start = 100k - 1600 steps)."""
+    target_update: int = 2000
+    """Updates between hard copies of the online network into the target network."""
+    noisy_std: float = 0.1
+    """sigma_0 of the factorised noisy layers."""
+    hidden_dim: int = 256
+    """Hidden units of the value and advantage streams."""
+    lr: float = 1e-4
+    """Adam learning rate of the one optimiser (online network and SSL heads); betas (0.9, 0.999)."""
+    adam_eps: float = 1.5e-4
+    """Adam epsilon (Data-Efficient Rainbow)."""
+    max_grad_norm: float = 10.0
+    """Gradient-norm clip of the combined loss."""
+    reward_clip: float = 1.0
+    """Rewards are clipped to [-reward_clip, reward_clip] in the update; 0 disables clipping."""
+    replay_frequency: int = 1
+    """Agent steps per update (and per noise resample of the online network)."""
+    momentum_tau: float = 0.001
+    """EMA rate of the momentum encoder and momentum SSL heads: the paper's text says 0.001 for Rainbow and the
+    authors' code uses m = 0.999; the table's 0.05 is the SAC value."""
+    rl_augment: bool = False
+    """The Rainbow loss reads augmented views (Rainbow-Aug, DrQ*); Eff.-Rainbow reads the original frames."""
+    aug_crop: int = 80
+    """Augmentation: random crop to this size, replication pad by ``aug_pad``, random crop back to the frame size."""
+    aug_pad: int = 4
+    """Replication padding of the augmentation (80 + 2 * 4 = 88)."""
+    aug_per_sample: bool = True
+    """Per-sample crop offsets (CURL's Atari augmentation); false: one offset per batch, as elo-rainbow's code."""
+    ssl_coeff: float = 1.0
+    """Scale of the weighted SSL sum in the loss (the authors' code uses 0.01 on pong, boxing, private_eye, freeway)."""
+    eval_epsilon: float = 0.001
+    """epsilon-greedy exploration of the evaluation policy (noise off), as curl_rainbow's test."""
+
+
+@dataclass
 class AgentConfig:
     """SAC (+ augmentation + weighted SSL losses). Defaults are the paper's DMControl table and the authors' code."""
 
@@ -105,6 +161,8 @@ class AgentConfig:
     ssl_beta: float = 0.9
     separation: str = "A"
     """A: SSL heads read the encoder output; B: the SSL branch splits after the conv layers."""
+    rainbow: RainbowConfig = field(default_factory=RainbowConfig)
+    """Rainbow hyperparameters (``algo: rainbow``)."""
 
 
 @dataclass
@@ -132,6 +190,8 @@ class TrainConfig:
     num_threads: int = 0
     """torch CPU threads; 0 keeps torch's default."""
     save_buffer: bool = True
+    init_encoder: str | None = None
+    """Pre-trained encoder file (``sslrl pretrain encoder``) loaded into a fresh run's encoders (Pretrain-X)."""
 
 
 def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
@@ -259,6 +319,26 @@ def validate_agent_config(cfg: AgentConfig) -> None:
         raise ConfigError("agent.drq_k and agent.drq_m must be >= 1")
     if cfg.batch_size < 2:
         raise ConfigError("agent.batch_size must be >= 2")
+    _validate_rainbow(cfg.rainbow)
+
+
+def _validate_rainbow(rb: RainbowConfig) -> None:
+    for name in ("n_step", "target_update", "replay_frequency", "hidden_dim", "priority_weight_steps", "aug_crop"):
+        if getattr(rb, name) < 1:
+            raise ConfigError(f"agent.rainbow.{name} must be >= 1, got {getattr(rb, name)}")
+    if rb.atoms < 2 or not rb.v_min < rb.v_max:
+        raise ConfigError(f"agent.rainbow: need atoms >= 2 and v_min < v_max, got {rb.atoms}, [{rb.v_min}, {rb.v_max}]")
+    if not 0.0 <= rb.priority_weight <= 1.0 or rb.priority_exponent < 0:
+        raise ConfigError("agent.rainbow: priority_weight must be in [0, 1] and priority_exponent >= 0")
+    if not 0.0 < rb.momentum_tau <= 1.0:
+        raise ConfigError(f"agent.rainbow.momentum_tau must be in (0, 1], got {rb.momentum_tau}")
+    if not 0.0 <= rb.eval_epsilon <= 1.0:
+        raise ConfigError(f"agent.rainbow.eval_epsilon must be in [0, 1], got {rb.eval_epsilon}")
+    for name in ("aug_pad", "reward_clip", "ssl_coeff", "noisy_std", "max_grad_norm"):
+        if getattr(rb, name) < 0:
+            raise ConfigError(f"agent.rainbow.{name} must be >= 0, got {getattr(rb, name)}")
+    if rb.lr <= 0 or rb.adam_eps <= 0:
+        raise ConfigError("agent.rainbow.lr and agent.rainbow.adam_eps must be > 0")
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:

@@ -1,0 +1,6 @@
+# Pretrain-DINO: encoder trained with DINO's SSL loss only on a bag collected by SAC-Aug(100), then online SAC-Aug(100).
+inherit: _base
+description: "Pretrain-DINO: SSL-only encoder on SAC-Aug(100) data, then online SAC-Aug(100)"
+mode: pretrain
+ssl_agent: dino
+data: sac-aug-100
