@@ -16,6 +16,14 @@ class ArmError(RuntimeError):
     """The arm could not do what was asked (lost connection, timeout, firmware error); the message says why."""
 
 
+class MoveInterrupted(ArmError):
+    """``stop()`` was called while the move ran (watchdog, STOP service); ``position_mm`` is where it stopped."""
+
+    def __init__(self, message: str, position_mm: np.ndarray | None = None) -> None:
+        super().__init__(message)
+        self.position_mm = position_mm
+
+
 class ArmRefused(ValueError):
     """A command refused before anything moved (unreachable, outside the workspace, NaN)."""
 

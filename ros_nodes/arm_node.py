@@ -22,7 +22,7 @@ from rclpy.node import Node
 from std_msgs.msg import UInt8
 
 from ros_nodes import contract
-from ros_nodes.arm_backend import ArmBackend, ArmError, ArmRefused
+from ros_nodes.arm_backend import ArmBackend, ArmError, ArmRefused, MoveInterrupted
 
 _MM = 1000.0
 
@@ -202,6 +202,11 @@ class ArmNode(Node):
             self._commanded_mm = target
             stamp = self._publish_pose(reached)
             self._publish_result(cmd, ok=True, message="done", reached_mm=reached, reached_stamp=stamp)
+        except MoveInterrupted as exc:  # stopped short (watchdog, STOP): report where the arm is now
+            reached = exc.position_mm if exc.position_mm is not None else self.backend.position_mm()
+            self._commanded_mm = np.asarray(reached, float)
+            stamp = self._publish_pose(reached)
+            self._publish_result(cmd, ok=True, message=f"stopped: {exc}", reached_mm=reached, reached_stamp=stamp)
         except ArmRefused as exc:
             self._faults["refused"] += 1
             self._publish_result(cmd, ok=False, message=f"refused: {exc}")

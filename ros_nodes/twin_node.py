@@ -13,7 +13,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 
 from ros_nodes import contract
-from ros_nodes.arm_backend import ArmError, ArmRefused
+from ros_nodes.arm_backend import ArmError, ArmRefused, MoveInterrupted
 from ros_nodes.arm_node import ArmNode
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
@@ -87,12 +87,12 @@ class TwinArmBackend:
                 raise ArmRefused(str(exc)) from exc
             self.world.moving.set()
         deadline = time.monotonic() + self.move_timeout_s
-        while self.world.moving.is_set():
-            if self._interrupted.is_set():
-                break
+        while self.world.moving.is_set() and not self._interrupted.is_set():
             if time.monotonic() > deadline:
                 raise ArmError(f"move to {np.round(xyz_mm, 1).tolist()} mm did not finish in {self.move_timeout_s} s")
             time.sleep(0.001)
+        if self._interrupted.is_set():
+            raise MoveInterrupted(f"move to {np.round(xyz_mm, 1).tolist()} mm stopped", self.position_mm())
         return self.position_mm()
 
     def position_mm(self) -> np.ndarray:
@@ -108,10 +108,10 @@ class TwinArmBackend:
             return int(self.world.twin.pump_status())
 
     def stop(self) -> None:
+        self._interrupted.set()  # first, so a waiting move_to reports the interruption
         with self.world.lock:
             self.world.twin.stop()
         self.world.moving.clear()
-        self._interrupted.set()
 
     def health(self) -> dict[str, str]:
         return {"connected": "true", "backend": "twin", "real_time": str(self.world.real_time).lower()}

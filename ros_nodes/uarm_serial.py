@@ -32,7 +32,7 @@ import numpy as np
 import serial
 
 from ros_nodes import uarm_wire as wire
-from ros_nodes.arm_backend import ArmError, ArmRefused
+from ros_nodes.arm_backend import ArmError, ArmRefused, MoveInterrupted
 from sim_twin.kinematics import (
     UnreachableError,
     check_reachable,
@@ -52,14 +52,6 @@ _MAX_BACKOFF_S = 2.0
 _MAX_LINE_BYTES = 1024  # a "line" longer than any reply is noise without a terminator
 _RECENT_IDS = 64
 _REFUSAL_CODES = {"3.x": (22, 26), "4.x": (22,)}  # V3 E26 = path through the base ("routine unavailable")
-
-
-class MoveInterrupted(ArmError):
-    """`stop()` was called while the move ran (or before it was sent); `position_mm` is where it stopped."""
-
-    def __init__(self, message: str, position_mm: np.ndarray | None = None) -> None:
-        super().__init__(message)
-        self.position_mm = position_mm
 
 
 @dataclass

@@ -1,0 +1,71 @@
+"""The real uArm driver node against the twin's serial emulator, in both firmware dialects, with faults on
+the line: every command gets exactly one result, faults are reported, the node recovers, and nothing outside
+the workspace or the arm's reach is ever sent."""
+
+from __future__ import annotations
+
+import pytest
+from geometry_msgs.msg import PointStamped, Vector3Stamped
+
+from ros_nodes import contract
+from tests.ros.helpers import Probe, start, stop, wait_for
+
+
+@pytest.mark.parametrize("dialect", ["3.x", "4.x"])
+def test_driver_node_over_a_faulty_line(tmp_path, dialect):
+    link = tmp_path / "uarm"
+    emulator = start("-m", "sslrl", "twin-serial", "--dialect", dialect, "--link", str(link), "--seed", "3",
+                     "--boot-delay", "0.2", "--garble-rate", "0.05", "--duplicate-rate", "0.05",
+                     "--no-reply-rate", "0.03")
+    wait_for(link.exists, 30, "the emulated port")
+    driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.6",
+                   "-p", "speed_mm_per_s:=200.0", "-p", "pose_rate_hz:=5.0")
+    probe = Probe()
+    try:
+        results, statuses = [], []
+        probe.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, results.append,
+                                       contract.COMMAND_RESULT.qos_sub)
+        probe.node.create_subscription(contract.DRIVER_STATUS.type, contract.DRIVER_STATUS.name, statuses.append,
+                                       contract.DRIVER_STATUS.qos_sub)
+        move_pub = probe.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
+        goal_pub = probe.node.create_publisher(contract.GOAL.type, contract.GOAL.name, contract.GOAL.qos_pub)
+        wait_for(lambda: move_pub.get_subscription_count() > 0 and statuses, 60, "the driver node")
+
+        def send(pub, msg, field, xyz):
+            msg.header.stamp = probe.node.get_clock().now().to_msg()
+            target = getattr(msg, field)
+            target.x, target.y, target.z = xyz
+            before = len(results)
+            pub.publish(msg)
+            wait_for(lambda: len(results) > before, 20, f"a result for {xyz}")
+            return results[-1]
+
+        outcomes = [send(move_pub, Vector3Stamped(), "vector", (0.01 * (-1) ** i, 0.0, 0.0)) for i in range(10)]
+        done = [r for r in outcomes if r.level == r.OK]
+        assert len(done) >= 6, [r.message for r in outcomes]  # lost replies cost a step, not the node
+        assert all(r.message.startswith(("done", "failed", "stopped")) for r in outcomes)
+        outside = send(goal_pub, PointStamped(), "point", (0.5, 0.0, 0.1))
+        assert outside.level == outside.ERROR and "outside the workspace" in outside.message
+        too_far = send(move_pub, Vector3Stamped(), "vector", (0.2, 0.0, 0.0))
+        assert too_far.level == too_far.ERROR and "exceeds max_step_m" in too_far.message
+        recovered = send(goal_pub, PointStamped(), "point", (0.2, 0.0, 0.12))
+        for _ in range(3):  # a lost reply may fail one goal; the next one must work
+            if recovered.level == recovered.OK:
+                break
+            recovered = send(goal_pub, PointStamped(), "point", (0.2, 0.0, 0.12))
+        assert recovered.level == recovered.OK, recovered.message
+        reached = {kv.key: float(kv.value) for kv in recovered.values if kv.key in "xyz"}
+        assert abs(reached["x"] - 0.2) < 0.002 and abs(reached["z"] - 0.12) < 0.002
+
+        count = len(statuses)
+        wait_for(lambda: len(statuses) > count, 5, "a fresh status")
+        health = {kv.key: kv.value for kv in statuses[-1].status[0].values}
+        assert health["dialect"] == dialect and health["connected"] == "true"
+        seen = sum(int(health[k]) for k in ("garbled_lines", "duplicate_replies", "timeouts", "junk_lines",
+                                            "late_replies"))
+        assert seen > 0, health  # the injected faults were noticed and counted
+        assert int(health["refused"]) >= 2
+    finally:
+        probe.close()
+        stop(driver)
+        stop(emulator)
