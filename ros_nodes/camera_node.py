@@ -58,6 +58,8 @@ class CameraNode(Node):
 
     def shutdown(self) -> None:
         self.grabber.stop()
+        print(f"camera {self.camera}: published {self.published} frames, {self.grabber.reconnects} reconnects",
+              flush=True)
 
 
 def main(args: list[str] | None = None) -> None:

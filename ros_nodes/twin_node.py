@@ -33,6 +33,8 @@ class TwinWorld:
         self.moving = threading.Event()
         self.render_requests: list[str] = []
         self._stop = threading.Event()
+        self.wake = threading.Event()  # set to run the next tick at once (frames wanted after a move)
+        self.arrived = threading.Event()  # set by this thread when the move in progress has finished
 
     def run(self, on_tick) -> None:
         """Physics loop. Idle: real-time pace. Moving in fast mode: as fast as the CPU allows."""
@@ -43,12 +45,15 @@ class TwinWorld:
                     self.twin.run_for(_PHYSICS_CHUNK_S)
                     if self.moving.is_set() and not self.twin.is_moving():
                         self.moving.clear()
+                        self.arrived.set()
             on_tick()
             next_wall += _PHYSICS_CHUNK_S
             if self.real_time or not self.moving.is_set():
                 delay = next_wall - time.monotonic()
                 if delay > 0:
-                    time.sleep(delay)
+                    if self.wake.wait(delay):
+                        self.wake.clear()
+                        next_wall = time.monotonic()  # woken early: restart the real-time schedule
                 else:
                     next_wall = time.monotonic()  # fell behind: do not burst to catch up
             else:
@@ -56,6 +61,7 @@ class TwinWorld:
 
     def stop(self) -> None:
         self._stop.set()
+        self.wake.set()
 
 
 class TwinArmBackend:
@@ -85,12 +91,11 @@ class TwinArmBackend:
                 self.world.twin.begin_move(xyz_mm, speed_mm_per_s)
             except UnreachableError as exc:
                 raise ArmRefused(str(exc)) from exc
+            self.world.arrived.clear()
             self.world.moving.set()
-        deadline = time.monotonic() + self.move_timeout_s
-        while self.world.moving.is_set() and not self._interrupted.is_set():
-            if time.monotonic() > deadline:
-                raise ArmError(f"move to {np.round(xyz_mm, 1).tolist()} mm did not finish in {self.move_timeout_s} s")
-            time.sleep(0.001)
+        self.world.wake.set()
+        if not self.world.arrived.wait(self.move_timeout_s) and not self._interrupted.is_set():
+            raise ArmError(f"move to {np.round(xyz_mm, 1).tolist()} mm did not finish in {self.move_timeout_s} s")
         if self._interrupted.is_set():
             raise MoveInterrupted(f"move to {np.round(xyz_mm, 1).tolist()} mm stopped", self.position_mm())
         return self.position_mm()
@@ -112,6 +117,7 @@ class TwinArmBackend:
         with self.world.lock:
             self.world.twin.stop()
         self.world.moving.clear()
+        self.world.arrived.set()
 
     def health(self) -> dict[str, str]:
         return {"connected": "true", "backend": "twin", "real_time": str(self.world.real_time).lower()}
@@ -187,6 +193,7 @@ class TwinNode(ArmNode):
         super()._execute(cmd)
         if cmd.kind in ("move", "goal"):
             self.cameras.small_now.set()  # the learner waits for frames after the pose: render them at once
+            self.world.wake.set()
 
     def shutdown(self) -> None:
         super().shutdown()

@@ -56,7 +56,8 @@ class DMCPixels(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=spec.shape, dtype=np.float32)
         self.observation_space = gym.spaces.Box(0, 255, (3, image_size, image_size), dtype=np.uint8)
 
-    def _frame(self) -> np.ndarray:
+    def frame(self) -> np.ndarray:
+        """The current camera image, channels first (what an observation holds)."""
         pixels = self._env.physics.render(self.image_size, self.image_size, camera_id=self.camera_id)
         return np.ascontiguousarray(pixels.transpose(2, 0, 1))
 
@@ -65,19 +66,23 @@ class DMCPixels(gym.Env):
         if seed is not None:
             self._random.seed(seed)
         self._env.reset()
-        return self._frame(), {}
+        return self.frame(), {}
 
-    def step(self, action):
+    def step_physics(self, action) -> tuple[float, bool, bool]:
+        """One control step without rendering: (reward, terminated, truncated)."""
         # Map [-1, 1] to the task's own bounds (all suite tasks use [-1, 1], but do not assume it).
         scaled = self._low + (np.asarray(action, dtype=np.float32) + 1.0) * 0.5 * (self._high - self._low)
         timestep = self._env.step(scaled)
-        reward = float(timestep.reward or 0.0)
         last = timestep.last()
         terminated = bool(last and timestep.discount == 0.0)
-        return self._frame(), reward, terminated, bool(last and not terminated), {}
+        return float(timestep.reward or 0.0), terminated, bool(last and not terminated)
+
+    def step(self, action):
+        reward, terminated, truncated = self.step_physics(action)
+        return self.frame(), reward, terminated, truncated, {}
 
     def render(self):
-        return self._frame().transpose(1, 2, 0)
+        return self.frame().transpose(1, 2, 0)
 
     def state_dict(self) -> dict[str, Any]:
         return {"random": self._random.get_state()}
@@ -104,7 +109,8 @@ class CheckedAction(gym.ActionWrapper):
 
 
 class ActionRepeat(gym.Wrapper):
-    """Repeat each action ``repeat`` times, summing rewards (dmc2gym's frame_skip)."""
+    """Repeat each action ``repeat`` times, summing rewards (dmc2gym's frame_skip). Only the last repeat is
+    rendered when the env offers ``step_physics`` (rendering is ~99 % of a CPU step)."""
 
     def __init__(self, env: gym.Env, repeat: int) -> None:
         super().__init__(env)
@@ -113,13 +119,23 @@ class ActionRepeat(gym.Wrapper):
         self.action_repeat = repeat
 
     def step(self, action):
+        base = self.env.unwrapped
+        if not hasattr(base, "step_physics"):  # any env: step it fully every time
+            total = 0.0
+            for _ in range(self.action_repeat):
+                obs, reward, terminated, truncated, info = self.env.step(action)
+                total += reward
+                if terminated or truncated:
+                    break
+            return obs, total, terminated, truncated, info
         total = 0.0
-        for _ in range(self.action_repeat):
-            obs, reward, terminated, truncated, info = self.env.step(action)
+        for _ in range(self.action_repeat - 1):
+            reward, terminated, truncated = base.step_physics(action)
             total += reward
-            if terminated or truncated:
-                break
-        return obs, total, terminated, truncated, info
+            if terminated or truncated:  # ended before the last repeat: render the frame it ended on
+                return base.frame(), total, terminated, truncated, {}
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, total + reward, terminated, truncated, info
 
 
 class FrameStack(gym.Wrapper):
@@ -164,8 +180,8 @@ def make_env(task: str, *, seed: int = 0, image_size: int | None = None, frame_s
     env: gym.Env = DMCPixels(domain, name, seed=seed, image_size=image_size or settings["render_size"],
                              camera_id=_per_task(settings["camera_id"], task) if camera_id is None else camera_id,
                              fast_render=fast_render, time_limit=time_limit)
-    env = CheckedAction(env)
     env = ActionRepeat(env, action_repeat or _per_task(settings["action_repeat"], task))
     env = FrameStack(env, frame_stack or settings["frame_stack"])
+    env = CheckedAction(env)  # outermost: every repeat of an action is checked once, before any physics
     env.action_space.seed(seed)
     return env

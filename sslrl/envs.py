@@ -41,7 +41,9 @@ def env_factory(cfg: TrainConfig) -> Callable[[int], gym.Env]:
     make = family_factory(family)
 
     def build(seed: int) -> gym.Env:
-        return make(task, seed=seed, image_size=cfg.image_size, frame_stack=cfg.frame_stack,
-                    action_repeat=cfg.action_repeat, fast_render=cfg.fast_render, **cfg.env_kwargs)
+        options = {"image_size": cfg.image_size, "frame_stack": cfg.frame_stack, "action_repeat": cfg.action_repeat}
+        # Unset options are left to the family, which knows its own defaults (config/envs/*.yaml).
+        kwargs = {k: v for k, v in options.items() if v is not None}
+        return make(task, seed=seed, fast_render=cfg.fast_render, **kwargs, **cfg.env_kwargs)
 
     return build

@@ -175,8 +175,8 @@ class TrainConfig:
     seed_steps: int = 1000
     """Agent steps of uniform random actions before the first update (the authors' init_steps)."""
     replay_capacity: int = 100_000
-    image_size: int = 100
-    """Render size of every stored frame."""
+    image_size: int | None = None
+    """Render size of every stored frame; None: the env family's own (100 DMControl and twin, 84 Atari)."""
     frame_stack: int | None = None
     action_repeat: int | None = None
     fast_render: bool = False

@@ -144,3 +144,17 @@ def test_ssl_agents_train_a_few_hundred_steps(tmp_path, preset, rl_m, ssl_m):
         active = {k.split("/")[2] for k in ssl_keys if k != "train/ssl/total_loss"}
         assert active == {"curl", "predict-fr-balanced", "extract-ar-balanced", "ae", "rotation-cls"}
     assert all(np.isfinite(r["train/ssl/total_loss"]) for r in records if "train/ssl/total_loss" in r)
+
+
+def test_action_repeat_renders_once_and_matches_single_steps():
+    repeated = make_env("cheetah-run", seed=2, image_size=32, fast_render=True, action_repeat=4, frame_stack=1)
+    single = make_env("cheetah-run", seed=2, image_size=32, fast_render=True, action_repeat=1, frame_stack=1)
+    repeated.reset(seed=2)
+    single.reset(seed=2)
+    action = np.full(6, 0.4, np.float32)
+    obs4, reward4, *_ = repeated.step(action)
+    total = 0.0
+    for _ in range(4):
+        obs1, reward1, *_ = single.step(action)
+        total += reward1
+    assert np.array_equal(obs4, obs1) and reward4 == pytest.approx(total)
