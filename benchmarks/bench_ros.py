@@ -111,11 +111,15 @@ def bench_streams(seconds: float, tmp: Path) -> dict:
     rclpy.init(context=context)
     node = rclpy.create_node("stream_probe", context=context)
     received = {c: 0 for c in contract.CAMERAS}
+    stamps: dict[str, list[int]] = {c: [] for c in contract.CAMERAS}
     sizes = set()
+    counting = [False]
 
     def on_image(msg, camera):
         received[camera] += 1
         sizes.add(from_msg(msg).shape)
+        if counting[0]:
+            stamps[camera].append(contract.stamp_to_ns(msg.header.stamp))
 
     for camera in contract.CAMERAS:
         topic = contract.image_raw(camera)
@@ -125,8 +129,10 @@ def bench_streams(seconds: float, tmp: Path) -> dict:
     deadline = time.monotonic() + 30
     while min(received.values()) == 0 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-    for c in received:  # count from here; the publisher's count is read from its log after shutdown
+    for c in received:  # count from here
         received[c] = 0
+    counting[0] = True
+    window_start_ns = time.time_ns()
     start = time.monotonic()
     while time.monotonic() - start < seconds:
         executor.spin_once(timeout_sec=0.01)
@@ -142,11 +148,18 @@ def bench_streams(seconds: float, tmp: Path) -> dict:
         text = (tmp / f"{camera}_camera.log").read_text()
         match = re.search(r"published (\d+) frames", text)
         published[camera] = int(match.group(1)) if match else None
-    return {"seconds": seconds, "received": received, "published_total": published,
+    # Each published frame has its capture stamp; a hole of more than 1.5 frame periods between consecutive
+    # received stamps is a frame that was published (the grabber paces the file at 30 Hz) but not received.
+    missing = {}
+    for camera, values in stamps.items():
+        inside = np.sort(np.asarray([v for v in values if v >= window_start_ns], dtype=np.int64))
+        gaps = np.diff(inside) / 1e9
+        missing[camera] = int(np.sum(np.maximum(np.round(gaps * 30.0) - 1, 0)[gaps > 1.5 / 30.0]))
+    return {"seconds": seconds, "received": received, "published_total_incl_warmup": published,
             "received_rate_hz": {c: round(n / seconds, 2) for c, n in received.items()},
-            "frame_shapes": sorted(str(s) for s in sizes),
-            "note": "published_total includes the warm-up before counting; loss = frames published during the "
-                    "window but not received, visible as a rate below 30 Hz"}
+            "missing_frames_from_stamp_gaps": missing, "max_gap_s": {c: round(float(np.max(np.diff(np.sort(
+                [v for v in s if v >= window_start_ns]))) / 1e9), 4) if len(s) > 2 else None
+                for c, s in stamps.items()}, "frame_shapes": sorted(str(s) for s in sizes)}
 
 
 def bench_period(period: float, tmp: Path) -> dict:

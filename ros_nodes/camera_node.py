@@ -38,17 +38,13 @@ class CameraNode(Node):
         raw, small = contract.image_raw(self.camera), contract.image_small(self.camera)
         self.raw_pub = self.create_publisher(raw.type, raw.name, raw.qos_pub)
         self.small_pub = self.create_publisher(small.type, small.name, small.qos_pub)
-        self.grabber = FrameGrabber(self.device, self.width, self.height, self.fps, self.loop_file,
-                                    log=lambda m: self.get_logger().warning(m)).start()
-        self._last_index = 0
         self.published = 0
-        self.create_timer(1.0 / self.fps, self._publish)
+        # Every new frame is published from the grabber thread as soon as it is read: no timer to beat against
+        # the camera's own rate, and only the newest frame ever waits.
+        self.grabber = FrameGrabber(self.device, self.width, self.height, self.fps, self.loop_file,
+                                    log=lambda m: self.get_logger().warning(m), on_frame=self._publish).start()
 
-    def _publish(self) -> None:
-        frame = self.grabber.latest()
-        if frame is None or frame.index == self._last_index:
-            return
-        self._last_index = frame.index
+    def _publish(self, frame) -> None:
         stamp = Time(nanoseconds=int(frame.wall_time * 1e9)).to_msg()  # capture time, not publication time
         frame_id = f"{self.camera}_camera"
         self.raw_pub.publish(to_msg(frame.image, stamp, frame_id))

@@ -21,12 +21,14 @@ class Frame:
 
 class FrameGrabber:
     def __init__(self, device: str, width: int = 640, height: int = 480, fps: float = 30.0,
-                 loop_file: bool = True, backoff_s: tuple[float, float] = (0.2, 5.0), log=print) -> None:
+                 loop_file: bool = True, backoff_s: tuple[float, float] = (0.2, 5.0), log=print,
+                 on_frame=None) -> None:
         self.device = device
         self.width, self.height, self.fps = width, height, fps
         self.loop_file = loop_file
         self.backoff_s = backoff_s
         self.log = log
+        self.on_frame = on_frame  # called from the grabber thread with every new Frame
         self.is_file = not device.isdigit() and not device.startswith("/dev/")
         self._lock = threading.Lock()
         self._latest: Frame | None = None
@@ -68,17 +70,20 @@ class FrameGrabber:
     def _run(self) -> None:
         delay = self.backoff_s[0]
         period = 1.0 / self.fps if self.is_file else 0.0  # a file plays at the camera's rate
+        lost = False  # the last session ended in a failure (not the end of a looping file)
         while not self._stop.is_set():
             cap = self._open()
             if cap is None:
+                lost = lost or self._count > 0
                 self.connected.clear()
                 self.log(f"camera {self.device}: {self.last_error}; retrying in {delay:.1f} s")
                 self._stop.wait(delay)
                 delay = min(delay * 2, self.backoff_s[1])
                 continue
-            if self._count:
+            if lost:
                 self.reconnects += 1
                 self.log(f"camera {self.device}: reconnected")
+                lost = False
             self.connected.set()
             delay = self.backoff_s[0]
             next_time = time.monotonic()
@@ -89,6 +94,7 @@ class FrameGrabber:
                         break  # end of the file: reopen from the start
                     self.last_error = f"camera {self.device} stopped delivering frames"
                     self.log(f"{self.last_error}; reconnecting")
+                    lost = True
                     break
                 frame = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
                 if frame.shape[:2] != (self.height, self.width):
@@ -96,6 +102,9 @@ class FrameGrabber:
                 with self._lock:
                     self._count += 1
                     self._latest = Frame(frame, time.time(), self._count)
+                    latest = self._latest
+                if self.on_frame is not None:
+                    self.on_frame(latest)
                 if period:
                     next_time += period
                     self._stop.wait(max(0.0, next_time - time.monotonic()))

@@ -26,7 +26,10 @@ def run_node(node_factory, args: list[str] | None = None, threads: int = 1) -> i
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            executor.spin()
+            # Spin in short slices: without rclpy's signal handlers, a blocking spin() would only notice
+            # Ctrl-C at the next callback, and an idle node might have none.
+            while True:
+                executor.spin_once(timeout_sec=0.1)
         finally:
             executor.shutdown(timeout_sec=1.0)
     except (KeyboardInterrupt, ExternalShutdownException):
