@@ -89,9 +89,13 @@ class FrameGrabber:
             next_time = time.monotonic()
             while not self._stop.is_set():
                 ok, bgr = cap.read()
+                if (not ok or bgr is None) and self.is_file and self.loop_file and Path(self.device).exists():
+                    # End of the file: rewind (much faster than reopening), reopen if that fails.
+                    if cap.set(cv2.CAP_PROP_POS_FRAMES, 0):
+                        ok, bgr = cap.read()
+                    if not ok or bgr is None:
+                        break
                 if not ok or bgr is None:
-                    if self.is_file and self.loop_file and Path(self.device).exists():
-                        break  # end of the file: reopen from the start
                     self.last_error = f"camera {self.device} stopped delivering frames"
                     self.log(f"{self.last_error}; reconnecting")
                     lost = True
