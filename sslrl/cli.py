@@ -34,6 +34,9 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
     p.add_argument("--no-buffer", action="store_true", help="do not save the replay buffer with checkpoints")
+    p.add_argument("--record-bag", metavar="PATH", help="record every transition to a rosbag2 MCAP bag (new path)")
+    p.add_argument("--bag-split-mb", type=float, default=0.0, help="split the bag into files of this size (0: one)")
+    p.add_argument("--init-encoder", metavar="FILE", help="start from a pre-trained encoder (sslrl pretrain encoder)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an agent field, e.g. --set encoder.tanh=true --set hidden_dim=256")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -58,9 +61,14 @@ def cmd_train(args: argparse.Namespace) -> int:
         value = getattr(args, arg_name)
         if value is not None:
             train_kwargs[field_name] = value
+    train_kwargs["init_encoder"] = args.init_encoder
     train_cfg = TrainConfig(**train_kwargs)
     workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), args.out, resume=args.resume,
                           progress=not args.quiet)
+    if args.record_bag:
+        from sslrl.recording.cli import recorder_for_workspace
+
+        workspace.observers.append(recorder_for_workspace(workspace, args.record_bag, args.bag_split_mb))
     result = workspace.train()
     print(json.dumps({"out": args.out, **result}))
     return 0
@@ -118,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     from ros_nodes.cli import add_parsers as _add_ros
 
     _add_ros(sub)
+    from sslrl.recording.cli import add_parsers as _add_recording; _add_recording(sub)  # noqa: E702, I001
+    from sslrl.analysis_cli import add_parsers as _add_analysis; _add_analysis(sub)  # noqa: E702, I001
+    from sslrl.experiments.cli import add_parsers as _add_experiments; _add_experiments(sub)  # noqa: E702, I001
     return parser
 
 

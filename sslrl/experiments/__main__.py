@@ -1,0 +1,5 @@
+import sys
+
+from sslrl.experiments.cli import main
+
+sys.exit(main())

@@ -1,0 +1,33 @@
+"""``sslrl report``: a grid directory -> tables (Markdown, LaTeX), numbers (JSON) and figures (PNG)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from sslrl.experiments.plots import plot_curves, plot_relative_scores
+from sslrl.experiments.results import load_grid
+from sslrl.experiments.tables import latex_table, markdown_table, score_table
+
+
+def write_report(grid_dir: str | Path, out_dir: str | Path | None = None, plots: bool = True,
+                 caption: str = "") -> dict[str, Path]:
+    """Write ``results.md``, ``results.tex``, ``scores.json`` and (with plots) ``curves.png`` and
+    ``relative_scores.png`` into ``out_dir`` (default ``<grid>/report``); returns the paths by kind."""
+    results = load_grid(grid_dir)
+    out = Path(out_dir) if out_dir is not None else Path(grid_dir) / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    table = score_table(results)
+    paths = {"markdown": out / "results.md", "latex": out / "results.tex", "json": out / "scores.json"}
+    paths["markdown"].write_text(markdown_table(table))
+    paths["latex"].write_text(latex_table(table, caption=caption))
+    paths["json"].write_text(json.dumps({
+        "agents": table.agents, "envs": table.envs, "iqm": table.iqm, "std": table.std, "seeds": table.seeds,
+        "relative_score": table.relative,
+        "seed_scores": {a: {e: {str(s): v for s, v in cell.items()} for e, cell in envs.items()}
+                        for a, envs in results.scores.items()},
+    }, indent=1))
+    if plots:
+        paths["curves"] = plot_curves(results, out / "curves.png")
+        paths["relative_scores"] = plot_relative_scores(table.relative, out / "relative_scores.png")
+    return paths
