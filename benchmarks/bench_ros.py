@@ -15,7 +15,6 @@ import argparse
 import json
 import os
 import re
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -54,8 +53,8 @@ def _stop(procs) -> None:
 
 
 def bench_step_overhead(steps: int, tmp: Path) -> dict:
-    from sim_twin.reacher_env import make_env
     from ros_nodes.ros_env import RosReacherEnv
+    from sim_twin.reacher_env import make_env
 
     env = make_env("reacher", seed=0, image_size=100, fast_render=True)
     env.reset(seed=0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
@@ -116,6 +117,14 @@ def cmd_twin_serial(args: argparse.Namespace) -> int:
     return emulator_main(args.extra)
 
 
+SUBCOMMAND_MODULES = (
+    "ros_nodes.cli",  # up, status
+    "sslrl.recording.cli",  # bag, pretrain
+    "sslrl.analysis_cli",  # analysis
+    "sslrl.experiments.cli",  # bench, report, search
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sslrl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -123,12 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_agents(sub)
     _add_calibrate(sub)
     _add_twin_serial(sub)
-    from ros_nodes.cli import add_parsers as _add_ros
-
-    _add_ros(sub)
-    from sslrl.recording.cli import add_parsers as _add_recording; _add_recording(sub)  # noqa: E702, I001
-    from sslrl.analysis_cli import add_parsers as _add_analysis; _add_analysis(sub)  # noqa: E702, I001
-    from sslrl.experiments.cli import add_parsers as _add_experiments; _add_experiments(sub)  # noqa: E702, I001
+    for module in SUBCOMMAND_MODULES:  # each registers its own subcommands
+        importlib.import_module(module).add_parsers(sub)
     return parser
 
 
