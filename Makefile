@@ -5,7 +5,12 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 # CPU build where no GPU is present; override with TORCH_SPEC="torch" on a CUDA host.
 TORCH_SPEC ?= torch==2.13.0
-RUN_ARGS ?= --env dmc:cartpole-swingup --agent sac-aug-100 --steps 2000 --batch-size 64 --eval-every 1000 --eval-episodes 2 --fast-render --out runs/quickstart
+# The main job: the ROS 2 stack on the MuJoCo twin (each node its own process, on this machine only):
+# calibrate the top camera, then train SAC-Aug(100) for 600 steps with automatic resets, print the returns.
+RUN_ARGS ?= --calibrate --set calibration.directory=runs/quickstart/calibration \
+	--set learner.out=runs/quickstart/learner --set learner.agent=sac-aug-100 --set learner.steps=600 \
+	--set learner.seed_steps=200 --set learner.batch_size=64 --set learner.eval_every=0 \
+	--set learner.eval_episodes=2 --set twin.real_time=false
 
 .PHONY: venv run test bench lint clean
 
@@ -19,13 +24,15 @@ $(VENV)/.installed: pyproject.toml
 venv: $(VENV)/.installed
 
 run: venv
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/sslrl train $(RUN_ARGS)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
+		$(VENV)/bin/sslrl up twin $(RUN_ARGS)
 
 test: venv
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest
 
 bench: venv
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_core.py
+	for b in core twin calibration ros rainbow recording experiments; do \
+		MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_$$b.py || exit 1; done
 
 lint: venv
 	$(PY) -m ruff check .

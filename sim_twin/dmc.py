@@ -66,7 +66,7 @@ class DMCPixels(gym.Env):
         if seed is not None:
             self._random.seed(seed)
         self._env.reset()
-        return self.frame(), {}
+        return self.observe()
 
     def step_physics(self, action) -> tuple[float, bool, bool]:
         """One control step without rendering: (reward, terminated, truncated)."""
@@ -77,9 +77,14 @@ class DMCPixels(gym.Env):
         terminated = bool(last and timestep.discount == 0.0)
         return float(timestep.reward or 0.0), terminated, bool(last and not terminated)
 
+    def observe(self) -> tuple[np.ndarray, dict]:
+        """The observation and info of the current state (subclasses add to the info)."""
+        return self.frame(), {}
+
     def step(self, action):
         reward, terminated, truncated = self.step_physics(action)
-        return self.frame(), reward, terminated, truncated, {}
+        obs, info = self.observe()
+        return obs, reward, terminated, truncated, info
 
     def render(self):
         return self.frame().transpose(1, 2, 0)
@@ -109,8 +114,8 @@ class CheckedAction(gym.ActionWrapper):
 
 
 class ActionRepeat(gym.Wrapper):
-    """Repeat each action ``repeat`` times, summing rewards (dmc2gym's frame_skip). Only the last repeat is
-    rendered when the env offers ``step_physics`` (rendering is ~99 % of a CPU step)."""
+    """Repeat each action ``repeat`` times, summing rewards (dmc2gym's frame_skip). Wrapping ``DMCPixels``
+    directly, only the last repeat is rendered (rendering is ~99 % of a CPU step)."""
 
     def __init__(self, env: gym.Env, repeat: int) -> None:
         super().__init__(env)
@@ -119,8 +124,8 @@ class ActionRepeat(gym.Wrapper):
         self.action_repeat = repeat
 
     def step(self, action):
-        base = self.env.unwrapped
-        if not hasattr(base, "step_physics"):  # any env: step it fully every time
+        base = self.env
+        if not isinstance(base, DMCPixels):  # wrapped in between: step every repeat through the chain
             total = 0.0
             for _ in range(self.action_repeat):
                 obs, reward, terminated, truncated, info = self.env.step(action)
@@ -129,13 +134,13 @@ class ActionRepeat(gym.Wrapper):
                     break
             return obs, total, terminated, truncated, info
         total = 0.0
-        for _ in range(self.action_repeat - 1):
+        for _ in range(self.action_repeat):
             reward, terminated, truncated = base.step_physics(action)
             total += reward
-            if terminated or truncated:  # ended before the last repeat: render the frame it ended on
-                return base.frame(), total, terminated, truncated, {}
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return obs, total + reward, terminated, truncated, info
+            if terminated or truncated:
+                break
+        obs, info = base.observe()  # one render per agent step
+        return obs, total, terminated, truncated, info
 
 
 class FrameStack(gym.Wrapper):

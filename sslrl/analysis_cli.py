@@ -34,13 +34,9 @@ def make_state_pixel_env(task: str, seed: int, image_size: int, fast_render: boo
             return np.concatenate([np.asarray(v, np.float64).ravel() for v in observation.values()]).astype(
                 np.float32)
 
-        def reset(self, **kwargs):
-            frame, info = super().reset(**kwargs)
+        def observe(self):
+            frame, info = super().observe()
             return frame, {**info, STATE_KEY: self._state()}
-
-        def step(self, action):
-            frame, reward, terminated, truncated, info = super().step(action)
-            return frame, reward, terminated, truncated, {**info, STATE_KEY: self._state()}
 
     settings = dmc_settings()
 
@@ -51,8 +47,7 @@ def make_state_pixel_env(task: str, seed: int, image_size: int, fast_render: boo
     env = DMCPixelsWithState(domain, name, seed=seed, image_size=image_size,
                              camera_id=per_task(settings["camera_id"]), fast_render=fast_render,
                              time_limit=time_limit)
-    env = FrameStack(ActionRepeat(CheckedAction(env), per_task(settings["action_repeat"])),
-                     settings["frame_stack"])
+    env = CheckedAction(FrameStack(ActionRepeat(env, per_task(settings["action_repeat"])), settings["frame_stack"]))
     env.action_space.seed(seed)
     return env
 

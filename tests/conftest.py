@@ -9,6 +9,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
 os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="sslrl-roslog-"))
+# Shared memory for large frames and UDP on 127.0.0.1 only: no test traffic can leave the loopback interface.
+os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
+                      os.path.join(os.path.dirname(__file__), "..", "config", "ros", "fastdds_localhost.xml"))
 
 import torch  # noqa: E402
 
