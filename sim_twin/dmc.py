@@ -8,13 +8,14 @@ terminates, so the learner bootstraps through the limit as the authors do).
 from __future__ import annotations
 
 import os
-from collections import deque
 from importlib import resources
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import yaml
+
+from sim_twin.wrappers import ActionRepeat, CheckedAction, FrameStack
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -97,78 +98,6 @@ class DMCPixels(gym.Env):
 
     def close(self) -> None:
         self._env.close()
-
-
-class CheckedAction(gym.ActionWrapper):
-    """Refuses NaN/inf, wrong shapes and out-of-range actions with a clear error instead of simulating them."""
-
-    def action(self, action):
-        action = np.asarray(action, dtype=np.float32)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action contains NaN or inf: {action}")
-        if np.any(np.abs(action) > 1.0 + 1e-6):
-            raise ValueError(f"action outside [-1, 1]: {action}")
-        return action
-
-
-class ActionRepeat(gym.Wrapper):
-    """Repeat each action ``repeat`` times, summing rewards (dmc2gym's frame_skip). Wrapping ``DMCPixels``
-    directly, only the last repeat is rendered (rendering is ~99 % of a CPU step)."""
-
-    def __init__(self, env: gym.Env, repeat: int) -> None:
-        super().__init__(env)
-        if repeat < 1:
-            raise ValueError("action_repeat must be >= 1")
-        self.action_repeat = repeat
-
-    def step(self, action):
-        base = self.env
-        if not isinstance(base, DMCPixels):  # wrapped in between: step every repeat through the chain
-            total = 0.0
-            for _ in range(self.action_repeat):
-                obs, reward, terminated, truncated, info = self.env.step(action)
-                total += reward
-                if terminated or truncated:
-                    break
-            return obs, total, terminated, truncated, info
-        total = 0.0
-        for _ in range(self.action_repeat):
-            reward, terminated, truncated = base.step_physics(action)
-            total += reward
-            if terminated or truncated:
-                break
-        obs, info = base.observe()  # one render per agent step
-        return obs, total, terminated, truncated, info
-
-
-class FrameStack(gym.Wrapper):
-    """Concatenate the last ``k`` frames on the channel axis; a new episode repeats its first frame."""
-
-    def __init__(self, env: gym.Env, k: int) -> None:
-        super().__init__(env)
-        if k < 1:
-            raise ValueError("frame_stack must be >= 1")
-        self.frame_stack = k
-        self._frames: deque[np.ndarray] = deque(maxlen=k)
-        low = np.repeat(env.observation_space.low, k, axis=0)
-        high = np.repeat(env.observation_space.high, k, axis=0)
-        self.observation_space = gym.spaces.Box(low, high, dtype=np.uint8)
-
-    def reset(self, **kwargs):
-        frame, info = self.env.reset(**kwargs)
-        for _ in range(self.frame_stack):
-            self._frames.append(frame)
-        return self._obs(), info
-
-    def step(self, action):
-        frame, reward, terminated, truncated, info = self.env.step(action)
-        self._frames.append(frame)
-        return self._obs(), reward, terminated, truncated, info
-
-    def _obs(self) -> np.ndarray:
-        return np.concatenate(list(self._frames), axis=0)
 
 
 def make_env(task: str, *, seed: int = 0, image_size: int | None = None, frame_stack: int | None = None,

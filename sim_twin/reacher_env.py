@@ -8,7 +8,6 @@ Action: [-1, 1]^3, a bounded Cartesian move of the suction cup. Reward 1 under t
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import replace
 from typing import Any
 
@@ -18,6 +17,7 @@ import numpy as np
 from sim_twin.arm import UArmTwin
 from sim_twin.config import TwinConfig
 from sim_twin.reacher_task import TASKS, ReacherConfig, ReacherTask
+from sim_twin.wrappers import ActionRepeat, FrameStack
 
 ENV_ID = "sim_twin/Reacher-v0"
 
@@ -87,61 +87,6 @@ class TwinReacherEnv(gym.Env):
         self.twin.close()
 
 
-class _StatefulWrapper(gym.Wrapper):
-    """Forwards the env's generator state through the wrapper stack (Gymnasium wrappers do not)."""
-
-    def state_dict(self) -> dict[str, Any]:
-        return self.env.get_wrapper_attr("state_dict")()
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.env.get_wrapper_attr("load_state_dict")(state)
-
-
-class ActionRepeat(_StatefulWrapper):
-    """Repeat each action k times, summing rewards and stopping at the episode's end."""
-
-    def __init__(self, env: gym.Env, action_repeat: int) -> None:
-        super().__init__(env)
-        if action_repeat < 1:
-            raise ValueError(f"action_repeat must be >= 1, got {action_repeat}")
-        self.action_repeat = action_repeat
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        total = 0.0
-        for _ in range(self.action_repeat):
-            obs, reward, terminated, truncated, info = self.env.step(action)
-            total += float(reward)
-            if terminated or truncated:
-                break
-        return obs, total, terminated, truncated, info
-
-
-class FrameStack(_StatefulWrapper):
-    """Concatenate the last k observations on the channel axis (each returned array is new memory)."""
-
-    def __init__(self, env: gym.Env, frame_stack: int) -> None:
-        super().__init__(env)
-        if frame_stack < 1:
-            raise ValueError(f"frame_stack must be >= 1, got {frame_stack}")
-        self.frame_stack = frame_stack
-        space = env.observation_space
-        self.observation_space = gym.spaces.Box(
-            0, 255, (space.shape[0] * frame_stack, *space.shape[1:]), np.uint8
-        )
-        self._frames: deque[np.ndarray] = deque(maxlen=frame_stack)
-
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        obs, info = self.env.reset(**kwargs)
-        for _ in range(self.frame_stack):
-            self._frames.append(obs)
-        return np.concatenate(self._frames, axis=0), info
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self._frames.append(obs)
-        return np.concatenate(self._frames, axis=0), reward, terminated, truncated, info
-
-
 def make_env(
     task: str = "reacher",
     *,
@@ -159,8 +104,8 @@ def make_env(
     twin_config: TwinConfig = kwargs.pop("twin_config", None) or TwinConfig()
     twin_config = replace(twin_config, fast_render=fast_render)
     env: gym.Env = TwinReacherEnv(TASKS[task](**kwargs), twin_config, image_size=image_size, seed=seed)
-    env = FrameStack(env, 1 if frame_stack is None else frame_stack)
     env = ActionRepeat(env, 1 if action_repeat is None else action_repeat)
+    env = FrameStack(env, 1 if frame_stack is None else frame_stack)  # stacks agent steps, not repeats
     env.action_space.seed(seed)
     return env
 

@@ -20,6 +20,8 @@ import numpy as np
 import yaml
 from ale_py import ALEInterface, ALEState, LoggerMode, roms
 
+from sim_twin.wrappers import FrameStack
+
 ALEInterface.setLoggerMode(LoggerMode.Error)
 
 
@@ -114,30 +116,6 @@ class AtariGame(gym.Env):
         self.ale.restoreState(ALEState(np.asarray(state["ale"], dtype=np.uint8).tobytes()))
         self._lives = int(state["lives"])
         self._life_lost = bool(state["life_lost"])
-
-
-class FrameStack(gym.Wrapper):
-    """Concatenate the last ``k`` frames on the channel axis; a new episode repeats its first frame."""
-
-    def __init__(self, env: gym.Env, k: int) -> None:
-        super().__init__(env)
-        if k < 1:
-            raise ValueError("frame_stack must be >= 1")
-        self.frame_stack = k
-        self._frames: deque[np.ndarray] = deque(maxlen=k)
-        shape = env.observation_space.shape
-        self.observation_space = gym.spaces.Box(0, 255, (shape[0] * k, *shape[1:]), dtype=np.uint8)
-
-    def reset(self, **kwargs):
-        frame, info = self.env.reset(**kwargs)
-        for _ in range(self.frame_stack):
-            self._frames.append(frame)
-        return np.concatenate(self._frames, axis=0), info
-
-    def step(self, action):
-        frame, reward, terminated, truncated, info = self.env.step(action)
-        self._frames.append(frame)
-        return np.concatenate(self._frames, axis=0), reward, terminated, truncated, info
 
 
 def make_env(task: str, *, seed: int = 0, image_size: int | None = None, frame_stack: int | None = None,
