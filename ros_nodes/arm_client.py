@@ -16,6 +16,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ros_nodes import contract
+from ros_nodes.waiting import Mailbox
 from sim_twin.kinematics import UnreachableError
 
 _MM = 1000.0
@@ -26,7 +27,7 @@ class RosArm:
         self.node = node
         self.timeout_s = timeout_s
         group = ReentrantCallbackGroup()
-        self._cond = threading.Condition()
+        self._mail = Mailbox()
         self._results: dict[str, object] = {}
         self._pose: PointStamped | None = None
         self._pump_status: int | None = None
@@ -45,43 +46,23 @@ class RosArm:
     # --- callbacks ------------------------------------------------------------------------------------
     def _on_result(self, msg) -> None:
         values = {kv.key: kv.value for kv in msg.values}
-        with self._cond:
-            self._results[values.get("command_stamp", "")] = msg
-            self._cond.notify_all()
+        self._mail.update(lambda: self._results.__setitem__(values.get("command_stamp", ""), msg))
 
     def _on_pose(self, msg) -> None:
-        with self._cond:
-            self._pose = msg
-            self._cond.notify_all()
+        self._mail.update(lambda: setattr(self, "_pose", msg))
 
     def _on_pump_status(self, msg) -> None:
-        with self._cond:
-            self._pump_status = int(msg.data)
-            self._cond.notify_all()
+        self._mail.update(lambda: setattr(self, "_pump_status", int(msg.data)))
 
     def _on_target(self, msg) -> None:
-        with self._cond:
-            self._target = msg
-            self._cond.notify_all()
-
-    def _wait(self, predicate, timeout_s: float, what: str):
-        deadline = time.monotonic() + timeout_s
-        with self._cond:
-            while True:
-                value = predicate()
-                if value is not None:
-                    return value
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise TimeoutError(f"timed out after {timeout_s:.1f} s waiting for {what}")
-                self._cond.wait(remaining)
+        self._mail.update(lambda: setattr(self, "_target", msg))
 
     # --- the routine API (mm, robot frame) ------------------------------------------------------------
     def wait_until_ready(self, timeout_s: float = 20.0) -> None:
         if not self.pump_client.wait_for_service(timeout_sec=timeout_s):
             raise TimeoutError(f"the arm's {contract.PUMP.name} service did not appear in {timeout_s} s: "
                                "is the driver (or twin) node running?")
-        self._wait(lambda: self._pose, timeout_s, f"a pose on {contract.POSE.name}")
+        self._mail.wait(lambda: self._pose, timeout_s, f"a pose on {contract.POSE.name}")
 
     def move_to(self, xyz_mm, speed_mm_per_s: float | None = None) -> None:
         """Absolute move; the driver's speed applies. Raises UnreachableError when the driver refuses it."""
@@ -91,14 +72,14 @@ class RosArm:
         msg.point.x, msg.point.y, msg.point.z = (float(c) / _MM for c in np.asarray(xyz_mm, float))
         key = contract.stamp_to_str(msg.header.stamp)
         self.goal_pub.publish(msg)
-        result = self._wait(lambda: self._results.pop(key, None), self.timeout_s, f"the result of goal {key}")
+        result = self._mail.wait(lambda: self._results.pop(key, None), self.timeout_s, f"the result of goal {key}")
         if result.level != result.OK:
             if result.message.startswith("refused"):
                 raise UnreachableError(result.message)
             raise RuntimeError(f"arm move to {np.round(xyz_mm, 1).tolist()} mm failed: {result.message}")
 
     def position_mm(self) -> np.ndarray:
-        pose = self._wait(lambda: self._pose, self.timeout_s, "a pose")
+        pose = self._mail.wait(lambda: self._pose, self.timeout_s, "a pose")
         return np.array([pose.point.x, pose.point.y, pose.point.z]) * _MM
 
     def set_pump(self, on: bool) -> None:
@@ -113,11 +94,10 @@ class RosArm:
             raise RuntimeError(f"pump {'on' if on else 'off'} failed: {response.message}")
         status = int(response.message.rsplit(" ", 1)[-1]) if response.message[-1:].isdigit() else None
         if status is not None:
-            with self._cond:
-                self._pump_status = status
+            self._mail.update(lambda: setattr(self, "_pump_status", status))
 
     def pump_status(self) -> int:
-        return self._wait(lambda: self._pump_status, self.timeout_s, "the pump status")
+        return self._mail.wait(lambda: self._pump_status, self.timeout_s, "the pump status")
 
     def run_for(self, seconds: float) -> None:
         time.sleep(seconds)  # the world runs on its own; waiting is all a client can do
@@ -131,7 +111,7 @@ class RosArm:
             return t if t is not None and contract.stamp_to_ns(t.header.stamp) > since else None
 
         try:
-            target = self._wait(fresh, timeout_s, "a target detection")
+            target = self._mail.wait(fresh, timeout_s, "a target detection")
         except TimeoutError:
             return None
         return np.array([target.point.x, target.point.y, target.point.z]) * _MM
