@@ -4,6 +4,7 @@
 - full SAC-Aug(100) update (sample + augment + update) at batch 32/128/512, median of several, vs a
   straightforward reference: obs and next_obs stored separately, float conversion before a per-sample crop
   loop, NCHW tensors, and separate conv passes for the actor and the critic in the actor update;
+- the full update of CURL and ELo-SACv3 next to SAC-Aug(100) (batch --ssl-batch);
 - DMControl cheetah-run env steps per second with stock and fast render settings, and their pixel difference.
 
 Usage: python benchmarks/bench_core.py [--batches 32 128 512] [--reps 5] [--threads 2] [--quick]
@@ -152,6 +153,24 @@ def bench_updates(batches: list[int], reps: int, rng) -> dict:
     return {"update": out, "replay_memory": mem}
 
 
+def bench_ssl_updates(batch: int, reps: int, rng) -> dict:
+    """Full update (sample + augment + SAC + SSL) of SSL agents next to SAC-Aug(100), interleaved."""
+    buf, _ = fill(2000, rng)
+    agents = {name: SACAgent(load_agent_config(name), OBS, ACTION_DIM, seed=0)
+              for name in ("sac-aug-100", "curl", "elo-sac-v3")}
+    times: dict[str, list[float]] = {name: [] for name in agents}
+    for rep in range(reps + 1):
+        for name, agent in agents.items():
+            t0 = time.perf_counter()
+            agent.update(buf.sample(batch, rng))
+            if rep:  # the first round warms up
+                times[name].append(time.perf_counter() - t0)
+    med = {name: statistics.median(v) for name, v in times.items()}
+    base = med["sac-aug-100"]
+    return {"batch": batch, "reps": reps,
+            **{name: {"ms": round(1000 * t, 1), "vs_sac_aug_100": round(t / base, 2)} for name, t in med.items()}}
+
+
 def bench_env(steps: int) -> dict:
     out, frames = {}, {}
     for name, fast in (("stock", False), ("fast", True)):
@@ -176,14 +195,16 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=5)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--env-steps", type=int, default=100)
+    parser.add_argument("--ssl-batch", type=int, default=128, help="batch of the SSL update comparison")
     parser.add_argument("--quick", action="store_true", help="batch 32 only, 2 reps, 30 env steps")
     args = parser.parse_args()
     if args.quick:
-        args.batches, args.reps, args.env_steps = [32], 2, 30
+        args.batches, args.reps, args.env_steps, args.ssl_batch = [32], 2, 30, 32
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
     result = {"torch": torch.__version__, "threads": args.threads, "device": "cpu"}
     result.update(bench_updates(args.batches, args.reps, rng))
+    result["ssl_update"] = bench_ssl_updates(args.ssl_batch, max(2, args.reps - 2), rng)
     result["env"] = bench_env(args.env_steps)
     print(json.dumps(result, indent=2))
 

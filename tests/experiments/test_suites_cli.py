@@ -22,13 +22,19 @@ def test_the_paper_suites():
                                      "dmc:walker-walk": 612}
     assert load_suite("dmc-hard").envs == ["dmc:hopper-hop", "dmc:reacher-hard"]
     assert load_suite("twin").envs == ["twin:reacher"]
+    atari = load_suite("atari7")  # Atari-100k: 400k frames, learning from step 1600, 84x84 frames
+    assert len(atari.envs) == 7 and atari.train["steps"] == 400_000 and atari.train["seed_steps"] == 1600
     for name in available_suites():
         s = load_suite(name)
-        assert s.train["steps"] == 100_000 and s.train["eval_episodes"] == 10
+        assert s.train["steps"] == (400_000 if name == "atari7" else 100_000) and s.train["eval_episodes"] == 10
         for env in s.envs:
             family, task = env.split(":")
             if family == "dmc":
                 assert tuple(task.split("-", 1)) in dm_suite.ALL_TASKS
+            elif family == "atari":
+                from sslrl.atari import atari_settings
+
+                assert task in atari_settings()["paper_games"]
             else:
                 from sim_twin.reacher_task import TASKS
 
@@ -46,7 +52,7 @@ def test_bad_suites_are_refused(tmp_path, change, message):
     path = write_suite(tmp_path / "bad.yaml", {**TINY_SUITE, **change})
     with pytest.raises((ConfigError, ValueError), match=message):
         load_suite(str(path))
-    with pytest.raises(ConfigError, match="unknown suite 'nope'; known suites: dmc-hard, dmc6, twin"):
+    with pytest.raises(ConfigError, match="unknown suite 'nope'; known suites: atari7, dmc-hard, dmc6, twin"):
         load_suite("nope")
 
 
