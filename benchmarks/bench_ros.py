@@ -169,7 +169,7 @@ def bench_period(period: float, tmp: Path) -> dict:
                "--set", "twin.real_time=false", "--set", f"learner.mode={mode}", "--set", "learner.batch_size=128",
                "--set", f"learner.step_period_s={period}", "--set", "learner.seed_steps=20",
                "--set", "learner.steps=120", "--set", "learner.episode_steps=60", "--set", "learner.eval_every=0",
-               "--set", "learner.eval_episodes=0", "--set", f"learner.out={tmp / ('run-' + mode)}",
+               "--set", "learner.eval_episodes=1", "--set", f"learner.out={tmp / ('run-' + mode)}",
                "--set", "learner.checkpoint_every=100000"]
         subprocess.run(cmd, capture_output=True, text=True, timeout=1800, cwd=ROOT)
         text = (log_dir / "learner.log").read_text()

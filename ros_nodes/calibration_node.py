@@ -10,6 +10,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
+from calibration import overlays
 from calibration.errors import CalibrationError, CalibrationFileError
 from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples, fit_camera_calibration
 from calibration.storage import load_calibration, save_calibration
@@ -18,7 +19,36 @@ from ros_nodes import contract
 from ros_nodes.arm_client import RosArm
 from ros_nodes.calibration_msgs import to_camera_info
 from ros_nodes.camera_client import RosCamera
+from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
+
+
+class _DebugTap:
+    """Between the routine and its cameras and detector: every tag detection is drawn and published on
+    CALIBRATION_DEBUG, labelled with the camera whose frame it came from."""
+
+    def __init__(self, node: Node, detector: TagDetector) -> None:
+        self.node = node
+        self.detector = detector
+        self.camera = ""
+        self.pub = node.create_publisher(contract.CALIBRATION_DEBUG.type, contract.CALIBRATION_DEBUG.name,
+                                         contract.CALIBRATION_DEBUG.qos_pub)
+
+    def source(self, camera: str, source):
+        tap = self
+
+        class _Source:
+            def grab(self):
+                tap.camera = camera
+                return source.grab()
+
+        return _Source()
+
+    def detect_id(self, frame, tag_id: int):
+        tag = self.detector.detect_id(frame, tag_id)
+        image = overlays.draw_tag(frame, tag, self.camera)
+        self.pub.publish(to_msg(image, self.node.get_clock().now().to_msg(), self.camera))
+        return tag
 
 
 class CalibrationNode(Node):
@@ -41,6 +71,7 @@ class CalibrationNode(Node):
             raise ValueError(f"calibration: cameras must be among {contract.CAMERAS} (got {unknown}), grid two "
                              "integers, tag_offset_mm three numbers")
         group = ReentrantCallbackGroup()
+        self.debug = _DebugTap(self, TagDetector(upsample=self.tag_upsample))
         self.arm = RosArm(self)
         self.sources = {c: RosCamera(self, c) for c in self.cameras}
         topics = {c: contract.calibration(c) for c in self.cameras}
@@ -77,8 +108,9 @@ class CalibrationNode(Node):
     def run(self) -> str:
         self.arm.wait_until_ready()
         grid = PoseGrid(heights_mm=tuple(self.heights_mm), n_stretch=int(self.grid[0]), n_angle=int(self.grid[1]))
-        collection = collect_tag_samples(self.arm, self.sources, grid.poses(0), self.tag_id, self.tag_offset_mm,
-                                         detector=TagDetector(upsample=self.tag_upsample))
+        sources = {c: self.debug.source(c, s) for c, s in self.sources.items()}
+        collection = collect_tag_samples(self.arm, sources, grid.poses(0), self.tag_id, self.tag_offset_mm,
+                                         detector=self.debug)
         lines = []
         for camera in self.cameras:
             calibration = fit_camera_calibration(collection.cameras[camera], self.tag_id, self.tag_offset_mm,

@@ -96,6 +96,12 @@ REWARD = Topic("/target/reward", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
                "stamped with the pose it was computed from; status[0].values: reward, distance_m, success, "
                "target_stamp")
 
+TARGET_DEBUG = Topic("/target/debug_image", Image, DRIVER_QOS, SENSOR_QOS,
+                     "rgb8 raw frame of the target camera annotated: the cube's bbox and centroid, the projected "
+                     "move box, distance and reward (published while someone subscribes)")
+CALIBRATION_DEBUG = Topic("/calibration/debug_image", Image, DRIVER_QOS, SENSOR_QOS,
+                          "rgb8 frame of the last tag detection of the calibration routine, the tag drawn")
+
 TARGET_FORGET = Service("/target/forget", Trigger, "drop the held cube estimate (the reset moved the cube)")
 
 # Routines.
@@ -104,9 +110,15 @@ RESET = Service("/reset", Trigger, "the paper's automatic reset: pick the cube, 
 CALIBRATE = Service("/calibration/run", Trigger, "drive the arm through the calibration poses, fit and save "
                                                  "the map, publish it latched")
 
-TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, TARGET, REWARD,
+# Safety: the launcher serves ESTOP (and its `s` key does the same): STOP the arm and pause the learner.
+LEARNER_PAUSE = Service("/learner/pause", SetBool, "pause (true) or resume (false) the learner: a paused step() "
+                                                   "sends no move until resumed")
+ESTOP = Service("/estop", Trigger, "emergency stop, served by `sslrl up`: calls /uarm/stop and /learner/pause(true) "
+                                   "at once; resume with /learner/pause(false)")
+
+TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, TARGET, REWARD, TARGET_DEBUG, CALIBRATION_DEBUG,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
-SERVICES = [PUMP, STOP, TARGET_FORGET, RESET, CALIBRATE]
+SERVICES = [PUMP, STOP, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP]
 
 
 def stamp_to_ns(stamp) -> int:

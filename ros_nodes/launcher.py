@@ -69,9 +69,97 @@ def stack_environment(base: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
+class EmergencyStop:
+    """Serves ESTOP from the launcher process; ``trigger()`` (the ``s`` key, the service) calls the arm's STOP and
+    the learner's pause at once. Its node has its own context and a multi-threaded executor, so the service
+    callback can wait for the two calls it makes."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.callback_groups import ReentrantCallbackGroup
+        from rclpy.context import Context
+        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from ros_nodes import contract
+
+        os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
+        self.context = Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("sslrl_estop", context=self.context)
+        group = ReentrantCallbackGroup()
+        self.stop_client = self.node.create_client(contract.STOP.type, contract.STOP.name, callback_group=group)
+        self.pause_client = self.node.create_client(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name,
+                                                    callback_group=group)
+        self.node.create_service(contract.ESTOP.type, contract.ESTOP.name, self._on_estop, callback_group=group)
+        self.executor = MultiThreadedExecutor(num_threads=3, context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self.executor.spin, name="estop-executor", daemon=True)
+        self._thread.start()
+
+    def trigger(self, attempts: int = 4, attempt_timeout_s: float = 0.5) -> tuple[bool, str]:
+        """Both calls go out together; success means the arm confirmed its stop. Both requests are idempotent,
+        so an unanswered one is sent again (a reply can be lost while a client's discovery completes)."""
+        from std_srvs.srv import SetBool, Trigger
+
+        wanted = {what: (client, request) for what, client, request in (
+            ("arm", self.stop_client, Trigger.Request()),
+            ("learner", self.pause_client, SetBool.Request(data=True))) if client.service_is_ready()}
+        replies: dict[str, object] = {}
+        for _ in range(attempts):
+            calls = {}
+            for what, (client, request) in wanted.items():
+                if what not in replies:
+                    done = threading.Event()
+                    future = client.call_async(request)
+                    future.add_done_callback(lambda _f, d=done: d.set())
+                    calls[what] = (future, done)
+            deadline = time.monotonic() + attempt_timeout_s
+            for what, (future, done) in calls.items():
+                if done.wait(max(0.0, deadline - time.monotonic())):
+                    replies[what] = future.result()
+            if len(replies) == len(wanted):
+                break
+        arm, learner = replies.get("arm"), replies.get("learner")
+        parts = [f"arm: {arm.message}" if arm else "arm: NOT STOPPED (/uarm/stop did not answer)",
+                 f"learner: {learner.message}" if learner else "learner: not running (nothing to pause)"]
+        return bool(arm and arm.success), "; ".join(parts)
+
+    def _on_estop(self, request, response):
+        response.success, response.message = self.trigger()
+        print(f"sslrl up: EMERGENCY STOP: {response.message}", file=sys.stderr, flush=True)
+        return response
+
+    def watch_keyboard(self) -> None:
+        """``s`` + Enter on the launcher's terminal triggers the stop (only when stdin is a terminal)."""
+        if not sys.stdin.isatty():
+            return
+
+        def read() -> None:
+            for line in sys.stdin:
+                if line.strip().lower() == "s":
+                    ok, message = self.trigger()
+                    print(f"sslrl up: EMERGENCY STOP {'done' if ok else 'FAILED'}: {message} (resume the learner: "
+                          "`ros2 service call /learner/pause std_srvs/srv/SetBool '{data: false}'`)",
+                          file=sys.stderr, flush=True)
+
+        threading.Thread(target=read, name="estop-keyboard", daemon=True).start()
+        print("sslrl up: press s + Enter for an emergency stop (arm stopped, learner paused)", file=sys.stderr)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=1.0)
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
 class Stack:
-    def __init__(self, specs: list[NodeSpec], log_dir: Path | None = None, echo: bool = True) -> None:
+    def __init__(self, specs: list[NodeSpec], log_dir: Path | None = None, echo: bool = True,
+                 estop: bool = True) -> None:
         self.specs = specs
+        self.estop = estop  # serve /estop (and the s key) from this process while the stack runs
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="sslrl-stack-"))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.echo = echo
@@ -122,6 +210,9 @@ class Stack:
     def run(self, before_main=None) -> int:
         """Start the support nodes, then (after ``before_main``) the main node; supervise until done."""
         mains = [s for s in self.specs if s.main]
+        estop = EmergencyStop() if self.estop else None
+        if estop is not None:
+            estop.watch_keyboard()
         for spec in self.specs:
             if not spec.main:
                 self.start(spec)
@@ -136,6 +227,8 @@ class Stack:
             return 130
         finally:
             self.stop()
+            if estop is not None:
+                estop.close()
 
     def _supervise(self, mains: set[str]) -> int:
         while True:

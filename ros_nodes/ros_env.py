@@ -23,6 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ros_nodes import contract
 from ros_nodes.images import from_msg
+from ros_nodes.waiting import Mailbox
 
 _MM = 1000.0
 
@@ -49,10 +50,12 @@ class RosReacherEnv(gym.Env):
         self.action_repeat = 1
         self.observation_space = gym.spaces.Box(0, 255, (3 * len(contract.CAMERAS), image_size, image_size), np.uint8)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
-        self._cond = threading.Condition()
+        self._mail = Mailbox(RosTimeout)
+        self._cond = self._mail.cond  # the pause switch waits on the same condition
         self._frames: dict[str, Any] = {}
         self._results: dict[str, Any] = {}
         self._reward = None
+        self._paused = False  # /learner/pause: a paused step() sends nothing until resumed
         self._t = 0
         self.context = Context()
         # No rclpy signal handlers: Ctrl-C reaches the training loop, which checkpoints and closes the env.
@@ -68,6 +71,7 @@ class RosReacherEnv(gym.Env):
         self.node.create_subscription(contract.REWARD.type, contract.REWARD.name, self._on_reward,
                                       contract.REWARD.qos_sub)
         self.reset_client = self.node.create_client(contract.RESET.type, contract.RESET.name)
+        self.node.create_service(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name, self._on_pause)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
@@ -76,30 +80,32 @@ class RosReacherEnv(gym.Env):
 
     # --- callbacks --------------------------------------------------------------------------------------
     def _store(self, table: dict, key: str, msg) -> None:
-        with self._cond:
-            table[key] = msg
-            self._cond.notify_all()
+        self._mail.update(lambda: table.__setitem__(key, msg))
 
     def _on_result(self, msg) -> None:
         values = {kv.key: kv.value for kv in msg.values}
         self._store(self._results, values.get("command_stamp", ""), msg)
 
-    def _on_reward(self, msg) -> None:
+    def _on_pause(self, request, response):
         with self._cond:
-            self._reward = msg
+            self._paused = bool(request.data)
             self._cond.notify_all()
+        response.success = True
+        response.message = "learner paused" if request.data else "learner resumed"
+        self.node.get_logger().warning(response.message)
+        return response
 
-    def _wait(self, predicate, timeout_s: float, what: str):
-        deadline = time.monotonic() + timeout_s
+    @property
+    def paused(self) -> bool:
+        return self._paused
+
+    def _wait_while_paused(self) -> None:
         with self._cond:
-            while True:
-                value = predicate()
-                if value is not None:
-                    return value
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise RosTimeout(f"timed out after {timeout_s:.1f} s waiting for {what}")
-                self._cond.wait(remaining)
+            while self._paused:
+                self._cond.wait(0.5)  # woken by resume; the slice keeps Ctrl-C responsive
+
+    def _on_reward(self, msg) -> None:
+        self._mail.update(lambda: setattr(self, "_reward", msg))
 
     # --- observation assembly -------------------------------------------------------------------------
     def _frames_after(self, since_ns: int, timeout_s: float) -> np.ndarray:
@@ -109,7 +115,7 @@ class RosReacherEnv(gym.Env):
                 return msgs
             return None
 
-        msgs = self._wait(ready, timeout_s, f"frames of {', '.join(contract.CAMERAS)} stamped after the pose")
+        msgs = self._mail.wait(ready, timeout_s, f"frames of {', '.join(contract.CAMERAS)} stamped after the pose")
         views = []
         for msg in msgs:
             image = from_msg(msg)
@@ -124,12 +130,13 @@ class RosReacherEnv(gym.Env):
             r = self._reward
             return r if r is not None and contract.stamp_to_ns(r.header.stamp) >= since_ns else None
 
-        msg = self._wait(ready, self.step_timeout_s, f"a reward on {contract.REWARD.name} computed after the pose")
+        msg = self._mail.wait(ready, self.step_timeout_s, f"a reward on {contract.REWARD.name} computed after the pose")
         return {kv.key: kv.value for kv in msg.status[0].values}
 
     # --- Gymnasium API ------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        self._wait_while_paused()  # the reset moves the arm too
         if not self.reset_client.wait_for_service(timeout_sec=20.0):
             raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?")
         future = self.reset_client.call_async(contract.RESET.type.Request())
@@ -151,6 +158,9 @@ class RosReacherEnv(gym.Env):
             raise ValueError(f"action must be 3 finite numbers in [-1, 1], got {action}")
         if np.any(np.abs(action) > 1.0 + 1e-6):
             raise ValueError(f"action outside [-1, 1]: {action}")
+        if self._paused:
+            self._wait_while_paused()
+            self._next_step_at = None  # the control cycle restarts after a pause
         if self.step_period_s > 0 and self._next_step_at is not None:
             delay = self._next_step_at - time.monotonic()
             if delay > 0:
@@ -167,7 +177,7 @@ class RosReacherEnv(gym.Env):
         msg.vector.x, msg.vector.y, msg.vector.z = (float(a) * self.max_step_m for a in action)
         key = contract.stamp_to_str(msg.header.stamp)
         self.move_pub.publish(msg)
-        result = self._wait(lambda: self._results.pop(key, None), self.step_timeout_s,
+        result = self._mail.wait(lambda: self._results.pop(key, None), self.step_timeout_s,
                             f"the driver's result for move {key}")
         values = {kv.key: kv.value for kv in result.values}
         if result.level != result.OK:

@@ -12,12 +12,13 @@ from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from calibration import overlays
 from calibration.reward import ReachReward
 from calibration.target import TargetLocator
 from calibration.tracking import TargetTracker
 from ros_nodes import contract
 from ros_nodes.calibration_msgs import model_from_camera_info
-from ros_nodes.images import from_msg
+from ros_nodes.images import from_msg, to_msg
 from ros_nodes.node_main import run_node
 
 _MM = 1000.0
@@ -36,6 +37,10 @@ class TargetNode(Node):
         self.cube_size_m = declare("cube_size_m", 0.025, "cube side")
         self.occlusion_radius_m = declare("occlusion_radius_m", 0.06, "hold the estimate while the tool is this "
                                           "close (xy) to it")
+        self.move_min = list(declare("move_min", [0.16, -0.11, 0.03], "move box drawn on the debug image, m"))
+        self.move_max = list(declare("move_max", [0.28, 0.11, 0.14], "move box drawn on the debug image, m"))
+        if len(self.move_min) != 3 or len(self.move_max) != 3:
+            raise ValueError("target: move_min and move_max must be three numbers (m)")
         if self.camera not in contract.CAMERAS:
             raise ValueError(f"target: camera must be one of {contract.CAMERAS}, got {self.camera!r}")
         if not 0 < self.threshold_m < 0.5 or self.cube_size_m <= 0:
@@ -44,6 +49,10 @@ class TargetNode(Node):
         self.tracker: TargetTracker | None = None
         self.calibration_size: tuple[int, int] | None = None
         self.tool_mm: np.ndarray | None = None
+        self.box_px: np.ndarray | None = None
+        self.last_reward = None
+        self.debug_pub = self.create_publisher(contract.TARGET_DEBUG.type, contract.TARGET_DEBUG.name,
+                                               contract.TARGET_DEBUG.qos_pub)
         self.target_pub = self.create_publisher(contract.TARGET.type, contract.TARGET.name, contract.TARGET.qos_pub)
         self.reward_pub = self.create_publisher(contract.REWARD.type, contract.REWARD.name, contract.REWARD.qos_pub)
         cal = contract.calibration(self.camera)
@@ -54,7 +63,9 @@ class TargetNode(Node):
         self.create_service(contract.TARGET_FORGET.type, contract.TARGET_FORGET.name, self._on_forget)
 
     def _on_calibration(self, msg) -> None:
-        locator = TargetLocator.for_cube(model_from_camera_info(msg), self.table_height_m * _MM, self.cube_size_m * _MM)
+        model = model_from_camera_info(msg)
+        locator = TargetLocator.for_cube(model, self.table_height_m * _MM, self.cube_size_m * _MM)
+        self.box_px = overlays.project_box(model, np.array(self.move_min) * _MM, np.array(self.move_max) * _MM)
         self.tracker = TargetTracker(locator, self.reward, self.occlusion_radius_m * _MM)
         self.calibration_size = (int(msg.width), int(msg.height))
         self.get_logger().info(f"calibration for {self.camera} received ({msg.width}x{msg.height})")
@@ -84,12 +95,20 @@ class TargetNode(Node):
             target.header.frame_id = contract.BASE_FRAME
             target.point.x, target.point.y, target.point.z = (float(c) / _MM for c in self.tracker.state.position_mm)
             self.target_pub.publish(target)
+        if self.debug_pub.get_subscription_count() > 0:  # drawing costs nothing when nobody watches
+            result = self.last_reward
+            debug = overlays.draw_target(image, self.tracker.locator.detector.detect(image), self.box_px,
+                                         None if result is None else result.distance_mm,
+                                         None if result is None else result.reward,
+                                         None if result is None else result.success)
+            self.debug_pub.publish(to_msg(debug, msg.header.stamp, msg.header.frame_id))
 
     def _on_pose(self, msg) -> None:
         self.tool_mm = np.array([msg.point.x, msg.point.y, msg.point.z]) * _MM
         if self.tracker is None:
             return
         result = self.tracker.reward_for(self.tool_mm)
+        self.last_reward = result
         out = DiagnosticArray()
         out.header.stamp = msg.header.stamp  # the pose this reward was computed from
         out.header.frame_id = contract.BASE_FRAME

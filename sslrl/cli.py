@@ -122,6 +122,7 @@ SUBCOMMAND_MODULES = (
     "sslrl.recording.cli",  # bag, pretrain
     "sslrl.analysis_cli",  # analysis
     "sslrl.experiments.cli",  # bench, report, search
+    "sslrl.bringup.cli",  # doctor, snapshot, video
 )
 
 

@@ -1,0 +1,1 @@
+"""Bringing up and watching the robot: ``sslrl doctor``, ``sslrl snapshot``, ``sslrl video``."""

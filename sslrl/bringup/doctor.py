@@ -1,0 +1,408 @@
+"""``sslrl doctor``: one pass/fail line per bring-up check, with the fix when it fails.
+
+Every check is a small function returning a :class:`CheckResult`. ``--twin`` runs the same checks against the
+MuJoCo twin: the serial checks against the serial emulator started in this process, the camera checks against
+the twin's renders. The exit code is 1 when a required check fails.
+"""
+
+from __future__ import annotations
+
+import glob
+import grp
+import os
+import stat
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+UARM_VID, UARM_PID = "2341", "0042"  # Arduino Mega 2560 (the uArm Swift Pro's controller)
+CAMERA_SIZE = (640, 480)
+MIN_FPS = 15.0
+USB2_MBIT = 480.0
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    name: str
+    ok: bool
+    detail: str
+    fix: str = ""
+    required: bool = True
+
+    def line(self) -> str:
+        mark = "PASS" if self.ok else ("FAIL" if self.required else "WARN")
+        text = f"[{mark}] {self.name}: {self.detail}"
+        if not self.ok and self.fix:
+            text += f"\n       fix: {self.fix}"
+        return text
+
+
+# ----------------------------------------------------------------------------------------------- the arm
+def find_usb_serial(vid: str = UARM_VID, pid: str = UARM_PID, sysfs: Path = Path("/sys/bus/usb/devices")) -> list[dict]:
+    """USB devices with this id, with their tty node when the kernel made one (sysfs, then pyserial)."""
+    found = []
+    for dev in sorted(sysfs.glob("*")):
+        try:
+            if (dev / "idVendor").read_text().strip() != vid or (dev / "idProduct").read_text().strip() != pid:
+                continue
+        except OSError:
+            continue
+        ttys = sorted({Path(p).name for p in glob.glob(str(dev / "*" / "tty" / "*"))}
+                      | {Path(p).name for p in glob.glob(str(dev / "*" / "tty*")) if Path(p).name != "tty"})
+        serial_file = dev / "serial"
+        found.append({"sysfs": str(dev), "port": f"/dev/{ttys[0]}" if ttys else "",
+                      "serial": serial_file.read_text().strip() if serial_file.exists() else ""})
+    if not found:
+        from serial.tools import list_ports
+
+        for port in list_ports.comports():
+            if port.vid is not None and f"{port.vid:04x}" == vid and f"{port.pid:04x}" == pid:
+                found.append({"sysfs": "", "port": port.device, "serial": port.serial_number or ""})
+    return found
+
+
+def check_usb_arm(sysfs: Path = Path("/sys/bus/usb/devices")) -> CheckResult:
+    found = find_usb_serial(sysfs=sysfs)
+    name = f"uArm on USB ({UARM_VID}:{UARM_PID})"
+    if not found:
+        return CheckResult(name, False, "no USB device with this id",
+                           "plug the arm's USB cable into this computer and switch the arm on (lsusb should list "
+                           f"{UARM_VID}:{UARM_PID}); inside a VM or container, pass the USB device through")
+    ports = ", ".join(d["port"] or "(no tty node)" for d in found)
+    return CheckResult(name, True, f"found at {ports}")
+
+
+def default_port() -> str:
+    found = [d["port"] for d in find_usb_serial() if d["port"]]
+    return found[0] if found else "/dev/ttyACM0"
+
+
+def port_access(path: str, uid: int | None = None, gids: list[int] | None = None) -> tuple[bool, str, str]:
+    """(read+write allowed, owning group name, mode) for a user; root may always."""
+    st = os.stat(path)
+    uid = os.geteuid() if uid is None else uid
+    gids = [os.getegid(), *os.getgroups()] if gids is None else gids
+    try:
+        group = grp.getgrgid(st.st_gid).gr_name
+    except KeyError:
+        group = str(st.st_gid)
+    mode = stat.filemode(st.st_mode)
+    rw = stat.S_IRUSR | stat.S_IWUSR
+    if uid == 0:
+        allowed = True
+    elif st.st_uid == uid:
+        allowed = st.st_mode & rw == rw
+    elif st.st_gid in gids:
+        allowed = st.st_mode & (stat.S_IRGRP | stat.S_IWGRP) == stat.S_IRGRP | stat.S_IWGRP
+    else:
+        allowed = st.st_mode & (stat.S_IROTH | stat.S_IWOTH) == stat.S_IROTH | stat.S_IWOTH
+    return allowed, group, mode
+
+
+def check_port_permissions(port: str, uid: int | None = None, gids: list[int] | None = None) -> CheckResult:
+    name = f"serial port {port}"
+    if not os.path.exists(port):
+        return CheckResult(name, False, "does not exist",
+                           "connect the arm, or pass its device with --port (e.g. --port /dev/ttyACM0, or "
+                           "/dev/uarm after installing the rules of `sslrl doctor --udev-rules`)")
+    allowed, group, mode = port_access(port, uid, gids)
+    if not allowed:
+        return CheckResult(name, False, f"no read/write access ({mode}, group {group})",
+                           f"add yourself to the port's group: `sudo usermod -aG {group} $USER`, then log out and "
+                           "in again (or install the udev rules of `sslrl doctor --udev-rules`)")
+    return CheckResult(name, True, f"read/write ({mode}, group {group})")
+
+
+def check_firmware(port: str, boot_timeout_s: float = 5.0) -> CheckResult:
+    from ros_nodes.uarm_serial import SerialArmBackend
+
+    name = "uArm firmware"
+    if not os.path.exists(port):
+        return CheckResult(name, False, f"{port} does not exist", "fix the serial port first (above)")
+    backend = SerialArmBackend(port, boot_timeout_s=boot_timeout_s, reconnect_attempts=1)
+    try:
+        backend.connect()
+        health = backend.health()
+    except Exception as exc:  # noqa: BLE001 - any failure to talk to the arm is this check's finding
+        return CheckResult(name, False, f"no answer on {port}: {exc}",
+                           "check that no other program holds the port (sslrl up, a serial monitor), that the arm "
+                           "has its 12 V supply, and power-cycle it")
+    finally:
+        backend.close()
+    firmware, dialect = health.get("firmware", "unknown"), health.get("dialect", "unknown")
+    if firmware == "unknown":
+        return CheckResult(name, False, f"the arm answered but reported no firmware version (dialect {dialect})",
+                           "flash the uArm Swift Pro firmware 3.x or 4.x with uArm Studio")
+    return CheckResult(name, True, f"version {firmware} (dialect {dialect})")
+
+
+# ----------------------------------------------------------------------------------------------- cameras
+def _camera_source(spec: str):
+    return int(spec) if spec.isdigit() else spec
+
+
+def camera_device_path(spec: str) -> str | None:
+    """The /dev node of a camera given as an index or a path (None for a video file or a missing index)."""
+    path = f"/dev/video{spec}" if spec.isdigit() else spec
+    return path if path.startswith("/dev/") and os.path.exists(path) else None
+
+
+def measure_frames(grab, seconds: float) -> tuple[int, float, tuple[int, int] | None]:
+    """Call ``grab()`` (-> HxWx3 array or None) for about ``seconds``: (frames, fps, (w, h) of the last).
+    The first frame is not timed: opening a device (or a renderer) takes longer than a frame."""
+    first = grab()
+    if first is None:
+        return 0, 0.0, None
+    frames, size = 0, (int(first.shape[1]), int(first.shape[0]))
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        frame = grab()
+        if frame is None:
+            break
+        frames += 1
+        size = (int(frame.shape[1]), int(frame.shape[0]))
+    elapsed = max(time.monotonic() - t0, 1e-6)
+    return frames, frames / elapsed, size
+
+
+def check_camera(spec: str, seconds: float = 1.0) -> CheckResult:
+    import cv2
+
+    name = f"camera {spec}"
+    cap = cv2.VideoCapture(_camera_source(spec))
+    try:
+        if not cap.isOpened():
+            listed = " ".join(sorted(glob.glob("/dev/video*"))) or "none"
+            return CheckResult(name, False, "could not be opened",
+                               f"pass an existing camera with --cameras (video devices here: {listed}; "
+                               "`v4l2-ctl --list-devices` names them), check its cable, and that no other program "
+                               "holds it")
+        cap.set(cv2.CAP_PROP_FRAME_WIDTH, CAMERA_SIZE[0])
+        cap.set(cv2.CAP_PROP_FRAME_HEIGHT, CAMERA_SIZE[1])
+
+        def grab():
+            ok, frame = cap.read()
+            return frame if ok else None
+
+        frames, fps, size = measure_frames(grab, seconds)
+    finally:
+        cap.release()
+    return _camera_result(name, frames, fps, size)
+
+
+def _camera_result(name: str, frames: int, fps: float, size) -> CheckResult:
+    if frames == 0:
+        return CheckResult(name, False, "opened but delivered no frame",
+                           "another program may hold the camera, or its USB link is short of bandwidth: unplug "
+                           "and replug it, or use another port")
+    if size != CAMERA_SIZE:
+        return CheckResult(name, False, f"delivers {size[0]}x{size[1]}, not {CAMERA_SIZE[0]}x{CAMERA_SIZE[1]}",
+                           "use a camera that supports 640x480 (`v4l2-ctl --list-formats-ext`)")
+    detail = f"{size[0]}x{size[1]} at {fps:.1f} fps"
+    if fps < MIN_FPS:
+        return CheckResult(name, False, detail + f" (below {MIN_FPS:.0f} fps)",
+                           "more light (auto exposure lengthens frames), MJPG format, or a less loaded USB port")
+    return CheckResult(name, True, detail)
+
+
+def usb_bus_of(device: str) -> tuple[str, float] | None:
+    """(usb bus, its speed in Mbit/s) of a /dev/videoN node, from sysfs."""
+    real = os.path.realpath(f"/sys/class/video4linux/{Path(device).name}/device")
+    for part in real.split("/"):
+        if part.startswith("usb") and part[3:].isdigit():
+            try:
+                speed = float(Path(f"/sys/bus/usb/devices/{part}/speed").read_text().strip())
+            except (OSError, ValueError):
+                speed = USB2_MBIT
+            return part, speed
+    return None
+
+
+def check_usb_bandwidth(devices: list[str], fps: list[float]) -> CheckResult:
+    name = "camera USB bandwidth"
+    buses = [usb_bus_of(d) for d in devices]
+    shared = [b for b in {b for b in buses if b} if sum(x == b for x in buses) > 1 and b[1] <= USB2_MBIT]
+    if shared:
+        bus, speed = shared[0]
+        return CheckResult(name, False, f"{len(devices)} cameras share {bus} ({speed:.0f} Mbit/s); measured "
+                           + ", ".join(f"{f:.1f}" for f in fps) + " fps",
+                           "put the cameras on different USB controllers (`lsusb -t`), or use MJPG so two 640x480 "
+                           "streams fit one USB 2.0 bus", required=False)
+    return CheckResult(name, True, "cameras on separate USB buses" if len(devices) > 1 else "one camera",
+                       required=False)
+
+
+# ----------------------------------------------------------------------------------------------- calibration
+def check_calibration(directory: Path, prefix: str, camera: str, device: str | None = None) -> CheckResult:
+    from calibration.errors import CalibrationFileError
+    from calibration.storage import load_calibration
+
+    path = Path(directory) / f"{prefix}_{camera}.yaml"
+    name = f"calibration {camera}"
+    calibrate = ("`sslrl calibrate --twin`" if prefix == "twin"
+                 else "`sslrl up robot --calibrate` (or call /calibration/run)")
+    try:
+        calibration = load_calibration(path, camera=camera)
+    except CalibrationFileError as exc:
+        return CheckResult(name, False, str(exc), f"calibrate: {calibrate}")
+    detail = f"{path} ({calibration.image_size[0]}x{calibration.image_size[1]}, {calibration.created_utc})"
+    if device is not None:
+        changed = os.stat(device).st_mtime
+        if changed > path.stat().st_mtime:
+            return CheckResult(name, False, detail + f" is older than {device}'s last change "
+                               f"({time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(changed))})",
+                               f"the camera was re-plugged or replaced after calibrating; recalibrate: {calibrate}")
+    return CheckResult(name, True, detail)
+
+
+# ----------------------------------------------------------------------------------------------- ROS and GPU
+def check_fastdds(env: dict[str, str] | None = None) -> list[CheckResult]:
+    from ros_nodes.launcher import stack_environment
+
+    shell = dict(os.environ if env is None else env)
+    effective = stack_environment(shell)
+    results = []
+    profile = effective["FASTRTPS_DEFAULT_PROFILES_FILE"]
+    origin = "" if "FASTRTPS_DEFAULT_PROFILES_FILE" in shell else " (set by sslrl up; export it for ros2 tools)"
+    if not os.access(profile, os.R_OK):
+        results.append(CheckResult("Fast DDS profile", False, f"{profile} is not readable",
+                                   "unset FASTRTPS_DEFAULT_PROFILES_FILE (sslrl up then uses "
+                                   "config/ros/fastdds_localhost.xml) or point it at a readable profile"))
+    else:
+        results.append(CheckResult("Fast DDS profile", True, profile + origin))
+    scope = effective["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    origin = "" if "ROS_AUTOMATIC_DISCOVERY_RANGE" in shell else " (set by sslrl up; export it for ros2 tools)"
+    if scope != "LOCALHOST":
+        results.append(CheckResult("ROS discovery", False, f"ROS_AUTOMATIC_DISCOVERY_RANGE={scope}",
+                                   "export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (the stack runs on one machine; "
+                                   "other ranges let foreign nodes join)"))
+    else:
+        results.append(CheckResult("ROS discovery", True, "localhost only" + origin))
+    return results
+
+
+def check_gpu() -> CheckResult:
+    import torch
+
+    if torch.cuda.is_available():
+        return CheckResult("GPU", True, f"{torch.cuda.get_device_name(0)} visible to torch", required=False)
+    return CheckResult("GPU", False, f"no CUDA device visible to torch {torch.__version__}; CPU training of a pixel "
+                       "SAC agent runs roughly 10x slower (hours instead of minutes per 100k steps)",
+                       "on a CUDA host install the CUDA build: `make TORCH_SPEC=torch run`", required=False)
+
+
+# ----------------------------------------------------------------------------------------------- runs
+def robot_checks(port: str | None, cameras: list[str], calibration_dir: Path, camera_seconds: float = 1.0,
+                 boot_timeout_s: float = 5.0) -> list[CheckResult]:
+    results = [check_usb_arm()]
+    port = port or default_port()
+    results.append(check_port_permissions(port))
+    results.append(check_firmware(port, boot_timeout_s))
+    camera_results = [check_camera(c, camera_seconds) for c in cameras]
+    results += camera_results
+    devices = [d for d in (camera_device_path(c) for c in cameras) if d]
+    if len(devices) > 1:
+        fps = [float(r.detail.split(" at ")[1].split()[0]) for r in camera_results if " at " in r.detail]
+        results.append(check_usb_bandwidth(devices, fps))
+    from ros_nodes.contract import CAMERAS
+
+    for role, spec in zip(CAMERAS, cameras, strict=False):
+        results.append(check_calibration(calibration_dir, "robot", role, camera_device_path(spec)))
+    results += check_fastdds()
+    results.append(check_gpu())
+    return results
+
+
+def twin_checks(calibration_dir: Path, camera_seconds: float = 1.0) -> list[CheckResult]:
+    from ros_nodes.contract import CAMERAS
+    from sim_twin.serial_emulator import UArmSerialEmulator
+
+    lock = threading.Lock()
+    emulator = UArmSerialEmulator(dialect="4.x", twin_lock=lock).start()
+    try:
+        results = [CheckResult("uArm (twin serial emulator)", True, f"serving on {emulator.device_path}")]
+        results.append(check_port_permissions(emulator.device_path))
+        results.append(check_firmware(emulator.device_path))
+        for camera in CAMERAS:
+            def grab(camera=camera):
+                with lock:
+                    return emulator.twin.render(camera, *CAMERA_SIZE)
+
+            frames, fps, size = measure_frames(grab, camera_seconds)
+            results.append(_camera_result(f"camera {camera} (twin render)", frames, fps, size))
+    finally:
+        emulator.stop()
+    for camera in CAMERAS:
+        results.append(check_calibration(calibration_dir, "twin", camera))
+    results += check_fastdds()
+    results.append(check_gpu())
+    return results
+
+
+def report(results: list[CheckResult]) -> int:
+    for result in results:
+        print(result.line(), flush=True)
+    failed = [r.name for r in results if r.required and not r.ok]
+    if failed:
+        print(f"doctor: {len(failed)} required check(s) failed: {', '.join(failed)}", flush=True)
+        return 1
+    warnings = sum(not r.ok for r in results)
+    print(f"doctor: all required checks passed ({warnings} warning(s))", flush=True)
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------- udev rules
+def _udev_properties(device: str) -> dict[str, str]:
+    """udev properties of a /dev node from the udev database (/run/udev/data), empty when unknown."""
+    try:
+        st = os.stat(device)
+        major, minor = os.major(st.st_rdev), os.minor(st.st_rdev)
+        lines = Path(f"/run/udev/data/c{major}:{minor}").read_text().splitlines()
+    except OSError:
+        return {}
+    return dict(line[2:].split("=", 1) for line in lines if line.startswith("E:") and "=" in line)
+
+
+def udev_rules(video_root: Path = Path("/sys/class/video4linux")) -> str:
+    roles = ["cam_top", "cam_front"]
+    lines = [
+        "# sslrl: stable names for the uArm and the cameras.",
+        "# Install: sudo cp THIS_FILE /etc/udev/rules.d/99-sslrl.rules && sudo udevadm control --reload "
+        "&& sudo udevadm trigger",
+        "# Then set the parameters to the names: uarm_driver.port=/dev/uarm, top_camera.device=/dev/cam_top, "
+        "front_camera.device=/dev/cam_front (config/ros/robot.yaml or --set).",
+        f'SUBSYSTEM=="tty", ATTRS{{idVendor}}=="{UARM_VID}", ATTRS{{idProduct}}=="{UARM_PID}", SYMLINK+="uarm", '
+        'MODE="0660", GROUP="dialout"',
+    ]
+    nodes = sorted(video_root.glob("video*"), key=lambda p: int(p.name[5:]) if p.name[5:].isdigit() else 0)
+    capture = []
+    for node in nodes:
+        index_file = node / "index"  # index 0 is the capture node; others are metadata nodes of the same camera
+        if index_file.exists() and index_file.read_text().strip() != "0":
+            continue
+        capture.append(node)
+    if not capture:
+        lines.append("# no cameras under /sys/class/video4linux: plug them in and run this again; a rule by USB "
+                     "path looks like:")
+        lines.append('# SUBSYSTEM=="video4linux", ENV{ID_PATH}=="pci-0000:00:14.0-usb-0:1:1.0", '
+                     'ATTR{index}=="0", SYMLINK+="cam_top"')
+    for node, role in zip(capture, roles + [f"cam_{i}" for i in range(2, len(capture))], strict=False):
+        props = _udev_properties(f"/dev/{node.name}")
+        name_file = node / "name"
+        label = name_file.read_text().strip() if name_file.exists() else node.name
+        lines.append(f"# /dev/{node.name}: {label}")
+        serial = props.get("ID_SERIAL_SHORT")
+        if serial and props.get("ID_VENDOR_ID") and props.get("ID_MODEL_ID"):
+            lines.append(f'SUBSYSTEM=="video4linux", ATTRS{{idVendor}}=="{props["ID_VENDOR_ID"]}", '
+                         f'ATTRS{{idProduct}}=="{props["ID_MODEL_ID"]}", ATTRS{{serial}}=="{serial}", '
+                         f'ATTR{{index}}=="0", SYMLINK+="{role}"')
+        elif props.get("ID_PATH"):
+            lines.append(f'SUBSYSTEM=="video4linux", ENV{{ID_PATH}}=="{props["ID_PATH"]}", ATTR{{index}}=="0", '
+                         f'SYMLINK+="{role}"  # by USB port: keep the camera in this socket')
+        else:
+            real = os.path.realpath(node / "device")
+            lines.append(f'SUBSYSTEM=="video4linux", KERNELS=="{Path(real).name}", ATTR{{index}}=="0", '
+                         f'SYMLINK+="{role}"  # by USB port (no udev data): keep the camera in this socket')
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,105 @@
+"""``sslrl doctor``: the twin and the serial emulator pass; broken setups fail with the fix named."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import imageio.v2 as imageio
+import numpy as np
+
+from sslrl.bringup import doctor
+from tests.ros.helpers import sslrl
+
+
+def test_doctor_passes_against_the_twin_and_the_serial_emulator():
+    proc = sslrl("doctor", "--twin", "--camera-seconds", "0.3", timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    assert "[PASS] uArm firmware: version V4" in out
+    assert "[PASS] camera top (twin render): 640x480" in out and "[PASS] camera front (twin render): 640x480" in out
+    assert "[PASS] calibration top" in out and "[PASS] ROS discovery" in out
+    assert "all required checks passed" in out
+
+
+def test_doctor_fails_on_a_missing_port_and_a_missing_camera(tmp_path):
+    proc = sslrl("doctor", "--port", str(tmp_path / "ttyACM9"), "--cameras", "57", "--camera-seconds", "0.2",
+                 "--calibration-dir", str(tmp_path), timeout=120)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    out = proc.stdout
+    assert f"[FAIL] serial port {tmp_path / 'ttyACM9'}: does not exist" in out
+    assert "fix: connect the arm, or pass its device with --port" in out
+    assert "[FAIL] camera 57: could not be opened" in out and "fix: pass an existing camera with --cameras" in out
+    assert "[FAIL] calibration top: no calibration file" in out
+    assert "required check(s) failed" in out
+
+
+def test_a_port_without_permissions_names_the_group_to_join(tmp_path):
+    port = tmp_path / "ttyACM0"
+    port.write_text("")
+    os.chmod(port, 0o660)
+    gid = os.stat(port).st_gid
+    denied = doctor.check_port_permissions(str(port), uid=65534, gids=[65534])
+    assert not denied.ok and denied.required
+    assert "usermod -aG" in denied.fix and "no read/write access" in denied.detail
+    allowed = doctor.check_port_permissions(str(port), uid=65534, gids=[gid])  # a member of the port's group
+    assert allowed.ok, allowed
+
+
+def test_the_uarm_is_found_by_its_usb_id_in_sysfs(tmp_path):
+    dev = tmp_path / "1-2"
+    (dev / "1-2:1.0" / "tty" / "ttyACM3").mkdir(parents=True)
+    (dev / "idVendor").write_text("2341\n")
+    (dev / "idProduct").write_text("0042\n")
+    other = tmp_path / "1-3"
+    other.mkdir()
+    (other / "idVendor").write_text("046d\n")
+    (other / "idProduct").write_text("0825\n")
+    result = doctor.check_usb_arm(sysfs=tmp_path)
+    assert result.ok and "/dev/ttyACM3" in result.detail
+
+
+def test_a_camera_from_a_video_file_and_a_calibration_older_than_its_device(tmp_path):
+    video = tmp_path / "cam.mp4"
+    with imageio.get_writer(video, fps=30, codec="libx264", macro_block_size=16) as writer:
+        for i in range(40):
+            writer.append_data(np.full((480, 640, 3), i * 5, np.uint8))
+    result = doctor.check_camera(str(video), seconds=0.5)
+    assert result.ok and result.detail.startswith("640x480 at"), result
+    shutil.copy(doctor.ROOT / "config" / "calibration" / "twin_top.yaml", tmp_path / "robot_top.yaml")
+    device = tmp_path / "video0"
+    device.write_text("")
+    saved_at = os.stat(tmp_path / "robot_top.yaml").st_mtime
+    os.utime(device, (saved_at - 60, saved_at - 60))
+    fresh = doctor.check_calibration(tmp_path, "robot", "top", str(device))
+    os.utime(device, (saved_at + 60, saved_at + 60))
+    stale = doctor.check_calibration(tmp_path, "robot", "top", str(device))
+    assert fresh.ok, fresh
+    assert not stale.ok and "older than" in stale.detail and "recalibrate" in stale.fix
+
+
+def test_fast_dds_and_discovery_checks():
+    good = doctor.check_fastdds({})
+    assert all(r.ok for r in good)
+    bad = doctor.check_fastdds({"FASTRTPS_DEFAULT_PROFILES_FILE": "/nonexistent.xml",
+                                "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
+    assert not any(r.ok for r in bad)
+    assert "export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in bad[1].fix
+
+
+def test_udev_rules_name_the_arm_and_each_camera(tmp_path):
+    for index, (node, usb) in enumerate([("video0", "1-1:1.0"), ("video2", "1-4:1.0")]):
+        (tmp_path / node).mkdir()
+        (tmp_path / node / "index").write_text("0\n")
+        (tmp_path / node / "name").write_text(f"USB Camera {index}\n")
+        target = tmp_path / "devices" / usb
+        target.mkdir(parents=True)
+        (tmp_path / node / "device").symlink_to(target)
+    (tmp_path / "video1").mkdir()
+    (tmp_path / "video1" / "index").write_text("1\n")  # a metadata node: no rule
+    rules = doctor.udev_rules(tmp_path)
+    assert ('SUBSYSTEM=="tty", ATTRS{idVendor}=="2341", ATTRS{idProduct}=="0042", SYMLINK+="uarm", '
+            'MODE="0660", GROUP="dialout"') in rules
+    assert 'KERNELS=="1-1:1.0"' in rules and 'SYMLINK+="cam_top"' in rules
+    assert 'KERNELS=="1-4:1.0"' in rules and 'SYMLINK+="cam_front"' in rules
+    assert "video1" not in rules and "/etc/udev/rules.d/99-sslrl.rules" in rules and "udevadm trigger" in rules
