@@ -20,7 +20,8 @@ parameters:
     max_step_m: 0.015
     speed_mm_per_s: 100.0
     watchdog_timeout_s: 1.0
-  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025}
+  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025,
+           move_min: [0.16, -0.11, 0.03], move_max: [0.28, 0.11, 0.14]}
   calibration: {cameras: [top, front], directory: config/calibration, prefix: robot}
   reset: {start_mm: [200.0, 0.0, 130.0], table_height_mm: 0.0, cube_size_mm: 25.0}
   learner: {agent: sac-aug-100, out: runs/robot, steps: 100000, mode: async}

@@ -17,7 +17,8 @@ parameters:
     move_max: [0.28, 0.11, 0.14]
     max_step_m: 0.015
     speed_mm_per_s: 150.0
-  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025}
+  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025,
+           move_min: [0.16, -0.11, 0.03], move_max: [0.28, 0.11, 0.14]}
   calibration: {cameras: [top], directory: config/calibration, prefix: twin, heights_mm: [30.0, 80.0, 130.0],
                 grid: [4, 4]}
   reset: {start_mm: [200.0, 0.0, 130.0], table_height_mm: 0.0, cube_size_mm: 25.0}
