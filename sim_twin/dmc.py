@@ -46,10 +46,9 @@ class DMCPixels(gym.Env):
         if time_limit is not None:
             task_kwargs["time_limit"] = float(time_limit)
         self._env = suite.load(domain, task, task_kwargs=task_kwargs)
-        if fast_render:
-            quality = dmc_settings()["fast_render"]
-            self._env.physics.model.vis.quality.shadowsize = quality["shadowsize"]
-            self._env.physics.model.vis.quality.offsamples = quality["offsamples"]
+        if fast_render:  # before the first render, which creates the GL context
+            for field, value in dmc_settings()["fast_render"].items():
+                setattr(self._env.physics.model.vis.quality, field, value)
         self.image_size = image_size
         self.camera_id = camera_id
         spec = self._env.action_spec()
