@@ -80,7 +80,7 @@ def run(args: list[str] | None = None) -> dict:
         resume = (out / CHECKPOINT).exists()
         if resume:
             env.node.get_logger().info(f"resuming the run in {out}")
-        workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress=False,
+        workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress="lines",
                               async_updates=p["mode"] == "async", max_updates_per_step=p["max_updates_per_step"])
         result = workspace.train()
         stats = dict(env.stats)

@@ -53,7 +53,7 @@ def _load_env_state(env: gym.Env, state: dict[str, Any]) -> None:
 
 class Workspace:
     def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
-                 out_dir: str | Path, resume: bool = False, progress: bool = True,
+                 out_dir: str | Path, resume: bool = False, progress: bool | str = True,
                  observers: list[TransitionObserver] | None = None, async_updates: bool = False,
                  max_updates_per_step: float = 1.0) -> None:
         self.cfg = train_cfg
@@ -113,7 +113,9 @@ class Workspace:
     # --- the loop ------------------------------------------------------------------------------------
     def train(self) -> dict[str, Any]:
         cfg = self.cfg
-        bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=not self.progress,
+        # progress: True, a tqdm bar; "lines", one printed line per episode and evaluation (for logs that a
+        # launcher prefixes line by line); False, silent.
+        bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=self.progress is not True,
                    desc=f"{self.agent_cfg.name} {cfg.env} s{cfg.seed}", dynamic_ncols=True)
         obs = None
         episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
@@ -154,6 +156,9 @@ class Workspace:
                     metrics.clear()
                     self.logger.log("train", record)
                     bar.set_postfix(ret=f"{episode_return:.1f}", ep=self.episode)
+                    if self.progress == "lines":
+                        print(f"episode {self.episode}: return {episode_return:.3f} over {episode_len} steps, "
+                              f"{record['fps']:.1f} steps/s, env step {self.env_steps}/{cfg.steps}", flush=True)
             self._evaluate()
             self._save()
         finally:
@@ -199,7 +204,10 @@ class Workspace:
         self.eval_history.append(record)
         self.logger.log("eval", record)
         self.logger.flush()
-        if self.progress:
+        if self.progress == "lines":
+            print(f"eval @ {self.env_steps}: mean return {record['mean_return']:.3f} over {len(returns)} episodes",
+                  flush=True)
+        elif self.progress:
             tqdm.write(f"eval @ {self.env_steps}: mean return {record['mean_return']:.1f} over {len(returns)} episodes")
 
     # --- checkpoints ---------------------------------------------------------------------------------
