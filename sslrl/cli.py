@@ -145,12 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     if extra and not getattr(args, "passthrough", False):
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.extra = extra
+    return run_command(args)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """Run a parsed subcommand: bad input is a one-line error (exit 2), Ctrl-C exits 130 with the command's hint."""
     try:
         return args.func(args)
     except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
         print(f"sslrl {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"sslrl {args.command}: interrupted", file=sys.stderr)
+        hint = getattr(args, "interrupt_hint", "")
+        print(f"sslrl {args.command}: interrupted{'; ' + hint if hint else ''}", file=sys.stderr)
         return 130
 

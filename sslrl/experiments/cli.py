@@ -57,7 +57,7 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--out", help="grid directory (default runs/<suite>)")
     _add_execution(p)
-    p.set_defaults(func=cmd_bench)
+    p.set_defaults(func=cmd_bench, interrupt_hint="rerun the same command to resume")
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -121,7 +121,7 @@ def add_search(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the swarm")
     p.add_argument("--top", type=int, default=10, help="number of best particles written as presets")
     _add_execution(p)
-    p.set_defaults(func=cmd_search)
+    p.set_defaults(func=cmd_search, interrupt_hint="rerun the same command to resume")
 
 
 def cmd_search(args: argparse.Namespace) -> int:
@@ -175,18 +175,10 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m sslrl.experiments CMD``: these subcommands alone, with ``sslrl``'s error handling."""
     import os
 
-    from sslrl_core.config import ConfigError
+    from sslrl.cli import run_command
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = argparse.ArgumentParser(prog="sslrl", description="Experiments at scale (also under `sslrl`).")
     sub = parser.add_subparsers(dest="command", required=True)
     add_parsers(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
-        print(f"sslrl {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"sslrl {args.command}: interrupted; rerun the same command to resume", file=sys.stderr)
-        return 130
+    return run_command(parser.parse_args(argv))
