@@ -1,6 +1,6 @@
 """The arm as routines see it over topics: ``move_to`` (GOAL, wait for its COMMAND_RESULT), pump, pose.
 
-It offers the same methods as the twin API that ``sim_twin.reset_routine.pick_and_drop`` and
+It offers the same methods as the twin API that ``uarm.reset_routine.pick_and_drop`` and
 ``calibration.routine`` call, so those routines run unchanged against the robot. The owning node must spin in
 another thread (a MultiThreadedExecutor) because every call here blocks until a callback delivers the answer.
 """
@@ -17,7 +17,7 @@ from rclpy.node import Node
 
 from ros_nodes import contract
 from ros_nodes.waiting import Mailbox
-from sim_twin.kinematics import UnreachableError
+from uarm.kinematics import UnreachableError
 
 _MM = 1000.0
 

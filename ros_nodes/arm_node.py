@@ -22,7 +22,7 @@ from rclpy.node import Node
 from std_msgs.msg import UInt8
 
 from ros_nodes import contract
-from ros_nodes.arm_backend import ArmBackend, ArmError, ArmRefused, MoveInterrupted
+from uarm.backend import ArmBackend, ArmError, ArmRefused, MoveInterrupted
 
 _MM = 1000.0
 

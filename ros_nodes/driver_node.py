@@ -1,4 +1,4 @@
-"""The uArm Swift Pro driver: ``ArmNode``'s topics and services over the serial client of ``uarm_serial``.
+"""The uArm Swift Pro driver: ``ArmNode``'s topics and services over the serial client of ``uarm.serial_client``.
 
 Parameters beyond ArmNode's: port (a stable udev name is best), baudrate, dialect (auto, 3.x, 4.x),
 command_timeout_s, move_timeout_s. A port that cannot be opened stops the node at start with the reason.
@@ -12,10 +12,10 @@ import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 
-from ros_nodes.arm_backend import ArmError
 from ros_nodes.arm_node import ArmNode
 from ros_nodes.node_main import run_node
-from ros_nodes.uarm_serial import SerialArmBackend
+from uarm.backend import ArmError
+from uarm.serial_client import SerialArmBackend
 
 
 def _serial_backend(node) -> SerialArmBackend:

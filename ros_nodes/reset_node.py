@@ -1,6 +1,6 @@
 """The paper's automatic reset as a service: find the cube, pick it, drop it from height at a random spot in
 the safe box, let it settle, re-detect it (bounded retries), go to the start pose. The routine is
-``sim_twin.reset_routine.pick_and_drop``, the same code the twin env runs, driven over topics here."""
+``uarm.reset_routine.pick_and_drop``, the same code the twin env runs, driven over topics here."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from rclpy.node import Node
 from ros_nodes import contract
 from ros_nodes.arm_client import RosArm
 from ros_nodes.node_main import run_node
-from sim_twin.reset_routine import DropResetConfig, pick_and_drop
+from uarm.reset_routine import DropResetConfig, pick_and_drop
 
 
 class ResetNode(Node):

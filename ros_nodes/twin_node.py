@@ -13,11 +13,11 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 
 from ros_nodes import contract
-from ros_nodes.arm_backend import ArmError, ArmRefused, MoveInterrupted
 from ros_nodes.arm_node import ArmNode
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
 from sim_twin import TwinConfig, UArmTwin, UnreachableError
+from uarm.backend import ArmError, ArmRefused, MoveInterrupted
 
 _PHYSICS_CHUNK_S = 0.01
 

@@ -2,9 +2,9 @@
 
 from sim_twin.arm import UArmTwin
 from sim_twin.config import CameraConfig, RandomizationConfig, TwinConfig
-from sim_twin.kinematics import UnreachableError, check_reachable, forward_kinematics, inverse_kinematics
 from sim_twin.model import CAMERA_NAMES, TAG_ID, TAG_OFFSET_MM
 from sim_twin.suction import PUMP_HOLDING, PUMP_OFF, PUMP_ON_EMPTY
+from uarm.kinematics import UnreachableError, check_reachable, forward_kinematics, inverse_kinematics
 
 __all__ = [
     "CAMERA_NAMES",

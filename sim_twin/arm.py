@@ -13,10 +13,10 @@ import mujoco
 import numpy as np
 
 from sim_twin.config import TwinConfig
-from sim_twin.kinematics import check_reachable, forward_kinematics, is_reachable
 from sim_twin.model import CAMERA_NAMES, MAX_RENDER_SIZE, build_mjcf
 from sim_twin.projection import camera_matrix_from_data, project_points
 from sim_twin.suction import SuctionCup
+from uarm.kinematics import check_reachable, forward_kinematics, is_reachable
 
 ARM_JOINTS = ("base_yaw", "shoulder", "elbow", "wrist_pitch")
 ARM_SERVOS = ("base_yaw_servo", "shoulder_servo", "elbow_servo", "wrist_servo")

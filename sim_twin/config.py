@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim_twin.kinematics import FIRMWARE_DIALECTS, ArmGeometry
+from uarm.kinematics import FIRMWARE_DIALECTS, ArmGeometry
 
 NATIVE_WIDTH = 640
 NATIVE_HEIGHT = 480

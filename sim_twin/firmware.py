@@ -15,16 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_twin.arm import UArmTwin
-from sim_twin.kinematics import (
-    UnreachableError,
-    cartesian_to_polar,
-    check_angles,
-    check_reachable,
-    forward_kinematics,
-    min_radius_mm,
-    polar_to_cartesian,
-    segment_clears_base,
-)
 from sim_twin.serial_protocol import (
     Dialect,
     ProtocolError,
@@ -38,6 +28,16 @@ from sim_twin.serial_protocol import (
     get_dialect,
     parse_request,
     parse_seq,
+)
+from uarm.kinematics import (
+    UnreachableError,
+    cartesian_to_polar,
+    check_angles,
+    check_reachable,
+    forward_kinematics,
+    min_radius_mm,
+    polar_to_cartesian,
+    segment_clears_base,
 )
 
 E_UNKNOWN, E_PARAMETER, E_UNREACHABLE, E_BUFFER_FULL, E_ROUTINE, E_MOTOR_DETACHED = 20, 21, 22, 23, 26, 27

@@ -10,7 +10,7 @@ import numpy as np
 
 from calibration.reward import DEFAULT_THRESHOLD_MM, ReachReward
 from sim_twin.arm import UArmTwin
-from sim_twin.reset_routine import Box, DropResetConfig, DropResult, pick_and_drop
+from uarm.reset_routine import Box, DropResetConfig, DropResult, pick_and_drop
 
 RESET_MODES = ("place", "drop")
 

@@ -6,9 +6,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-PUMP_OFF = 0
-PUMP_ON_EMPTY = 1  # firmware "working, nothing held"
-PUMP_HOLDING = 2  # firmware "grabbing" (pump current drops when the cup is sealed)
+from uarm.backend import PUMP_HOLDING, PUMP_OFF, PUMP_ON_EMPTY  # noqa: F401  (the firmware's codes)
 
 # MuJoCo reports a contact once the geoms touch (distance <= 0); the seal tolerates a hair of air gap.
 _SEAL_DISTANCE_M = 0.0005

@@ -116,7 +116,7 @@ def check_port_permissions(port: str, uid: int | None = None, gids: list[int] | 
 
 
 def check_firmware(port: str, boot_timeout_s: float = 5.0) -> CheckResult:
-    from ros_nodes.uarm_serial import SerialArmBackend
+    from uarm.serial_client import SerialArmBackend
 
     name = "uArm firmware"
     if not os.path.exists(port):

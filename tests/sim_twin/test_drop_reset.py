@@ -1,7 +1,7 @@
 import numpy as np
 
 from sim_twin import UArmTwin
-from sim_twin.reset_routine import DropResetConfig, pick_and_drop
+from uarm.reset_routine import DropResetConfig, pick_and_drop
 
 
 def test_fifty_drops_land_spread_out_inside_the_workspace_and_on_the_table(fresh_twin: UArmTwin) -> None:

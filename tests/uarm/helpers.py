@@ -11,10 +11,10 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from ros_nodes.uarm_serial import SerialArmBackend  # noqa: E402
 from sim_twin import TwinConfig, UArmTwin  # noqa: E402
 from sim_twin.serial_emulator import UArmSerialEmulator  # noqa: E402
 from sim_twin.serial_faults import FaultConfig  # noqa: E402
+from uarm.serial_client import SerialArmBackend  # noqa: E402
 
 DIALECTS = ("3.x", "4.x")
 BOOT_DELAY_S = 0.05  # the emulated board's boot time after a reset (kept small: every connect pays it)

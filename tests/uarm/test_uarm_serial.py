@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ros_nodes import uarm_serial
-from ros_nodes.arm_backend import ArmError, ArmRefused
-from ros_nodes.uarm_serial import MoveInterrupted, SerialArmBackend
 from sim_twin.serial_faults import FaultConfig
 from tests.uarm.helpers import JunkInjector, Rig, wait_until
+from uarm import serial_client as uarm_serial
+from uarm.backend import ArmError, ArmRefused
+from uarm.serial_client import MoveInterrupted, SerialArmBackend
 
 HOME = np.array([200.0, 0.0, 150.0])  # the twin's start pose
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ros_nodes import uarm_wire as wire
+from uarm import wire
 
 
 def test_numbers_are_fixed_point_without_exponent_or_negative_zero() -> None:

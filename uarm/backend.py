@@ -11,6 +11,11 @@ from typing import Protocol
 
 import numpy as np
 
+# Pump states as the firmware reports them (P2231 / the 4.x status query).
+PUMP_OFF = 0
+PUMP_ON_EMPTY = 1  # firmware "working, nothing held"
+PUMP_HOLDING = 2  # firmware "grabbing" (pump current drops when the cup is sealed)
+
 
 class ArmError(RuntimeError):
     """The arm could not do what was asked (lost connection, timeout, firmware error); the message says why."""

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from sim_twin.kinematics import (
+from uarm.kinematics import (
     UnreachableError,
     check_reachable,
     forward_kinematics,

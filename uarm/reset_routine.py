@@ -13,8 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
-from sim_twin.kinematics import UnreachableError
-from sim_twin.suction import PUMP_HOLDING
+from uarm.backend import PUMP_HOLDING
+from uarm.kinematics import UnreachableError
 
 
 class PickAndDropArm(Protocol):

@@ -31,9 +31,9 @@ from typing import TypeVar
 import numpy as np
 import serial
 
-from ros_nodes import uarm_wire as wire
-from ros_nodes.arm_backend import ArmError, ArmRefused, MoveInterrupted
-from sim_twin.kinematics import (
+from uarm import wire
+from uarm.backend import ArmError, ArmRefused, MoveInterrupted
+from uarm.kinematics import (
     UnreachableError,
     check_reachable,
     forward_kinematics,
