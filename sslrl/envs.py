@@ -8,6 +8,7 @@ from collections.abc import Callable
 import gymnasium as gym
 
 from sslrl_core.config import TrainConfig
+from sslrl_core.protocols import require_pixel_env
 
 ENV_FAMILIES: dict[str, str] = {
     "dmc": "sim_twin.dmc:make_env",
@@ -44,6 +45,8 @@ def env_factory(cfg: TrainConfig) -> Callable[[int], gym.Env]:
         options = {"image_size": cfg.image_size, "frame_stack": cfg.frame_stack, "action_repeat": cfg.action_repeat}
         # Unset options are left to the family, which knows its own defaults (config/envs/*.yaml).
         kwargs = {k: v for k, v in options.items() if v is not None}
-        return make(task, seed=seed, fast_render=cfg.fast_render, **kwargs, **cfg.env_kwargs)
+        env = make(task, seed=seed, fast_render=cfg.fast_render, **kwargs, **cfg.env_kwargs)
+        require_pixel_env(env, cfg.env)
+        return env
 
     return build

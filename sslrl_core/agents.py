@@ -1,6 +1,6 @@
 """Agent families by ``AgentConfig.algo``: one builder per algorithm, one registry line each.
 
-Every agent offers the same verbs to the workspace:
+Every agent offers the same verbs to the workspace, written down as ``sslrl_core.protocols.Agent``:
 ``make_replay(capacity)``, ``random_action(rng)``, ``act(obs, step, eval_mode)``,
 ``train_step(replay, rng, step) -> metrics``, ``state_dict()`` and ``load_state_dict(state)``.
 """
@@ -8,16 +8,16 @@ Every agent offers the same verbs to the workspace:
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import gymnasium as gym
 import torch
 
 from sslrl_core.config import AgentConfig, ConfigError
+from sslrl_core.protocols import Agent
 
 
 def build_sac(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
-              frame_stack: int, seed: int) -> Any:
+              frame_stack: int, seed: int) -> Agent:
     from sslrl_core.sac import SACAgent
 
     if not isinstance(action_space, gym.spaces.Box):
@@ -28,7 +28,7 @@ def build_sac(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.
 
 
 def build_rainbow(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
-                  frame_stack: int, seed: int) -> Any:
+                  frame_stack: int, seed: int) -> Agent:
     from sslrl_core.rainbow.agent import RainbowAgent
 
     if not isinstance(action_space, gym.spaces.Discrete):
@@ -38,14 +38,14 @@ def build_rainbow(cfg: AgentConfig, observation_space: gym.Space, action_space: 
                         num_frames=frame_stack, seed=seed)
 
 
-AGENT_BUILDERS: dict[str, Callable[..., Any]] = {
+AGENT_BUILDERS: dict[str, Callable[..., Agent]] = {
     "sac": build_sac,
     "rainbow": build_rainbow,
 }
 
 
 def build_agent(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
-                frame_stack: int, seed: int) -> Any:
+                frame_stack: int, seed: int) -> Agent:
     if cfg.algo not in AGENT_BUILDERS:
         raise ConfigError(f"unknown algo {cfg.algo!r}; known: {', '.join(sorted(AGENT_BUILDERS))}")
     return AGENT_BUILDERS[cfg.algo](cfg, observation_space, action_space, device, frame_stack, seed)
