@@ -1,7 +1,9 @@
 """What the uArm firmware does with each command, per dialect, against the twin's physics.
 
-`receive_line` answers a request (or defers the answer), `tick` advances timed behaviour: V3 planner queue,
-V4 command queue with replies only when idle, deferred replies, `@3` reports, `@6` tip-switch and `@9` events.
+`receive_line` answers a request (or defers the answer), `realtime` executes a 4.x real-time character, `tick`
+advances timed behaviour: V3 planner queue, V4 command queue with replies only when idle, deferred replies,
+`@3` reports, `@6` tip-switch and `@9` events. 4.x suspend (`S1000 V0`, `!`, `@`) is grbl's feed hold: the move
+pauses where it is and resumes (`S1000 V1`, `~`) towards the same target; `S1100` resets motion.
 I/O and faults live in `serial_emulator`; wire formats in `serial_protocol`.
 """
 
@@ -110,6 +112,7 @@ class FirmwareEmulation:
         self._was_moving = False
         self._last_tip = self.twin.tip_switch()
         self.suspended = False
+        self._held_move: tuple[np.ndarray, float] | None = None  # the move a feed hold paused
 
     def boot(self, now: float, boot_delay_s: float) -> list[Output]:
         """Board reset: state cleared, banner; input is ignored until `accepting_input`."""
@@ -176,7 +179,8 @@ class FirmwareEmulation:
         if self._planner and not self.twin.is_moving():
             target, speed = self._planner.popleft()
             self.twin.begin_move(target, speed)
-        if self._pending is not None and self._pending[1].ready is not None and self._pending[1].ready(now):
+        released = self._pending is not None and not (self.dialect.name == "4.x" and self.suspended)
+        if released and self._pending[1].ready is not None and self._pending[1].ready(now):
             request, result = self._pending
             self._pending = None
             out.append(self._format(request, _Result("ok", result.payload, move=result.move)))
@@ -370,16 +374,50 @@ class FirmwareEmulation:
         return _OK
 
     def _suspend(self, request: Request, now: float) -> _Result:
-        self.suspended = _value(request, "V", 0.0) == 0.0
-        if self.suspended:
-            self.twin.stop()
+        if _value(request, "V", 0.0) == 0.0:
+            self.hold()
+        else:
+            self.resume()
         return _OK
+
+    def hold(self) -> None:
+        """Feed hold: the running move pauses where it is; queued commands wait; no reply while held."""
+        if not self.suspended and self.twin.is_moving():
+            self._held_move = (self.twin.commanded_target_mm(), self.speed_mm_per_s)
+        self.suspended = True
+        self.twin.stop()
+
+    def resume(self) -> None:
+        """Cycle start: a paused move continues to its target; the queue runs again."""
+        self.suspended = False
+        if self._held_move is not None:
+            target, speed = self._held_move
+            self._held_move = None
+            self.twin.begin_move(target, speed)
 
     def _motion_reset(self, request: Request, now: float) -> _Result:
         self._queue.clear()
         self.twin.stop()
         self.suspended = False
+        self._held_move = None
         return _OK
+
+    def realtime(self, char: bytes, now: float, boot_delay_s: float) -> list[Output]:
+        """A 4.x real-time character, executed where it appears in the byte stream (reference 1.1):
+        `?` status report (grbl 0.9j's format, inferred), `!` feed hold, `~` resume, `@` safety door (held
+        like a feed hold), Ctrl-X soft reset (the board restarts: banner, state cleared)."""
+        if char == b"?":
+            state = "Hold" if self.suspended else "Run" if self.is_moving() else "Idle"
+            x, y, z = self.twin.position_mm()
+            pose = f"{x:.3f},{y:.3f},{z:.3f}"
+            return [Output(format_event(self.dialect, f"<{state},MPos:{pose},WPos:{pose}>"), False)]
+        if char in (b"!", b"@"):
+            self.hold()
+        elif char == b"~":
+            self.resume()
+        elif char == b"\x18":
+            return self.boot(now, boot_delay_s)
+        return []
 
     def _attach_all(self, request: Request, now: float) -> _Result:
         self.motors_attached = [True, True, True, True]

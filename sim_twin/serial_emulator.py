@@ -1,9 +1,16 @@
 """A uArm Swift Pro on a pseudo-terminal, backed by the twin's physics (`sslrl twin-serial`).
 
-One thread owns the twin: it steps physics in real time, reads request lines from the pty master, lets
-`FirmwareEmulation` answer them and writes replies and events through the fault injector. Opening the port
-resets the board (Arduino DTR behaviour): banner, input ignored during boot. The "port vanishing" fault closes
-the master (the client's reads fail) and opens a new pty after a while, re-pointing an optional symlink.
+One thread owns the twin: it steps physics (in real time, or `time_scale` times faster for benchmarks), reads
+request lines from the pty master through the fault injector, lets `FirmwareEmulation` answer them and writes
+replies and events through the fault injector. 4.x real-time characters (`?`, `!`, `~`, `@`, Ctrl-X) are taken
+out of the byte stream before lines are assembled, as the firmware's UART interrupt does (reference 1.1).
+
+Opening the port resets the board when it raises DTR (Arduino auto-reset): banner, input ignored during boot.
+A pty has no modem lines, so DTR is modelled the way Linux drives it: the first open of a device raises it,
+and a close drops it only when the port's HUPCL flag is set (the default; `stty -hupcl` clears it). A client
+that clears HUPCL can therefore re-open the port without resetting the board, as on a real Arduino.
+The "port vanishing" fault closes the master (the client's reads fail) and opens a new pty after a while,
+re-pointing an optional symlink.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ import os
 import select
 import signal
 import sys
+import termios
 import threading
 import time
 import tty
@@ -27,7 +35,8 @@ from sim_twin.serial_faults import FaultConfig, FaultInjector
 from sim_twin.serial_protocol import DIALECTS
 
 _POLL_S = 0.005
-_MAX_PHYSICS_CATCH_UP_S = 0.1  # after a stall, do not burst-simulate more than this at once
+_MAX_PHYSICS_CATCH_UP_S = 0.1  # after a stall, do not burst-simulate more than this at once (simulated s)
+REALTIME_CHARS = b"?!~@\x18"  # 4.x: status, feed hold, resume, safety door, soft reset
 
 
 class UArmSerialEmulator:
@@ -40,11 +49,16 @@ class UArmSerialEmulator:
         boot_delay_s: float = 0.3,
         link: str | os.PathLike | None = None,
         twin_lock: threading.Lock | None = None,
+        time_scale: float = 1.0,
     ) -> None:
         """``twin_lock``: held while this emulator steps or reads the twin, for a twin shared with a renderer
-        in another thread (the ROS twin node in serial mode)."""
+        in another thread (the ROS twin node in serial mode). ``time_scale``: simulated seconds per wall
+        second (physics, motion, boot and report timing); 1 is real time, more makes benchmarks faster."""
         if dialect not in DIALECTS:
             raise ValueError(f"dialect must be one of {sorted(DIALECTS)}, got {dialect!r}")
+        if not time_scale > 0:
+            raise ValueError(f"time_scale must be > 0, got {time_scale}")
+        self.time_scale = float(time_scale)
         self.twin = twin or UArmTwin(TwinConfig(firmware=dialect, fast_render=True), seed=seed)
         self.dialect = dialect
         self.faults = FaultInjector(faults or FaultConfig(), seed)
@@ -62,8 +76,11 @@ class UArmSerialEmulator:
         self._requests: list[tuple[str, float]] = []  # (kind, argument) injected from other threads
         self._back_at: float | None = None
         self._sim_clock: float | None = None
+        self._wall_origin = 0.0
+        self._dtr_dropped = True  # a fresh device: its first open raises DTR
         self.on_new_device = None  # optional callable(path) after the port came back
         self.generation = 0  # counts pty (re)creations
+        self.boots = 0  # board resets: DTR on open, injected resets, soft resets
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -106,12 +123,16 @@ class UArmSerialEmulator:
     def _open_pty(self) -> None:
         master, slave = os.openpty()
         tty.setraw(slave)
+        attributes = termios.tcgetattr(slave)
+        attributes[2] |= termios.HUPCL  # a serial device's default: closing the port drops DTR
+        termios.tcsetattr(slave, termios.TCSANOW, attributes)
         self._device_path = os.ttyname(slave)
         # Closing our slave end makes the master report HUP until a client opens the port.
         os.close(slave)
         os.set_blocking(master, False)
         self._master = master
         self._connected = False
+        self._dtr_dropped = True
         self._rx.clear()
         self.generation += 1
         if self.link is not None:
@@ -129,27 +150,33 @@ class UArmSerialEmulator:
         self._connected = False
 
     # ------------------------------------------------------------------ loop
+    def sim_time(self, wall: float) -> float:
+        """Simulated seconds at monotonic wall time `wall` (the clock the firmware and physics run on)."""
+        return self._wall_origin + (wall - self._wall_origin) * self.time_scale
+
     def _run(self) -> None:
         now = time.monotonic()
+        self._wall_origin = now
         self._sim_clock = now
         next_reset = now + self.faults.config.reset_every_s if self.faults.config.reset_every_s else None
         next_vanish = now + self.faults.config.vanish_every_s if self.faults.config.vanish_every_s else None
         while not self._stop.is_set():
-            now = time.monotonic()
+            wall = time.monotonic()
+            now = self.sim_time(wall)
             with self._twin_lock:
                 self._advance_physics(now)
             with self._lock:
                 requests, self._requests = self._requests, []
             for kind, argument in requests:
-                self._apply(kind, argument, now)
-            if next_reset is not None and now >= next_reset:
-                self._apply("reset", 0.0, now)
-                next_reset = now + float(self.faults.config.reset_every_s or 0.0)
-            if next_vanish is not None and now >= next_vanish and self._master is not None:
-                self._apply("vanish", self.faults.config.vanish_for_s, now)
-                next_vanish = now + float(self.faults.config.vanish_every_s or 0.0)
+                self._apply(kind, argument, now, wall)
+            if next_reset is not None and wall >= next_reset:
+                self._apply("reset", 0.0, now, wall)
+                next_reset = wall + float(self.faults.config.reset_every_s or 0.0)
+            if next_vanish is not None and wall >= next_vanish and self._master is not None:
+                self._apply("vanish", self.faults.config.vanish_for_s, now, wall)
+                next_vanish = wall + float(self.faults.config.vanish_every_s or 0.0)
             if self._master is None:
-                if self._back_at is not None and now >= self._back_at:
+                if self._back_at is not None and wall >= self._back_at:
                     self._back_at = None
                     self._open_pty()
                     if self.on_new_device is not None:
@@ -161,23 +188,26 @@ class UArmSerialEmulator:
             with self._twin_lock:
                 self._write(self.firmware.tick(now))
 
-    def _apply(self, kind: str, argument: float, now: float) -> None:
+    def _apply(self, kind: str, argument: float, now: float, wall: float) -> None:
         if kind == "reset":
-            self._write(self.firmware.boot(now, self.boot_delay_s))
+            self._boot(now)
         elif kind == "vanish" and self._master is not None:
             self._close_pty()
-            self._back_at = now + argument
+            self._back_at = wall + argument
+
+    def _boot(self, now: float) -> None:
+        self.boots += 1
+        self._write(self.firmware.boot(now, self.boot_delay_s * self.time_scale))
 
     def _advance_physics(self, now: float) -> None:
         assert self._sim_clock is not None
-        lag = min(now - self._sim_clock, _MAX_PHYSICS_CATCH_UP_S)
+        catch_up = _MAX_PHYSICS_CATCH_UP_S * self.time_scale
+        lag = min(now - self._sim_clock, catch_up)
         steps = int(lag / self.twin.model.opt.timestep)
         if steps > 0:
             self.twin.step(steps)
         self._sim_clock = (
-            now
-            if now - self._sim_clock > _MAX_PHYSICS_CATCH_UP_S
-            else self._sim_clock + steps * self.twin.model.opt.timestep
+            now if now - self._sim_clock > catch_up else self._sim_clock + steps * self.twin.model.opt.timestep
         )
 
     def _service_port(self, now: float) -> None:
@@ -189,11 +219,14 @@ class UArmSerialEmulator:
         if flags & select.POLLHUP and not flags & select.POLLIN:
             if self._connected:
                 self._connected = False
+                self._dtr_dropped = self._hangup_on_close()
             self._stop.wait(_POLL_S)  # nobody has the port open; HUP would otherwise wake poll at once
             return
         if not self._connected:
             self._connected = True
-            self._write(self.firmware.boot(now, self.boot_delay_s))  # opening the port resets the board
+            if self._dtr_dropped:  # opening the port raised DTR: the Arduino resets
+                self._dtr_dropped = False
+                self._boot(now)
         if flags & select.POLLIN:
             try:
                 chunk = os.read(self._master, 4096)
@@ -201,9 +234,30 @@ class UArmSerialEmulator:
                 if error.errno in (errno.EIO, errno.EAGAIN):
                     return
                 raise
-            self._rx.extend(chunk)
             with self._twin_lock:
+                self._receive(chunk, now)
                 self._handle_lines(now)
+
+    def _hangup_on_close(self) -> bool:
+        """Whether the client's close dropped DTR (HUPCL set on the port; pty termios are shared)."""
+        assert self._master is not None
+        try:
+            return bool(termios.tcgetattr(self._master)[2] & termios.HUPCL)
+        except termios.error:
+            return True
+
+    def _receive(self, chunk: bytes, now: float) -> None:
+        if self.dialect != "4.x":
+            self._rx.extend(chunk)
+            return
+        for byte in chunk:  # the 4.x UART interrupt executes these wherever they appear
+            if byte in REALTIME_CHARS:
+                if self.firmware.accepting_input(now):
+                    if byte == 0x18:
+                        self.boots += 1
+                    self._write(self.firmware.realtime(bytes([byte]), now, self.boot_delay_s * self.time_scale))
+            else:
+                self._rx.append(byte)
 
     def _handle_lines(self, now: float) -> None:
         while True:
@@ -213,6 +267,8 @@ class UArmSerialEmulator:
             end = min(ends)
             raw = bytes(self._rx[:end])
             del self._rx[: end + 1]
+            if raw.strip() and not self.faults.incoming(raw):
+                continue  # lost on the way: the board never saw it
             self._write(self.firmware.receive_line(raw.decode("ascii", errors="replace"), now))
 
     def _write(self, outputs: list[Output]) -> None:
@@ -245,7 +301,17 @@ def build_arg_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--garble-rate", type=float, default=0.0, help="probability an output line is corrupted"
     )
-    parser.add_argument("--no-reply-rate", type=float, default=0.0, help="probability a reply never comes")
+    parser.add_argument(
+        "--no-reply-rate", type=float, default=0.0, help="probability a command runs but its reply is lost"
+    )
+    parser.add_argument(
+        "--command-loss-rate", type=float, default=0.0, help="probability a command is lost before the board"
+    )
+    parser.add_argument(
+        "--burst-rate", type=float, default=0.0, help="probability an output line starts a burst of lost lines"
+    )
+    parser.add_argument("--burst-lines", type=int, default=4, help="lines lost in one burst")
+    parser.add_argument("--time-scale", type=float, default=1.0, help="simulated seconds per wall second")
     parser.add_argument("--reset-every", type=float, default=None, help="board reset period in seconds")
     parser.add_argument("--vanish-every", type=float, default=None, help="port vanishing period in seconds")
     parser.add_argument("--vanish-for", type=float, default=1.0, help="seconds the port stays away")
@@ -260,6 +326,9 @@ def main(argv: list[str] | None = None) -> int:
             duplicate_rate=args.duplicate_rate,
             garble_rate=args.garble_rate,
             no_reply_rate=args.no_reply_rate,
+            command_loss_rate=args.command_loss_rate,
+            burst_rate=args.burst_rate,
+            burst_lines=args.burst_lines,
             reset_every_s=args.reset_every,
             vanish_every_s=args.vanish_every,
             vanish_for_s=args.vanish_for,
@@ -274,9 +343,18 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    emulator = UArmSerialEmulator(
-        dialect=args.dialect, faults=faults, seed=args.seed, boot_delay_s=args.boot_delay, link=args.link
-    )
+    try:
+        emulator = UArmSerialEmulator(
+            dialect=args.dialect,
+            faults=faults,
+            seed=args.seed,
+            boot_delay_s=args.boot_delay,
+            link=args.link,
+            time_scale=args.time_scale,
+        )
+    except ValueError as error:
+        print(f"twin-serial: {error}", file=sys.stderr)
+        return 2
 
     def announce(path: str) -> None:
         print(path, flush=True)

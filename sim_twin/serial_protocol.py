@@ -55,6 +55,9 @@ DIALECTS: dict[str, Dialect] = {
             "api ver : V4.0.5",
             "work mode : 0",
             "@1",
+            # `report_parse_result` prints `@5` when the power reading changes, and at boot it changes from
+            # "unknown" to "on" (an independent reading of the firmware saw this line right after `@1`).
+            "@5 V1",
         ),
     ),
 }

@@ -7,12 +7,25 @@ their own reply with a timeout. Public calls are serialised (the node drives the
 `shared/reference/uarm_and_real_robot_rl.md` sections 1 and 4.
 
 Faults and what the caller sees:
-- reply lost: `ArmError` after `command_timeout_s` (counted); the link stays up and the next call works;
-- reply corrupted (its id survived): re-asked up to `_GARBLE_RETRIES` times. Every command this backend
-  sends is idempotent (absolute moves, setters, queries), so asking again cannot double an action;
-- duplicated or late replies: ignored (counted), they never satisfy a later request;
-- board reset (banner / `@1` mid-session): waiting calls fail with `ArmError`; the next call waits for the
-  ready line and re-initialises (motors, suction mode, reports, pump state);
+- reply lost, or command lost before the board: the command is asked again every `retry_interval_s`, under a
+  new id, until `command_timeout_s`; a reply to any of its ids answers it. Every command this backend sends
+  is idempotent (absolute moves, setters, queries, stop), so asking again cannot double an action. Only when
+  all are lost: `ArmError` (counted), the link stays up and the next call works;
+- reply corrupted or cut short: rejected by the strict per-dialect parser of `uarm.wire` and asked again,
+  never used. A digit changed on the wire passes every format check, so a position (and the firmware version,
+  power and pump state) is used only when two independent sources agree (`pose_tolerance_mm`): two readings,
+  or one reading and the target the arm reported reaching;
+- moves: 3.x answers when the move is queued, then `M2200` is polled (a lost poll is asked again) until the
+  arm says twice that it stopped; 4.x answers when the arm is idle, and when that reply is lost the encoders
+  (`P2220`) are read; an arm that never started is sent the (absolute) move again. A move fails only when the
+  arm is measured not to have arrived by its deadline, the move's own time plus `move_margin_s`;
+- duplicated or late replies and repeated ready lines: ignored (counted), they never satisfy a later request;
+- board reset (banner, or a ready line without one mid-session): waiting calls fail with `ArmError`; the next
+  call waits for the ready line and re-initialises (motors, suction mode, reports, pump state). `@5 V1` is a
+  power event, and repeats the set-up only when power had been seen to go away;
+- connecting: set-up replies that are lost are asked again on the same port, and the board is probed when its
+  ready line is lost. The port is opened without a DTR pulse where the platform allows (Windows: DTR/RTS low
+  before open; POSIX: HUPCL cleared, so later re-opens keep DTR up) and re-opened only when it is gone;
 - port vanished (`SerialException`/`OSError`): the call in progress, or else the next call, raises `ArmError`
   naming the fault once; the call after that re-opens the same path with bounded backoff.
 """
@@ -21,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import threading
 import time
 from collections import deque
@@ -30,6 +44,11 @@ from typing import TypeVar
 
 import numpy as np
 import serial
+
+try:
+    import termios
+except ImportError:  # Windows
+    termios = None
 
 from uarm import wire
 from uarm.backend import ArmError, ArmRefused, MoveInterrupted
@@ -47,7 +66,11 @@ DIALECTS = ("3.x", "4.x")
 SPEED_UNITS = ("auto", "mm/min", "mm/s")
 _READ_POLL_S = 0.05  # reader wake-up period: how quickly it notices close()
 _V3_IDLE_POLL_S = 0.05  # M2200 polling period on 3.x (an `@9 V0` event wakes the poll early)
-_GARBLE_RETRIES = 2
+_V4_POLL_S = 0.1  # P2220 polling period on 4.x while a move's reply is overdue
+_READY_GRACE_S = 0.3  # wait this long for a ready line before probing the board with P2203
+_GARBLE_LIMIT = 6  # corrupted replies to one command before giving up on the line
+_AGREEMENT_READS = 6  # readings tried before concluding that no two agree
+_MOVE_RESENDS = 2  # 4.x: times a move that never started is sent again
 _MAX_BACKOFF_S = 2.0
 _MAX_LINE_BYTES = 1024  # a "line" longer than any reply is noise without a terminator
 _RECENT_IDS = 64
@@ -56,11 +79,18 @@ _REFUSAL_CODES = {"3.x": (22, 26), "4.x": (22,)}  # V3 E26 = path through the ba
 
 @dataclass
 class _Pending:
-    seq: int
+    """One command, sent under one or more ids (re-asks); the first parseable reply to any of them answers it."""
+
     command: str
-    done: threading.Event = field(default_factory=threading.Event)
-    text: str | None = None
+    seqs: list[int] = field(default_factory=list)
+    texts: deque[str] = field(default_factory=deque)
+    arrived: threading.Event = field(default_factory=threading.Event)
     error: ArmError | None = None
+    garbled: int = 0  # corrupted replies received for it
+
+
+class _SetupRefused(ArmError):
+    """Connecting cannot succeed by asking again (wrong dialect, no power, old firmware)."""
 
 
 class _Link:
@@ -90,6 +120,10 @@ class SerialArmBackend:
         command_timeout_s: float = 2.0,
         move_timeout_s: float = 15.0,
         boot_timeout_s: float = 5.0,
+        retry_interval_s: float = 0.25,
+        move_margin_s: float = 1.5,
+        pose_tolerance_mm: float = 0.5,
+        arrival_tolerance_mm: float = 1.0,
         reconnect_attempts: int = 5,
         reconnect_backoff_s: float = 0.25,
         speed_units: str = "auto",
@@ -99,7 +133,12 @@ class SerialArmBackend:
         """`dialect`: "3.x" or "4.x" to insist on a firmware family (connect fails if `P2203` disagrees),
         None to detect it. `speed_units`: how `F` is written; "auto" uses mm/min on 3.x (Marlin feed) and
         mm/s on 4.x (the protocol PDF's 0..200). `report_interval_s`: period of `@3` reports (`M2120`),
-        the measured pose on 3.x. `on_event`: called from the reader thread with every `@` line."""
+        the measured pose on 3.x. `on_event`: called from the reader thread with every `@` line.
+        `command_timeout_s`: how long one command may go unanswered in total; `retry_interval_s`: after how
+        long an unanswered command is asked again. `move_timeout_s` caps every move; within it a move may
+        take its own time (distance / speed) plus `move_margin_s`. `pose_tolerance_mm`: how close two
+        position readings must be to confirm each other; `arrival_tolerance_mm`: how close to the target a
+        confirmed pose must be for a move whose reply was lost to count as arrived."""
         if dialect not in (None, *DIALECTS):
             raise ValueError(f"dialect must be one of {DIALECTS} or None (detect), got {dialect!r}")
         if speed_units not in SPEED_UNITS:
@@ -109,9 +148,13 @@ class SerialArmBackend:
             ("move_timeout_s", move_timeout_s),
             ("boot_timeout_s", boot_timeout_s),
             ("report_interval_s", report_interval_s),
+            ("retry_interval_s", retry_interval_s),
+            ("move_margin_s", move_margin_s),
+            ("pose_tolerance_mm", pose_tolerance_mm),
+            ("arrival_tolerance_mm", arrival_tolerance_mm),
         ):
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number of seconds, got {value}")
+                raise ValueError(f"{name} must be a positive number, got {value}")
         if reconnect_attempts < 1 or reconnect_backoff_s < 0:
             raise ValueError("reconnect_attempts must be >= 1 and reconnect_backoff_s >= 0")
         self.port = str(port)
@@ -119,6 +162,10 @@ class SerialArmBackend:
         self.command_timeout_s = float(command_timeout_s)
         self.move_timeout_s = float(move_timeout_s)
         self.boot_timeout_s = float(boot_timeout_s)
+        self.retry_interval_s = float(retry_interval_s)
+        self.move_margin_s = float(move_margin_s)
+        self.pose_tolerance_mm = float(pose_tolerance_mm)
+        self.arrival_tolerance_mm = float(arrival_tolerance_mm)
         self.reconnect_attempts = int(reconnect_attempts)
         self.reconnect_backoff_s = float(reconnect_backoff_s)
         self.speed_units = speed_units
@@ -138,6 +185,7 @@ class SerialArmBackend:
         self._answered: deque[int] = deque(maxlen=_RECENT_IDS)
         self._ready = threading.Event()
         self._booting = False
+        self._banner_seen = False
         self._needs_init = True
         self._init_started = False
         self._wanted_open = False
@@ -148,8 +196,12 @@ class SerialArmBackend:
         self._pump_wanted = False
         self._v3_commanded: np.ndarray | None = None  # what V3's P2220 answers: the last accepted target
         self._report: tuple[float, np.ndarray] | None = None  # (monotonic time, xyz) of the last `@3`
+        self._report_text = ""
+        self._last_pose: np.ndarray | None = None  # the last confirmed measured pose
+        self._previous_line = ""
         self._stopped_at = 0.0  # monotonic time of the last `@9 V0`
         self._stop_generation = 0
+        self._last_speed_mm_per_s = 100.0
         self._motion_unsettled = False  # a move ended abnormally and may still be running
         self._tip: bool | None = None
         self._power: bool | None = None
@@ -158,11 +210,17 @@ class SerialArmBackend:
         self._counts = dict.fromkeys(
             (
                 "timeouts",
+                "retries",
                 "garbled_lines",
+                "duplicate_lines",
+                "disagreeing_readings",
+                "lost_moves_resent",
+                "moves_confirmed_by_polling",
                 "junk_lines",
                 "duplicate_replies",
                 "late_replies",
                 "board_resets",
+                "resets_on_open",
                 "power_restored",
                 "power_lost",
                 "link_faults",
@@ -227,6 +285,7 @@ class SerialArmBackend:
             self._ensure_ready()
             dialect = self._require_dialect()
             self._check_target(target, dialect)
+            self._last_speed_mm_per_s = speed
             if self._motion_unsettled:
                 self._halt()  # never queue a move behind one that may still be running
             generation = self._stop_generation
@@ -251,14 +310,9 @@ class SerialArmBackend:
     def position_mm(self) -> np.ndarray:
         with self._op_lock:
             self._ensure_ready()
-            if self._require_dialect() == "4.x":
-                return self._query("P2220", wire.parse_xyz)
-            now = time.monotonic()
             with self._lock:
-                report = self._report
-            if report is not None and now - report[0] <= 1.5 * self.report_interval_s:
-                return report[1].copy()
-            return self._measured_pose(after=now)
+                expect = None if self._last_pose is None or self._motion_unsettled else self._last_pose.copy()
+            return self._confirmed_pose(after=time.monotonic() - 1.5 * self.report_interval_s, expect=expect)
 
     def set_pump(self, on: bool) -> None:
         with self._op_lock:
@@ -269,7 +323,7 @@ class SerialArmBackend:
     def pump_status(self) -> int:
         with self._op_lock:
             self._ensure_ready()
-            return self._query("P2231", lambda tokens: wire.parse_value(tokens, (0, 1, 2)))
+            return self._query_agreed("P2231", lambda tokens: wire.parse_value(tokens, (0, 1, 2)))
 
     def stop(self) -> None:
         """Thread-safe; does not wait for the operation lock, so it reaches the arm while `move_to` blocks.
@@ -342,9 +396,21 @@ class SerialArmBackend:
         started = time.monotonic()
         with self._lock:
             self._counts["moves"] += 1
-        # 4.x answers a move only once the arm is idle again; 3.x as soon as the planner accepted it.
-        timeout = self.move_timeout_s if dialect == "4.x" else self.command_timeout_s
-        reply = self._request(command, timeout, gate_generation=generation)
+            start = None if self._last_pose is None else self._last_pose.copy()
+        speed = self._last_speed_mm_per_s
+        own_time = 0.0 if start is None else float(np.linalg.norm(target - start)) / speed
+        deadline = started + min(self.move_timeout_s, own_time + self.move_margin_s)
+        if dialect == "3.x":
+            pose = self._move_v3(target, command, generation, deadline)
+        else:
+            pose = self._move_v4(target, command, generation, start, own_time, started, deadline)
+        if self._stop_generation != generation:
+            raise MoveInterrupted(
+                f"{self.port}: move to {_mm(target)} interrupted by stop(); the arm stopped at {_mm(pose)}", pose
+            )
+        return pose
+
+    def _refused(self, reply: wire.Reply, target: np.ndarray, command: str, dialect: str) -> None:
         if reply.error_code in _REFUSAL_CODES[dialect]:
             with self._lock:
                 self._counts["firmware_refusals"] += 1
@@ -355,41 +421,131 @@ class SerialArmBackend:
                 "further inside"
             )
         self._raise_for_error(reply, command)
-        done_at = time.monotonic()
-        if dialect == "3.x":
-            with self._lock:
-                self._v3_commanded = target.copy()
-            done_at = self._wait_v3_idle(started + self.move_timeout_s)
-        measured = self._measured_pose(after=done_at)
-        if self._stop_generation != generation:
-            raise MoveInterrupted(
-                f"{self.port}: move to {_mm(target)} interrupted by stop(); the arm stopped at {_mm(measured)}",
-                measured,
-            )
-        return measured
 
-    def _wait_v3_idle(self, deadline: float) -> float:
-        """3.x: poll `M2200` until it reports V0; an `@9 V0` event ends the wait between polls early."""
-        while True:
+    def _move_v3(self, target: np.ndarray, command: str, generation: int, deadline: float) -> np.ndarray:
+        """3.x: `ok` means queued; then poll `M2200` until two answers in a row say stopped, and measure."""
+        reply = self._request(command, gate_generation=generation)  # absolute: asking again cannot double it
+        self._refused(reply, target, command, "3.x")
+        with self._lock:
+            self._v3_commanded = target.copy()
+        stopped_answers = 0
+        while time.monotonic() < deadline:
+            interrupted = self._stop_generation != generation
+            asked_at = time.monotonic()
             with self._lock:
                 stopped_before = self._stopped_at
-            moving = self._query("M2200", lambda tokens: wire.parse_value(tokens, (0, 1)))
-            if not moving:
-                return time.monotonic()
-            if time.monotonic() > deadline:
-                raise ArmError(
-                    f"{self.port}: the move did not finish within move_timeout_s={self.move_timeout_s} s "
-                    "(M2200 still reports moving); it is being stopped. Lower the distance or raise the speed"
-                )
+            try:
+                moving = self._query("M2200", _parse_moving, timeout_s=max(0.05, deadline - asked_at))
+            except ArmError:
+                self._raise_if_link_lost()
+                continue  # every re-ask of this poll was lost: poll again until the deadline
+            stopped_answers = stopped_answers + 1 if not moving else 0
+            if stopped_answers >= 2 or (interrupted and stopped_answers >= 1):
+                # A changed digit can turn V1 into V0 once; the pose then settles the question.
+                pose = self._confirmed_pose(after=asked_at, expect=None if interrupted else target)
+                return pose
             with self._events:
                 if self._stopped_at == stopped_before:
                     self._events.wait(timeout=_V3_IDLE_POLL_S)
+        return self._arrived_or_fail(target, deadline)
 
-    def _measured_pose(self, after: float) -> np.ndarray:
-        """The arm's pose measured after `after` (monotonic s). 4.x P2220 reads the encoders; 3.x P2220
-        answers the commanded target, so 3.x uses an `@3` report, or the joint angles (P2200) if none came."""
+    def _move_v4(
+        self,
+        target: np.ndarray,
+        command: str,
+        generation: int,
+        start: np.ndarray | None,
+        own_time: float,
+        started: float,
+        deadline: float,
+    ) -> np.ndarray:
+        """4.x: `ok` comes when the arm is idle again. When it is overdue, read the encoders: at the target is
+        arrived (the reply was lost after the move ran); still at the start is a move the board never got,
+        sent again; anywhere else the arm is moving or was stopped there."""
+        pending = _Pending(command)
+        try:
+            self._transmit(pending, generation)
+            check_at = started + own_time + self.retry_interval_s
+            previous: np.ndarray | None = None
+            resends = 0
+            while True:
+                now = time.monotonic()
+                if now >= deadline:
+                    break
+                if pending.arrived.wait(max(0.0, min(check_at, deadline) - now)):
+                    reply = self._take(pending)
+                    if reply is not None:
+                        self._refused(reply, target, command, "4.x")
+                        interrupted = self._stop_generation != generation
+                        return self._confirmed_pose(after=time.monotonic(), expect=None if interrupted else target)
+                    continue  # a corrupted reply: the pose tells whether the move ended
+                if time.monotonic() < check_at:
+                    continue
+                interrupted = self._stop_generation != generation
+                poll_s = max(_V4_POLL_S, 4.0 * self.pose_tolerance_mm / self._last_speed_mm_per_s)
+                check_at = time.monotonic() + poll_s
+                try:
+                    reading = self._read_pose_once(after=time.monotonic())
+                except ArmError:
+                    self._raise_if_link_lost()
+                    continue
+                if not interrupted and wire.poses_agree(reading, target, self.arrival_tolerance_mm):
+                    with self._lock:
+                        self._counts["moves_confirmed_by_polling"] += 1
+                    return self._confirmed_pose(after=time.monotonic(), expect=target, first=reading)
+                still = previous is not None and wire.poses_agree(reading, previous, self.pose_tolerance_mm)
+                previous = reading
+                if not still:
+                    continue  # moving (or a corrupted reading): look again
+                never_started = (
+                    start is not None
+                    and wire.poses_agree(reading, start, self.pose_tolerance_mm)
+                    and not wire.poses_agree(start, target, 2.0 * self.pose_tolerance_mm)
+                )
+                if never_started and not interrupted and resends < _MOVE_RESENDS:
+                    resends += 1
+                    with self._lock:
+                        self._counts["lost_moves_resent"] += 1
+                    self._transmit(pending, generation)  # lost before the board: it never ran
+                    check_at = time.monotonic() + own_time + self.retry_interval_s
+                    previous = None
+                    continue
+                if interrupted or not never_started:
+                    # Still, neither at the start nor at the target: stopped (stop(), or blocked by contact)
+                    # and its reply lost.
+                    return self._confirmed_pose(after=time.monotonic(), first=reading)
+        finally:
+            self._finish(pending)
+        return self._arrived_or_fail(target, deadline)
+
+    def _arrived_or_fail(self, target: np.ndarray, deadline: float) -> np.ndarray:
+        """The deadline passed without the firmware saying the move ended: measure where the arm is."""
+        pose = self._confirmed_pose(after=time.monotonic(), expect=target)
+        if wire.poses_agree(pose, target, self.arrival_tolerance_mm):
+            return pose
+        raise ArmError(
+            f"{self.port}: the arm did not arrive at {_mm(target)} within the move's deadline "
+            f"(its own time + move_margin_s={self.move_margin_s} s, at most move_timeout_s={self.move_timeout_s} s);"
+            f" it was measured at {_mm(pose)} and is being stopped. Lower the distance or raise the speed"
+        )
+
+    def _raise_if_link_lost(self) -> None:
+        """After a failed poll: a dead link or a board reset ends the move; a lost reply does not."""
+        link = self._link
+        with self._lock:
+            booting = self._booting
+        if link is None or not link.alive:
+            raise ArmError(f"{self.port}: serial link lost ({link.reason if link else 'not open'}) during a move")
+        if booting:
+            raise ArmError(f"{self.port}: the board reset during a move ({self._last_error})")
+
+    # ================================================================== measured pose
+    def _read_pose_once(self, after: float) -> np.ndarray:
+        """One strictly parsed reading, not yet confirmed. 4.x P2220 reads the encoders; 3.x P2220 answers the
+        commanded target, so 3.x takes the first `@3` report after `after`, or the joint angles (P2200)."""
+        decimals = self._decimals()
         if self._require_dialect() == "4.x":
-            return self._query("P2220", wire.parse_xyz)
+            return self._query("P2220", lambda tokens: wire.parse_xyz(tokens, decimals))
         wait_s = 3.0 * self.report_interval_s + _READ_POLL_S
         with self._events:
             fresh = self._events.wait_for(lambda: self._report is not None and self._report[0] > after, timeout=wait_s)
@@ -397,7 +553,49 @@ class SerialArmBackend:
                 assert self._report is not None
                 return self._report[1].copy()
             self._counts["report_fallbacks"] += 1
-        return forward_kinematics(self._query("P2200", wire.parse_angles))
+        return forward_kinematics(self._query("P2200", lambda tokens: wire.parse_angles(tokens, decimals)))
+
+    def _confirmed_pose(
+        self, after: float, expect: np.ndarray | None = None, first: np.ndarray | None = None
+    ) -> np.ndarray:
+        """A pose two independent sources agree on: a reading within `pose_tolerance_mm` of `expect` (the
+        target the arm reported reaching, or the last confirmed pose), or of the reading before it."""
+        previous = first
+        for _ in range(_AGREEMENT_READS):
+            reading = self._read_pose_once(after)
+            if (expect is not None and wire.poses_agree(reading, expect, self.pose_tolerance_mm)) or (
+                previous is not None and wire.poses_agree(reading, previous, self.pose_tolerance_mm)
+            ):
+                with self._lock:
+                    self._last_pose = reading.copy()
+                return reading
+            if previous is not None:
+                with self._lock:
+                    self._counts["disagreeing_readings"] += 1
+            previous = reading
+            with self._lock:
+                after = self._report[0] if self._report is not None else time.monotonic()
+        raise ArmError(
+            f"{self.port}: {_AGREEMENT_READS} position readings in a row disagree by more than "
+            f"pose_tolerance_mm={self.pose_tolerance_mm} (the arm is moving, or the line corrupts them); "
+            "none was used"
+        )
+
+    def _query_agreed(self, command: str, parse: Callable[[tuple[str, ...]], T]) -> T:
+        """A value asked twice that came back the same twice: a changed digit passes the format check."""
+        previous: list[T] = []
+        for _ in range(_AGREEMENT_READS):
+            value = self._query(command, parse)
+            if previous and value == previous[-1]:
+                return value
+            if previous:
+                with self._lock:
+                    self._counts["disagreeing_readings"] += 1
+            previous.append(value)
+        raise ArmError(f"{self.port}: {_AGREEMENT_READS} answers to '{command}' in a row disagree: {previous}")
+
+    def _decimals(self) -> int:
+        return wire.DECIMALS[self._require_dialect()]
 
     def _halt(self) -> None:
         """Stop motion and drop queued moves: 3.x `M2000`; 4.x suspend (`S1000 V0`) then motion reset
@@ -431,7 +629,9 @@ class SerialArmBackend:
         # 3.x also refuses (E26) a straight path that passes too close to the base axis.
         start = self._v3_commanded
         if start is None:
-            start = self._query("P2220", wire.parse_xyz)
+            decimals = self._decimals()
+            start = self._query_agreed("P2220", lambda tokens: tuple(wire.parse_xyz(tokens, decimals)))
+            start = np.array(start)
             with self._lock:
                 self._v3_commanded = start
         clearance = min_radius_mm(float(target[2]), dialect)
@@ -479,15 +679,21 @@ class SerialArmBackend:
             self._bring_up()
 
     def _reconnect(self) -> None:
+        """Open the port (if it is not open) and bring the board up. A set-up that fails on a live port is
+        tried again on the same port: re-opening would reset the board and lose nothing but time."""
         delay = self.reconnect_backoff_s
         last: ArmError | None = None
         for attempt in range(1, self.reconnect_attempts + 1):
             try:
-                self._open()
+                link = self._link
+                if link is None or not link.alive:
+                    self._open()
                 self._bring_up()
+            except _SetupRefused:
+                self._shutdown_link(self._link, "connect refused")
+                raise
             except ArmError as exc:
                 last = exc
-                self._shutdown_link(self._link, f"connect attempt {attempt} failed")
                 if attempt == self.reconnect_attempts or self._closed.wait(delay):
                     break
                 delay = min(max(2.0 * delay, 0.05), _MAX_BACKOFF_S)
@@ -497,29 +703,38 @@ class SerialArmBackend:
                     self._counts["reconnects"] += 1
                 self._ever_connected = True
             return
+        self._shutdown_link(self._link, f"connect failed after {attempt} attempt(s)")
         raise ArmError(f"{self.port}: could not connect to the arm after {attempt} attempt(s): {last}") from last
 
     def _open(self) -> None:
         self._shutdown_link(self._link, "re-opening")
         with self._lock:
-            self._booting = True  # opening the port toggles DTR, which resets the board
+            self._booting = True  # until a ready line or an answer: the open may have reset the board
+            self._banner_seen = False
             self._needs_init = True
             self._init_started = False
             self._ready.clear()
             self._report = None
+            self._last_pose = None
             self._v3_commanded = None
             self._motion_unsettled = False
             self._recent_lines.clear()
+            self._previous_line = ""
             if self._configured_dialect is None:
                 self._dialect = None  # re-detected: the board on this path may have been re-flashed
+        port = serial.Serial()
+        port.port, port.baudrate, port.timeout, port.exclusive = self.port, self.baudrate, _READ_POLL_S, True
+        if os.name == "nt":
+            port.dtr = port.rts = False  # Windows opens with the lines as set: no auto-reset pulse at all
         try:
-            port = serial.Serial(self.port, self.baudrate, timeout=_READ_POLL_S, exclusive=True)
+            port.open()
         except (serial.SerialException, OSError, ValueError) as exc:
             raise ArmError(
                 f"{self.port}: cannot open the serial port ({exc}). Check that the arm is plugged in and "
                 f"switched on, that the path exists (ls -l {self.port}), that you may open it (dialout group), "
                 "and that no other program (uArm Studio, another node) holds it"
             ) from exc
+        _keep_dtr_up_on_close(port)
         link = _Link(port)
         self._link = link
         link.reader = threading.Thread(target=self._read_loop, args=(link,), name="uarm-serial-reader", daemon=True)
@@ -527,45 +742,60 @@ class SerialArmBackend:
 
     def _bring_up(self) -> None:
         """Wait for the ready line of a (re)booting board, then initialise it."""
-        if not self._ready.wait(self.boot_timeout_s):
-            # The ready line was lost, or this board does not reset on open: ask it directly.
-            try:
-                self._request("P2203", self.command_timeout_s, while_booting=True)
-            except ArmError as exc:
+        self._await_ready()
+        self._initialise()
+
+    def _await_ready(self) -> None:
+        """The board is ready when its ready line comes or it answers P2203. The ready line may be lost, and a
+        board that did not reset on this open prints none: probe it after a short grace period."""
+        deadline = time.monotonic() + self.boot_timeout_s
+        problem: ArmError | None = None
+        while not self._ready.wait(max(0.0, min(_READY_GRACE_S, deadline - time.monotonic()))):
+            if time.monotonic() >= deadline:
                 with self._lock:
                     seen = list(self._recent_lines)
                 raise ArmError(
                     f"{self.port}: no ready line ('@1' from firmware 4.x, '@5 V1' from 3.x) within "
-                    f"boot_timeout_s={self.boot_timeout_s} s of the board's reset, and no answer to P2203 ({exc}). "
-                    f"Lines received: {seen or 'none'}. Check the arm's power switch and 12 V supply, the baud "
-                    f"rate ({self.baudrate}), that the port is the arm's, and raise boot_timeout_s for a slow boot"
-                ) from exc
+                    f"boot_timeout_s={self.boot_timeout_s} s of the board's reset, and no answer to P2203 "
+                    f"({problem}). Lines received: {seen or 'none'}. Check the arm's power switch and 12 V supply, "
+                    f"the baud rate ({self.baudrate}), that the port is the arm's, and raise boot_timeout_s for "
+                    "a slow boot"
+                )
+            try:
+                budget = max(0.05, min(self.retry_interval_s, deadline - time.monotonic()))
+                self._request("P2203", budget, while_booting=True, resend=False)
+            except ArmError as exc:
+                problem = exc
+                link = self._link
+                if link is None or not link.alive:
+                    raise
+                continue
             with self._lock:
                 self._booting = False
                 self._ready.set()
-        self._initialise()
 
     def _initialise(self) -> None:
+        """Set the board up; every step is asked again on this port when its reply is lost."""
         with self._lock:
             self._init_started = True
-        version = self._query("P2203", wire.parse_version)
+        version = self._query_agreed("P2203", wire.parse_version)
         try:
             detected = wire.dialect_of_version(version)
         except ValueError as exc:
-            raise ArmError(f"{self.port}: {exc}") from exc
+            raise _SetupRefused(f"{self.port}: {exc}") from exc
         firmware = "V" + ".".join(map(str, version))
         if self._configured_dialect is not None and detected != self._configured_dialect:
-            raise ArmError(
+            raise _SetupRefused(
                 f"{self.port}: the arm runs firmware {firmware} (dialect {detected}) but dialect="
                 f"{self._configured_dialect!r} was configured; set dialect=None to detect it, or flash the firmware"
             )
         with self._lock:
             self._dialect, self._firmware = detected, firmware
-        powered = self._query("P2234", lambda tokens: wire.parse_value(tokens, (0, 1))) == 1
+        powered = self._query_agreed("P2234", lambda tokens: wire.parse_value(tokens, (0, 1))) == 1
         with self._lock:
             self._power = powered
         if not powered:
-            raise ArmError(f"{self.port}: the arm reports no external power; plug in its 12 V supply")
+            raise _SetupRefused(f"{self.port}: the arm reports no external power; plug in its 12 V supply")
         # Drop moves a previous session may have left queued (a board that did not reset on open).
         if detected == "3.x":
             self._command("M2000")
@@ -578,9 +808,16 @@ class SerialArmBackend:
         self._command("M2122 V1")  # `@9 V0` when motion ends
         self._command(wire.build_command("M2120", V=self.report_interval_s))  # `@3` position reports
         self._command(f"M2231 V{int(self._pump_wanted)}")
-        commanded = self._query("P2220", wire.parse_xyz) if detected == "3.x" else None
+        decimals = wire.DECIMALS[detected]
+        commanded = (
+            np.array(self._query_agreed("P2220", lambda tokens: tuple(wire.parse_xyz(tokens, decimals))))
+            if detected == "3.x"
+            else None
+        )
+        pose = self._confirmed_pose(after=time.monotonic(), expect=commanded)  # where the arm is, honestly
         with self._lock:
             self._v3_commanded = commanded
+            self._last_pose = pose
             self._needs_init = False
             self._init_started = False
 
@@ -621,8 +858,8 @@ class SerialArmBackend:
     def _command(self, command: str) -> None:
         self._raise_for_error(self._request(command), command)
 
-    def _query(self, command: str, parse: Callable[[tuple[str, ...]], T]) -> T:
-        reply = self._request(command, validate=parse)
+    def _query(self, command: str, parse: Callable[[tuple[str, ...]], T], timeout_s: float | None = None) -> T:
+        reply = self._request(command, timeout_s, validate=parse)
         self._raise_for_error(reply, command)
         return parse(reply.payload)
 
@@ -634,28 +871,48 @@ class SerialArmBackend:
         validate: Callable[[tuple[str, ...]], object] | None = None,
         gate_generation: int | None = None,
         while_booting: bool = False,
+        resend: bool = True,
     ) -> wire.Reply:
-        """Send one command and wait for its reply; a corrupted reply is asked for again."""
-        timeout = self.command_timeout_s if timeout_s is None else timeout_s
-        problem: wire.WireError | None = None
-        for _ in range(_GARBLE_RETRIES + 1):
-            pending = self._send(command, gate_generation, while_booting)
-            try:
-                reply = self._await(pending, timeout)
-                if validate is not None and reply.ok:
-                    validate(reply.payload)
-                return reply
-            except wire.WireError as exc:
-                problem = exc
-                with self._lock:
-                    self._counts["garbled_lines"] += 1
-                    self._last_error = f"garbled reply to '{command}': {exc}"
-        raise ArmError(
-            f"{self.port}: {_GARBLE_RETRIES + 1} corrupted replies in a row to '{command}' (last: {problem}); "
-            f"check the cable, its shielding and the baud rate ({self.baudrate})"
-        )
+        """Send one idempotent command and wait for a reply that parses; unanswered, it is asked again every
+        `retry_interval_s` (a reply to any of its ids answers it), corrupted, at once."""
+        budget = self.command_timeout_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + budget
+        pending = _Pending(command)
+        try:
+            self._transmit(pending, gate_generation, while_booting)
+            next_send = time.monotonic() + self.retry_interval_s
+            while True:
+                now = time.monotonic()
+                if now >= deadline:
+                    break
+                until = min(deadline, next_send) if resend else deadline
+                if pending.arrived.wait(max(0.0, until - now)):
+                    reply = self._take(pending, validate)
+                    if reply is not None:
+                        return reply
+                    next_send = time.monotonic()  # corrupted: ask again now
+                if resend and next_send <= time.monotonic() < deadline:
+                    with self._lock:
+                        self._counts["retries"] += 1
+                    self._transmit(pending, gate_generation, while_booting)
+                    next_send = time.monotonic() + self.retry_interval_s
+        finally:
+            self._finish(pending)
+        with self._lock:
+            self._counts["timeouts"] += 1
+            ids = ", ".join(f"#{seq}" for seq in pending.seqs)
+            message = (
+                f"{self.port}: no reply to '{ids} {command}' within {budget:.2f} s (asked {len(pending.seqs)} "
+                "time(s): the replies were lost, or the board is busy or rebooting); the link stays open"
+            )
+            self._last_error = message
+        raise ArmError(message)
 
-    def _send(self, command: str, gate_generation: int | None, while_booting: bool = False) -> _Pending:
+    def _transmit(
+        self, pending: _Pending, gate_generation: int | None = None, while_booting: bool = False
+    ) -> None:
+        """Send `pending`'s command (again) under a fresh id."""
+        command = pending.command
         link = self._link
         if link is None or not link.alive:
             with self._lock:
@@ -663,8 +920,10 @@ class SerialArmBackend:
             if link is None or not self._wanted_open:
                 raise ArmError(f"{self.port}: not connected ({link.reason if link else 'port not open'})")
             raise ArmError(f"{self.port}: serial link lost ({link.reason}); the port is re-opened on the next call")
-        data = wire.format_request(0, command)  # validates the characters before an id is taken
+        wire.format_request(0, command)  # validates the characters before an id is taken
         with self._lock:
+            if pending.error is not None:
+                raise pending.error
             if self._booting and not while_booting:
                 # A booting board discards its input: say so now instead of timing out.
                 raise ArmError(
@@ -672,7 +931,7 @@ class SerialArmBackend:
                     "it is re-initialised on the next call"
                 )
             seq = self._seq.next(self._pending)
-            pending = _Pending(seq, command)
+            pending.seqs.append(seq)
             self._pending[seq] = pending
         data = wire.format_request(seq, command)
         try:
@@ -684,40 +943,53 @@ class SerialArmBackend:
                         raise MoveInterrupted(f"{self.port}: '{command}' not sent: stop() was called")
                     self._write(link, data)
         except (serial.SerialException, OSError) as exc:
-            self._forget(seq)
             self._link_failed(link, f"write failed: {exc}")
             with self._lock:
                 self._fault_to_report = None  # this caller is told now
             raise ArmError(f"{self.port}: serial link lost while sending '{command}' ({exc})") from exc
-        except MoveInterrupted:
-            self._forget(seq)
-            raise
-        return pending
 
     def _write(self, link: _Link, data: bytes) -> None:
         with self._write_lock:
             link.serial.write(data)
 
-    def _forget(self, seq: int) -> None:
+    def _finish(self, pending: _Pending) -> None:
+        """Forget `pending`'s ids: replies that still come for them are late, never an answer to another."""
         with self._lock:
-            self._pending.pop(seq, None)
+            for seq in pending.seqs:
+                if self._pending.get(seq) is pending:
+                    del self._pending[seq]
 
-    def _await(self, pending: _Pending, timeout_s: float) -> wire.Reply:
-        if not pending.done.wait(timeout_s):
-            with self._lock:
-                if self._pending.pop(pending.seq, None) is not None:
-                    self._counts["timeouts"] += 1
-                    message = (
-                        f"{self.port}: no reply to '#{pending.seq} {pending.command}' within {timeout_s:.2f} s (the "
-                        "reply was lost, or the board is busy or rebooting); the link stays open"
-                    )
-                    self._last_error = message
-                    raise ArmError(message)
-            # The reply (or a failure) landed between the wait's timeout and taking the lock.
-        if pending.error is not None:
-            raise pending.error
-        assert pending.text is not None
-        return wire.parse_reply(pending.seq, pending.text)
+    def _take(
+        self, pending: _Pending, validate: Callable[[tuple[str, ...]], object] | None = None
+    ) -> wire.Reply | None:
+        """The first reply received for `pending` that parses (and validates); None if all were corrupted."""
+        with self._lock:
+            texts = list(pending.texts)
+            pending.texts.clear()
+            error = pending.error
+            if error is None:
+                pending.arrived.clear()
+        if error is not None:
+            raise error
+        for text in texts:
+            try:
+                reply = wire.parse_reply(pending.seqs[0], text)
+                if validate is not None and reply.ok:
+                    validate(reply.payload)
+                return reply
+            except wire.WireError as exc:
+                with self._lock:
+                    self._counts["garbled_lines"] += 1
+                    self._last_error = f"corrupted reply to '{pending.command}' (not used, asked again): {exc}"
+                    garbled = self._counts["garbled_lines"]
+                    pending.garbled += 1
+                if pending.garbled >= _GARBLE_LIMIT:
+                    raise ArmError(
+                        f"{self.port}: {pending.garbled} corrupted replies to '{pending.command}' (last: {exc}; "
+                        f"{garbled} on this link); check the cable, its shielding and the baud rate "
+                        f"({self.baudrate})"
+                    ) from exc
+        return None
 
     def _raise_for_error(self, reply: wire.Reply, command: str) -> None:
         if reply.ok:
@@ -733,11 +1005,12 @@ class SerialArmBackend:
         raise ArmError(f"{self.port}: firmware answered {reply.describe_error()} to '{command}'{hint}")
 
     def _fail_pending_locked(self, message: str) -> bool:
-        waiting = list(self._pending.values())
+        waiting = {id(pending): pending for pending in self._pending.values()}.values()
         self._pending.clear()
         for pending in waiting:
-            pending.error = ArmError(f"{message} (while waiting for the reply to '#{pending.seq} {pending.command}')")
-            pending.done.set()
+            ids = ", ".join(f"#{seq}" for seq in pending.seqs)
+            pending.error = ArmError(f"{message} (while waiting for the reply to '{ids} {pending.command}')")
+            pending.arrived.set()
         return bool(waiting)
 
     # ================================================================== reader thread
@@ -779,18 +1052,23 @@ class SerialArmBackend:
             return
         with self._lock:
             self._recent_lines.append(text)
-        found = wire.find_reply(text)
-        if found is not None:
-            seq, body = found
+            repeated, self._previous_line = text == self._previous_line, text
+        found = wire.find_replies(text)
+        if found:
             with self._lock:
-                pending = self._pending.pop(seq, None)
-                if pending is None:
-                    # A repeated line, or a reply that came after its request timed out.
-                    self._counts["duplicate_replies" if seq in self._answered else "late_replies"] += 1
-                    return
-                self._answered.append(seq)
-                pending.text = body
-            pending.done.set()
+                for seq, body in found:
+                    pending = self._pending.pop(seq, None)
+                    if pending is None:
+                        # A repeated line, or a reply that came after its request was answered or gave up.
+                        self._counts["duplicate_replies" if seq in self._answered else "late_replies"] += 1
+                        continue
+                    self._answered.append(seq)
+                    pending.texts.append(body)
+                    pending.arrived.set()
+            return
+        if repeated and (wire.is_boot_line(text) or text.startswith(("@1", "@5"))):
+            with self._lock:
+                self._counts["duplicate_lines"] += 1  # a line sent twice is not a second reset or power event
             return
         event = wire.find_event(text)
         if event is not None:
@@ -802,6 +1080,9 @@ class SerialArmBackend:
                     self._board_reset_locked(text)
                     self._booting = True
                     self._ready.clear()
+                elif not self._banner_seen:
+                    self._counts["resets_on_open"] += 1  # the open itself reset the board (DTR)
+                self._banner_seen = True
             return
         with self._lock:
             if text.startswith("echo:Unknown command"):  # 3.x: the request never gets a `$n` reply
@@ -813,25 +1094,33 @@ class SerialArmBackend:
     def _handle_event(self, event: wire.Event) -> None:
         now = time.monotonic()
         try:
-            fields = wire.parse_fields(event.tokens)
+            value = self._parse_event(event)
         except wire.WireError:
             with self._lock:
-                self._counts["garbled_lines" if event.code == 3 else "junk_lines"] += 1
+                self._counts["garbled_lines" if event.code in (1, 3, 5, 6, 9) else "junk_lines"] += 1
             return
         with self._lock:
-            if event.code == 3 and {"X", "Y", "Z"} <= fields.keys():
-                self._report = (now, np.array([fields["X"], fields["Y"], fields["Z"]]))
+            if event.code == 3 and isinstance(value, np.ndarray):
+                previous = self._report
+                if (
+                    previous is not None
+                    and event.text == self._report_text
+                    and now - previous[0] < 0.5 * self.report_interval_s
+                ):
+                    self._counts["duplicate_lines"] += 1  # one report sent twice is not two readings
+                    return
+                self._report, self._report_text = (now, value), event.text
                 self._events.notify_all()
-            elif event.code == 9 and fields.get("V") == 0.0:
+            elif event.code == 9 and value == 0:
                 self._stopped_at = now
                 self._events.notify_all()
-            elif event.code == 6 and "V" in fields:
-                self._tip = fields["V"] != 0.0
-            elif event.code == 5 and fields.get("V") == 0.0:
+            elif event.code == 6:
+                self._tip = value != 0
+            elif event.code == 5 and value == 0:
                 self._power = False
                 self._counts["power_lost"] += 1
                 self._last_error = "external power lost (@5 V0)"
-            elif event.code == 1 or (event.code == 5 and fields.get("V") == 1.0):
+            elif event.code == 1 or (event.code == 5 and value == 1):
                 self._ready_line_locked(event)
         if self.on_event is not None:
             try:
@@ -840,19 +1129,41 @@ class SerialArmBackend:
                 with self._lock:
                     self._last_error = f"on_event handler failed: {type(exc).__name__}: {exc}"
 
+    def _parse_event(self, event: wire.Event) -> np.ndarray | int | None:
+        """The payload of the events acted on, parsed strictly (a cut `@3` is not a position)."""
+        if event.code == 3:
+            dialect = self._dialect
+            return None if dialect is None else wire.parse_report(event.tokens, wire.DECIMALS[dialect])
+        if event.code == 1:
+            if event.tokens:
+                raise wire.WireError(f"ready line {event.text!r} has a payload")
+            return None
+        if event.code in (5, 9):
+            return wire.parse_value(event.tokens, (0, 1))
+        if event.code == 6:
+            fields = event.tokens
+            if len(fields) != 2 or fields[0] != "N0":
+                raise wire.WireError(f"tip switch event {event.text!r} is not `@6 N0 V<0|1>`")
+            return wire.parse_value(fields[1:], (0, 1))
+        return None
+
     def _ready_line_locked(self, event: wire.Event) -> None:
         power = event.code == 5
+        power_was = self._power
         if power:
             self._power = True
         if self._booting:
-            self._booting = False
+            self._booting = False  # the ready line of the boot we are waiting for (3.x: `@5 V1`)
         elif self._needs_init and not self._init_started:
             pass  # a repeat of the ready line that the next call acts on
-        elif power:
-            self._counts["power_restored"] += 1  # 3.x without a reset: motors need re-attaching
+        elif power and power_was is False:
+            self._counts["power_restored"] += 1  # power came back without a reset: motors need re-attaching
             self._needs_init = True
+        elif power and self._dialect != "3.x":
+            return  # 4.x reports power right after its ready line: nothing changed, power never went away
         else:
-            self._board_reset_locked(event.text)  # `@1` whose banner was lost: the board did reset
+            # `@1`, or 3.x `@5 V1` while power was on, whose banner was lost: the board did reset.
+            self._board_reset_locked(event.text)
         self._ready.set()
 
     def _board_reset_locked(self, line: str) -> None:
@@ -864,6 +1175,23 @@ class SerialArmBackend:
         self._motion_unsettled = False  # the reset stopped the motion and emptied the queue
         self._last_error = f"board reset detected ({line!r})"
         self._fail_pending_locked(f"{self.port}: the board reset ({line!r}); it is re-initialised on the next call")
+
+
+def _parse_moving(tokens: tuple[str, ...]) -> int:
+    return wire.parse_value(tokens, (0, 1))
+
+
+def _keep_dtr_up_on_close(port: serial.Serial) -> None:
+    """POSIX: clear HUPCL so that closing the port leaves DTR up; the next open then raises no DTR edge and
+    does not reset the Arduino (`stty -hupcl`). The first open of a device still resets it on Linux."""
+    if termios is None:
+        return
+    try:
+        attributes = termios.tcgetattr(port.fd)
+        attributes[2] &= ~termios.HUPCL
+        termios.tcsetattr(port.fd, termios.TCSANOW, attributes)
+    except (AttributeError, OSError, termios.error):
+        pass  # not a terminal (a pyserial URL, a socket): nothing to keep
 
 
 def _mm(xyz: np.ndarray) -> str:

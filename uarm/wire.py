@@ -33,9 +33,11 @@ ERROR_MEANINGS = {
 
 _REPLY = re.compile(r"\$(\d+) ")  # anywhere in the line: junk before replies is tolerated
 _EVENT = re.compile(r"@(\d+)(?=\s|$)(.*)$")
-_ERROR_TOKEN = re.compile(r"^E(\d+)$")
-_FIELD = re.compile(r"^([A-Z])([-+]?\d+(?:\.\d+)?)$")
+_ERROR_TOKEN = re.compile(r"^E(\d\d)$")  # the firmware's codes are E20..E27: a cut `E2` is not one
+_VALUE = re.compile(r"^V(\d+)$")
 _VERSION = re.compile(r"^V(\d+)\.(\d+)\.(\d+)$")
+# Digits after the point in the numbers each dialect prints (reference 1.0: `X200.00` / `X200.0000`).
+DECIMALS = {"3.x": 2, "4.x": 4}
 # Lines a board prints while it boots (V3 Marlin first lines; V4 banner before `@1`).
 _V3_BOOT = ("start", "echo: External Reset", "echo:Marlin", "echo: Free Memory")
 _V4_BOOT = ("device name :", "soft ver :", "api ver :", "work mode :")
@@ -115,75 +117,113 @@ class Event:
 
 
 def find_reply(line: str) -> tuple[int, str] | None:
-    """(id, text from `$<n>` on) if the line contains a reply, wherever it starts."""
-    match = _REPLY.search(line)
-    if match is None:
-        return None
-    return int(match.group(1)), line[match.start() :].strip()
+    """(id, text from `$<n>` on) of the first reply in the line, wherever it starts."""
+    found = find_replies(line)
+    return found[0] if found else None
+
+
+def find_replies(line: str) -> list[tuple[int, str]]:
+    """Every reply in a line. A reply whose tail (and line end) was lost runs into the next one:
+    ``$4 ok X185.96$5 ok V1`` holds a cut reply to 4 (rejected by its parser) and a whole reply to 5."""
+    starts = list(_REPLY.finditer(line))
+    found = []
+    for index, match in enumerate(starts):
+        end = starts[index + 1].start() if index + 1 < len(starts) else len(line)
+        found.append((int(match.group(1)), line[match.start() : end].strip()))
+    return found
 
 
 def parse_reply(seq: int, text: str) -> Reply:
-    """Parse the text returned by `find_reply`; raise WireError if it was corrupted."""
+    """Parse the text returned by `find_reply`; raise WireError unless it is exactly one of the reply forms:
+    ``ok[ payload]``, ``E<code>`` (4.x), ``ok E<code> unreachable`` (3.x refusing a move)."""
     tokens = text.split()[1:]
     if not tokens:
         raise WireError(f"reply {text!r} has no status")
     status = tokens[0].upper()  # firmware 2.x/early 3.x print `OK`
     if status == "OK":
         rest = tuple(tokens[1:])
-        error = _ERROR_TOKEN.match(rest[0]) if rest else None
-        if error:  # V3 "ok E22 unreachable": deliberately "ok" for an unreachable move
-            return Reply(seq, int(error.group(1)), (), text)
+        if rest and rest[0][:1] == "E" and rest[0][1:2].isdigit():
+            error = _ERROR_TOKEN.match(rest[0])
+            if error is None or rest[1:] != ("unreachable",):
+                raise WireError(f"reply {text!r} is not `ok E<code> unreachable`")
+            return Reply(seq, int(error.group(1)), (), text)  # V3: deliberately "ok" for an unreachable move
         return Reply(seq, None, rest, text)
     error = _ERROR_TOKEN.match(status)
-    if error:
+    if error and len(tokens) == 1:
         return Reply(seq, int(error.group(1)), (), text)
     raise WireError(f"reply {text!r} is neither `ok` nor `E<code>`")
 
 
 def find_event(line: str) -> Event | None:
+    """The `@<code>` event in a line (its payload is parsed by the caller, strictly)."""
     match = _EVENT.search(line)
     if match is None:
         return None
     return Event(int(match.group(1)), tuple(match.group(2).split()), line[match.start() :].strip())
 
 
-def parse_fields(tokens: tuple[str, ...] | list[str]) -> dict[str, float]:
-    """``("X200.00", "Y0.00")`` -> ``{"X": 200.0, "Y": 0.0}``; WireError on any malformed token."""
+def parse_fields(tokens: tuple[str, ...] | list[str], letters: str, decimals: int) -> dict[str, float]:
+    """Exactly the fields `letters`, in that order, each a fixed-point number with exactly `decimals` digits
+    after the point, as the firmware prints them: ``("X200.00", "Y0.00", "Z150.00"), "XYZ", 2``.
+
+    A reply cut short on the wire (``Z41`` for ``Z41.8600``) or with a field missing is a WireError, never a
+    number: the caller asks again."""
+    number = _number_pattern(decimals)
+    joined = " ".join(tokens)
+    if len(tokens) != len(letters):
+        raise WireError(f"expected fields {' '.join(letters)}, got {joined!r}")
     fields: dict[str, float] = {}
-    for token in tokens:
-        match = _FIELD.match(token)
-        if match is None:
-            raise WireError(f"malformed field {token!r} in {' '.join(tokens)!r}")
-        fields[match.group(1)] = float(match.group(2))
+    for letter, token in zip(letters, tokens, strict=True):
+        if token[:1] != letter or not number.fullmatch(token[1:]):
+            expected = f"{letter}<number with {decimals} decimals>"
+            raise WireError(f"malformed field {token!r} in {joined!r} (expected {expected})")
+        fields[letter] = float(token[1:])
     return fields
 
 
-def parse_xyz(tokens: tuple[str, ...] | list[str]) -> np.ndarray:
-    fields = parse_fields(tokens)
-    try:
-        return np.array([fields["X"], fields["Y"], fields["Z"]])
-    except KeyError as missing:
-        raise WireError(f"position {' '.join(tokens)!r} lacks {missing}") from None
+def _number_pattern(decimals: int) -> re.Pattern[str]:
+    if decimals not in _NUMBER_PATTERNS:
+        _NUMBER_PATTERNS[decimals] = re.compile(rf"-?\d+\.\d{{{decimals}}}" if decimals else r"-?\d+")
+    return _NUMBER_PATTERNS[decimals]
 
 
-def parse_angles(tokens: tuple[str, ...] | list[str]) -> np.ndarray:
+_NUMBER_PATTERNS: dict[int, re.Pattern[str]] = {}
+
+
+def parse_xyz(tokens: tuple[str, ...] | list[str], decimals: int) -> np.ndarray:
+    """``P2220`` payload ``X.. Y.. Z..`` -> (x, y, z) mm."""
+    fields = parse_fields(tokens, "XYZ", decimals)
+    return np.array([fields["X"], fields["Y"], fields["Z"]])
+
+
+def parse_report(tokens: tuple[str, ...] | list[str], decimals: int) -> np.ndarray:
+    """``@3`` position report ``X.. Y.. Z.. R..`` (R the wrist angle) -> (x, y, z) mm."""
+    fields = parse_fields(tokens, "XYZR", decimals)
+    return np.array([fields["X"], fields["Y"], fields["Z"]])
+
+
+def parse_angles(tokens: tuple[str, ...] | list[str], decimals: int) -> np.ndarray:
     """``P2200`` payload ``B.. L.. R..`` -> firmware angles (B, L, R) in degrees."""
-    fields = parse_fields(tokens)
-    try:
-        return np.array([fields["B"], fields["L"], fields["R"]])
-    except KeyError as missing:
-        raise WireError(f"joint angles {' '.join(tokens)!r} lack {missing}") from None
+    fields = parse_fields(tokens, "BLR", decimals)
+    return np.array([fields["B"], fields["L"], fields["R"]])
 
 
 def parse_value(tokens: tuple[str, ...] | list[str], allowed: Container[int] | None = None) -> int:
     """The integer of a ``V<n>`` payload (pump status, is-moving, power)."""
-    fields = parse_fields(tokens)
-    if set(fields) != {"V"} or not float(fields["V"]).is_integer():
+    match = _VALUE.match(tokens[0]) if len(tokens) == 1 else None
+    if match is None:
         raise WireError(f"expected V<integer>, got {' '.join(tokens)!r}")
-    value = int(fields["V"])
+    value = int(match.group(1))
     if allowed is not None and value not in allowed:
         raise WireError(f"value V{value} outside the expected set")
     return value
+
+
+def poses_agree(first: np.ndarray, second: np.ndarray, tolerance_mm: float) -> bool:
+    """Plausibility of a measured pose: two independent sources (two readings, or a reading and the pose the
+    arm was commanded to and said it reached) within `tolerance_mm`. A digit changed on the wire passes
+    every format check; it cannot also match an independent source."""
+    return bool(np.linalg.norm(np.asarray(first, float) - np.asarray(second, float)) <= tolerance_mm)
 
 
 def parse_version(tokens: tuple[str, ...] | list[str]) -> tuple[int, int, int]:

@@ -51,7 +51,7 @@ def open_port(
             dialect=dialect, faults=faults, seed=0, boot_delay_s=0.1, **kwargs
         ).start()
         port = serial.Serial(emulator.device_path, 115200, timeout=0.05)
-        ready = b"@5 V1" if dialect == "3.x" else b"@1"
+        ready = b"@5 V1"  # 3.x: power seen after boot; 4.x: power reported right after `@1`
         banner = read_until(port, has(ready))
         assert any(ready in line for line in banner), banner
         started.append((emulator, port))
@@ -110,6 +110,7 @@ def test_v4_example_exchange(open_port) -> None:
         b"api ver : V4.0.5\n",
         b"work mode : 0\n",
         b"@1\n",
+        b"@5 V1\n",
     ]
     assert ask(port, "#1 P2203", b"$1 ")[-1] == b"$1 ok V4.10.0\n"
     port.write(b"#2 G0 X230 Y0 Z120 F100\n")

@@ -107,6 +107,9 @@ class JunkInjector:
         self.config = FaultConfig()
         self.counts = {"junk": 0}
 
+    def incoming(self, line: bytes) -> bool:
+        return True  # requests all reach the board
+
     def outgoing(self, line: bytes, is_reply: bool) -> list[bytes]:
         self.counts["junk"] += 1
         if is_reply:

@@ -174,13 +174,17 @@ def test_dropped_lines_and_missing_replies_time_out_then_the_next_command_works(
         rig.backend.set_pump(True)
     faults.config = FaultConfig()
     assert rig.backend.pump_status() == 1  # the command ran; only its reply was lost
-    assert rig.count("timeouts") == 2 and faults.counts["dropped"] >= 1 and faults.counts["reply_lost"] == 1
+    assert rig.count("timeouts") == 2 and faults.counts["dropped"] >= 1
+    # Unanswered, a command is asked again (under new ids) until command_timeout_s: each ask ran, each reply was lost.
+    asked = sum(line.endswith("M2231 V1") for line in rig.received)
+    assert asked >= 2 and faults.counts["reply_lost"] == asked and rig.count("retries") >= asked - 1
 
 
 def test_a_move_whose_reply_is_lost_fails_and_the_next_move_is_not_queued_behind_it(rigs, dialect: str) -> None:
     rig = rigs(dialect, move_timeout_s=1.0)
     rig.emulator.faults.config = FaultConfig(no_reply_rate=1.0)
-    with pytest.raises(ArmError, match="no reply to .*G0"):
+    # Every reply lost: neither the move's own reply nor any position reading (4.x) confirms it.
+    with pytest.raises(ArmError, match="no reply to .*(G0|P2220)"):
         rig.backend.move_to(np.array([210.0, 0.0, 140.0]), 150.0)
     rig.emulator.faults.config = FaultConfig()
     mark = len(rig.received)
