@@ -87,6 +87,7 @@ _ACCEPTED_SETTINGS = {
 class FirmwareEmulation:
     def __init__(self, twin: UArmTwin, dialect: str = "4.x") -> None:
         self.twin = twin
+        self.powered = True
         self.dialect: Dialect = get_dialect(dialect)
         self._ready_at: float | None = None
         self._ready_lines_sent = True
@@ -257,7 +258,7 @@ class FirmwareEmulation:
             "P2231": lambda r, t: _Result("ok", f"V{self.twin.pump_status()}"),
             "P2232": lambda r, t: _Result("ok", "V0"),
             "P2233": lambda r, t: _Result("ok", f"V{int(self.twin.tip_switch())}"),
-            "P2234": lambda r, t: _Result("ok", "V1"),
+            "P2234": lambda r, t: _Result("ok", f"V{int(self.powered)}"),
             "P2201": lambda r, t: _Result("ok", self.dialect.device_name_payload),
             "P2202": lambda r, t: _Result("ok", self.dialect.hardware_version),
             "P2203": lambda r, t: _Result("ok", self.dialect.firmware_version),
@@ -401,6 +402,16 @@ class FirmwareEmulation:
         self.suspended = False
         self._held_move = None
         return _OK
+
+    def power(self, on: bool) -> list[Output]:
+        """External power changed (reference 1.2 `@5`): without it the steppers hold nothing; the board runs on."""
+        self.powered = on
+        if not on:
+            self._planner.clear()
+            self.twin.stop()
+            self.twin.set_pump(False)
+            self.motors_attached = [False, False, False, False]
+        return [Output(format_event(self.dialect, f"@5 V{int(on)}"), False)]
 
     def realtime(self, char: bytes, now: float, boot_delay_s: float) -> list[Output]:
         """A 4.x real-time character, executed where it appears in the byte stream (reference 1.1):

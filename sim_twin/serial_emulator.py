@@ -1,6 +1,7 @@
 """A uArm Swift Pro on a pseudo-terminal, backed by the twin's physics (`sslrl twin-serial`).
 
-One thread owns the twin: it steps physics (in real time, or `time_scale` times faster for benchmarks), reads
+One thread owns the twin: it steps physics (in real time, or `time_scale` times faster, so that moves take less
+wall time in benchmarks; the firmware's own timing, boot and reports stay in real time), reads
 request lines from the pty master through the fault injector, lets `FirmwareEmulation` answer them and writes
 replies and events through the fault injector. 4.x real-time characters (`?`, `!`, `~`, `@`, Ctrl-X) are taken
 out of the byte stream before lines are assembled, as the firmware's UART interrupt does (reference 1.1).
@@ -52,8 +53,8 @@ class UArmSerialEmulator:
         time_scale: float = 1.0,
     ) -> None:
         """``twin_lock``: held while this emulator steps or reads the twin, for a twin shared with a renderer
-        in another thread (the ROS twin node in serial mode). ``time_scale``: simulated seconds per wall
-        second (physics, motion, boot and report timing); 1 is real time, more makes benchmarks faster."""
+        in another thread (the ROS twin node in serial mode). ``time_scale``: simulated physics seconds per
+        wall second; 1 is real time, more makes moves (only) faster for benchmarks."""
         if dialect not in DIALECTS:
             raise ValueError(f"dialect must be one of {sorted(DIALECTS)}, got {dialect!r}")
         if not time_scale > 0:
@@ -115,6 +116,11 @@ class UArmSerialEmulator:
         with self._lock:
             self._requests.append(("reset", 0.0))
 
+    def inject_power(self, on: bool) -> None:
+        """The arm's 12 V supply goes away (motors go limp, `@5 V0`) or comes back (`@5 V1`); no reset."""
+        with self._lock:
+            self._requests.append(("power", 1.0 if on else 0.0))
+
     def inject_port_vanish(self, down_s: float | None = None) -> None:
         with self._lock:
             self._requests.append(("vanish", self.faults.config.vanish_for_s if down_s is None else down_s))
@@ -151,7 +157,7 @@ class UArmSerialEmulator:
 
     # ------------------------------------------------------------------ loop
     def sim_time(self, wall: float) -> float:
-        """Simulated seconds at monotonic wall time `wall` (the clock the firmware and physics run on)."""
+        """Simulated physics seconds at monotonic wall time `wall`."""
         return self._wall_origin + (wall - self._wall_origin) * self.time_scale
 
     def _run(self) -> None:
@@ -161,10 +167,9 @@ class UArmSerialEmulator:
         next_reset = now + self.faults.config.reset_every_s if self.faults.config.reset_every_s else None
         next_vanish = now + self.faults.config.vanish_every_s if self.faults.config.vanish_every_s else None
         while not self._stop.is_set():
-            wall = time.monotonic()
-            now = self.sim_time(wall)
+            wall = now = time.monotonic()
             with self._twin_lock:
-                self._advance_physics(now)
+                self._advance_physics(self.sim_time(wall))
             with self._lock:
                 requests, self._requests = self._requests, []
             for kind, argument in requests:
@@ -191,13 +196,16 @@ class UArmSerialEmulator:
     def _apply(self, kind: str, argument: float, now: float, wall: float) -> None:
         if kind == "reset":
             self._boot(now)
+        elif kind == "power":
+            with self._twin_lock:
+                self._write(self.firmware.power(bool(argument)))
         elif kind == "vanish" and self._master is not None:
             self._close_pty()
             self._back_at = wall + argument
 
     def _boot(self, now: float) -> None:
         self.boots += 1
-        self._write(self.firmware.boot(now, self.boot_delay_s * self.time_scale))
+        self._write(self.firmware.boot(now, self.boot_delay_s))
 
     def _advance_physics(self, now: float) -> None:
         assert self._sim_clock is not None
@@ -255,7 +263,7 @@ class UArmSerialEmulator:
                 if self.firmware.accepting_input(now):
                     if byte == 0x18:
                         self.boots += 1
-                    self._write(self.firmware.realtime(bytes([byte]), now, self.boot_delay_s * self.time_scale))
+                    self._write(self.firmware.realtime(bytes([byte]), now, self.boot_delay_s))
             else:
                 self._rx.append(byte)
 

@@ -761,18 +761,29 @@ class SerialArmBackend:
                     f"the baud rate ({self.baudrate}), that the port is the arm's, and raise boot_timeout_s for "
                     "a slow boot"
                 )
-            try:
-                budget = max(0.05, min(self.retry_interval_s, deadline - time.monotonic()))
-                self._request("P2203", budget, while_booting=True, resend=False)
-            except ArmError as exc:
-                problem = exc
-                link = self._link
-                if link is None or not link.alive:
-                    raise
-                continue
-            with self._lock:
-                self._booting = False
-                self._ready.set()
+            if self._probe(min(self.retry_interval_s, deadline - time.monotonic())):
+                with self._lock:
+                    self._booting = False
+                    self._ready.set()
+            else:
+                problem = ArmError("the probe went unanswered")
+
+    def _probe(self, budget_s: float) -> bool:
+        """Ask P2203 once; True if any reply came (even a corrupted one: the board is up). Ends early when the
+        ready line arrives meanwhile. A probe of a booting board is expected to go unanswered: not a timeout."""
+        pending = _Pending("P2203")
+        deadline = time.monotonic() + max(0.05, budget_s)
+        try:
+            self._transmit(pending, while_booting=True)
+            while time.monotonic() < deadline and not self._ready.is_set():
+                if pending.arrived.wait(min(_READ_POLL_S, max(0.0, deadline - time.monotonic()))):
+                    with self._lock:
+                        if pending.error is not None:
+                            raise pending.error
+                    return True
+        finally:
+            self._finish(pending)
+        return self._ready.is_set()
 
     def _initialise(self) -> None:
         """Set the board up; every step is asked again on this port when its reply is lost."""

@@ -10,7 +10,7 @@ import pytest
 import serial
 
 from sim_twin.serial_emulator import UArmSerialEmulator, main
-from sim_twin.serial_faults import FaultConfig
+from sim_twin.serial_faults import FaultConfig, FaultInjector
 
 
 def read_until(
@@ -232,3 +232,145 @@ def test_main_prints_the_device_path_and_stops_on_sigterm(tmp_path: Path) -> Non
         process.terminate()
         assert process.wait(timeout=10) == 0
     assert callable(main)
+
+
+# ------------------------------------------------------------------------------------- faults of a real line
+def _injector(seed: int = 0, **config: object) -> FaultInjector:
+    return FaultInjector(FaultConfig(**config), seed)
+
+
+def test_a_truncated_line_is_a_prefix_and_sometimes_loses_its_line_end() -> None:
+    faults = _injector(garble_rate=1.0, garble_kinds=("truncate",))
+    line = b"$12 ok X185.9600 Y5.4800 Z41.8600\n"
+    outputs = [faults.outgoing(line, True)[0] for _ in range(40)]
+    assert all(line.startswith(out.rstrip(b"\n")) and len(out.rstrip(b"\n")) < len(line) - 1 for out in outputs)
+    endings = {out.endswith(b"\n") for out in outputs}
+    assert endings == {True, False}  # a cut line may run into the next one
+    assert faults.counts["truncated"] == 40
+
+
+def test_a_changed_digit_keeps_the_format_and_changes_one_digit() -> None:
+    faults = _injector(garble_rate=1.0, garble_kinds=("digit",))
+    line = b"$3 ok X200.0000 Y0.0000 Z150.0000\n"
+    for _ in range(30):
+        out = faults.outgoing(line, True)[0]
+        assert len(out) == len(line) and out != line
+        differ = [i for i in range(len(line)) if out[i] != line[i]]
+        assert len(differ) == 1 and chr(out[differ[0]]).isdigit()
+
+
+def test_bursts_lose_runs_of_consecutive_lines() -> None:
+    faults = _injector(seed=3, burst_rate=0.05, burst_lines=4)
+    kept = [bool(faults.outgoing(b"@3 X1.00 Y2.00 Z3.00 R90.00\r\n", False)) for _ in range(2000)]
+    runs, length = [], 0
+    for ok in kept:
+        if not ok:
+            length += 1
+        elif length:
+            runs.append(length)
+            length = 0
+    assert runs and all(run % 4 == 0 for run in runs)  # whole bursts (back-to-back ones add up)
+    assert faults.counts["bursts"] * 4 == faults.counts["burst_lost"]
+
+
+def test_faults_are_seeded() -> None:
+    config = {"drop_rate": 0.2, "garble_rate": 0.2, "duplicate_rate": 0.2, "command_loss_rate": 0.2}
+
+    def trace(seed: int) -> list[object]:
+        faults = _injector(seed, **config)
+        line = b"$1 ok X1.00 Y2.00 Z3.00\r\n"
+        return [(faults.incoming(b"#1 P2220\n"), faults.outgoing(line, True)) for _ in range(50)]
+
+    assert trace(5) == trace(5) and trace(5) != trace(6)
+
+
+def test_fault_config_rejects_bad_values() -> None:
+    with pytest.raises(ValueError, match="command_loss_rate"):
+        FaultConfig(command_loss_rate=1.5)
+    with pytest.raises(ValueError, match="garble_kinds"):
+        FaultConfig(garble_kinds=("flip",))
+    with pytest.raises(ValueError, match="burst_lines"):
+        FaultConfig(burst_lines=0)
+
+
+def test_a_command_lost_before_the_board_is_not_run(open_port) -> None:
+    emulator, port, _ = open_port("4.x")
+    emulator.faults.config = FaultConfig(command_loss_rate=1.0)
+    assert not ask(port, "#1 M2231 V1", b"$1 ", 0.5)
+    emulator.faults.config = FaultConfig()
+    assert ask(port, "#2 P2231", b"$2 ")[-1] == b"$2 ok V0\n"  # the pump never came on
+    assert emulator.faults.counts["command_lost"] == 1
+
+
+# ------------------------------------------------------------------------------------- 4.x suspend, real time
+def _z(port: serial.Serial, seq: int) -> float:
+    return fields(ask(port, f"#{seq} P2220", f"${seq} ".encode())[-1])["Z"]
+
+
+def test_4x_suspend_pauses_the_move_and_resume_finishes_it(open_port) -> None:
+    emulator, port, _ = open_port("4.x")
+    port.write(b"#1 G0 X200 Y0 Z100 F40\n")  # 50 mm at 40 mm/s
+    read_until(port, lambda got: emulator.twin.position_mm()[2] < 140.0, 3.0)
+    assert ask(port, "#2 S1000 V0", b"$2 ")[-1] == b"$2 ok\n"
+    held = _z(port, 3)
+    assert 100.5 < held < 140.5
+    lines = read_until(port, has(b"$1 "), 0.5)
+    assert not any(b"$1 " in line for line in lines)  # no reply while held
+    assert abs(_z(port, 4) - held) < 0.5  # it stays where it paused
+    assert ask(port, "#5 S1000 V1", b"$5 ")[-1] == b"$5 ok\n"
+    assert any(b"$1 ok" in line for line in read_until(port, has(b"$1 "), 4.0))  # finished, then answered
+    assert abs(_z(port, 6) - 100.0) < 0.5
+
+
+def test_4x_realtime_characters_act_anywhere_in_the_stream(open_port) -> None:
+    emulator, port, _ = open_port("4.x")
+    port.write(b"?")
+    status = read_until(port, has(b"<"), 2.0)
+    assert status and status[-1].startswith(b"<Idle,MPos:")
+    x, y, z = (float(v) for v in status[-1].split(b"MPos:")[1].split(b",WPos")[0].split(b","))
+    assert abs(x - 200.0) < 0.5 and abs(y) < 0.5 and abs(z - 150.0) < 0.5
+    port.write(b"#1 G0 X200 Y0 Z100 F40\n")
+    read_until(port, lambda got: emulator.twin.position_mm()[2] < 140.0, 3.0)
+    port.write(b"#2 P22!20\n")  # a feed hold inside a line is taken out of it; the line still parses
+    assert ask(port, "", b"$2 ")[-1].startswith(b"$2 ok X")
+    assert emulator.firmware.suspended
+    port.write(b"?")
+    assert read_until(port, has(b"<Hold"), 2.0)
+    port.write(b"~")
+    assert any(b"$1 ok" in line for line in read_until(port, has(b"$1 "), 4.0))
+    port.write(b"\x18")  # soft reset: the board restarts
+    assert read_until(port, has(b"@1"), 3.0) and emulator.boots == 2
+
+
+def test_3x_has_no_realtime_characters(open_port) -> None:
+    _, port, _ = open_port("3.x")
+    assert ask(port, "#1 P2203?", b"$1 ")[-1] == b"$1 E21\r\n"
+
+
+# ------------------------------------------------------------------------------------- DTR on open
+def test_opening_resets_the_board_only_when_closing_dropped_dtr(open_port) -> None:
+    import termios
+
+    emulator, port, _ = open_port("3.x")
+    assert emulator.boots == 1
+    port.close()  # pyserial leaves HUPCL set: closing drops DTR
+    deadline = time.monotonic() + 3.0
+    while emulator.connected and time.monotonic() < deadline:
+        emulator._stop.wait(0.01)
+    again = serial.Serial(emulator.device_path, 115200, timeout=0.05)
+    try:
+        assert read_until(again, has(b"@5 V1"), 3.0) and emulator.boots == 2  # DTR rose again: a reset
+        attributes = termios.tcgetattr(again.fd)
+        attributes[2] &= ~termios.HUPCL  # `stty -hupcl`
+        termios.tcsetattr(again.fd, termios.TCSANOW, attributes)
+    finally:
+        again.close()
+    deadline = time.monotonic() + 3.0
+    while emulator.connected and time.monotonic() < deadline:
+        emulator._stop.wait(0.01)
+    third = serial.Serial(emulator.device_path, 115200, timeout=0.05)
+    try:
+        assert ask(third, "#1 P2203", b"$1 ")[-1] == b"$1 ok V3.2.0\r\n"  # no banner, no boot: it just answers
+        assert emulator.boots == 2
+    finally:
+        third.close()

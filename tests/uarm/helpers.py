@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -13,7 +14,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sim_twin import TwinConfig, UArmTwin  # noqa: E402
 from sim_twin.serial_emulator import UArmSerialEmulator  # noqa: E402
-from sim_twin.serial_faults import FaultConfig  # noqa: E402
+from sim_twin.serial_faults import FaultConfig, FaultInjector  # noqa: E402
+from sim_twin.serial_protocol import parse_seq  # noqa: E402
 from uarm.serial_client import SerialArmBackend  # noqa: E402
 
 DIALECTS = ("3.x", "4.x")
@@ -69,6 +71,9 @@ def start_rig(
     cube_xy_mm: tuple[float, float] | None = None,
     boot_delay_s: float = BOOT_DELAY_S,
     connect: bool = True,
+    time_scale: float = 1.0,
+    scripted: ScriptedFaults | None = None,
+    seed: int = 0,
     **backend_kwargs: object,
 ) -> Rig:
     """An emulated `emulated`-dialect arm and a backend on its port; `backend_kwargs` override BACKEND_KWARGS."""
@@ -76,8 +81,16 @@ def start_rig(
     if cube_xy_mm is not None:
         twin.place_cube(*cube_xy_mm)  # before the emulator thread starts stepping the physics
     emulator = UArmSerialEmulator(
-        twin=twin, dialect=emulated, faults=faults, seed=0, boot_delay_s=boot_delay_s, link=link
+        twin=twin,
+        dialect=emulated,
+        faults=faults,
+        seed=seed,
+        boot_delay_s=boot_delay_s,
+        link=link,
+        time_scale=time_scale,
     )
+    if scripted is not None:
+        emulator.faults = scripted
     received: list[str] = []
     answer = emulator.firmware.receive_line
 
@@ -115,3 +128,80 @@ class JunkInjector:
         if is_reply:
             return [b"value:512      value2:498" + line]
         return [b"\x00\xff echo: busy\r\n", b"#@!" + line]
+
+
+_REPLY_SEQ = re.compile(rb"^\$(\d+) ")
+
+
+class ScriptedFaults(FaultInjector):
+    """The emulator's injector (random faults from `config`) plus exact, scripted ones, for tests that need
+    one particular fault: lose the next requests containing a text before the board (never executed), lose
+    or rewrite the replies to them after it (executed), drop the next events starting with a text."""
+
+    def __init__(self, config: FaultConfig | None = None, seed: int = 0) -> None:
+        super().__init__(config or FaultConfig(), seed)
+        self.lose_before: dict[str, int] = {}
+        self.lose_reply: dict[str, int] = {}
+        self.rewrite_reply: dict[str, list[Callable[[bytes], bytes]]] = {}
+        self.drop_events: dict[str, int] = {}
+        self._actions: dict[int, Callable[[bytes], bytes] | None] = {}
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def _take(table: dict[str, int], text: str) -> bool:
+        for pattern, left in table.items():
+            if left > 0 and pattern in text:
+                table[pattern] = left - 1
+                return True
+        return False
+
+    def incoming(self, line: bytes) -> bool:
+        text = line.decode("ascii", errors="replace")
+        with self._lock:
+            if self._take(self.lose_before, text):
+                self.counts["command_lost"] += 1
+                return False
+            seq = parse_seq(text)
+            if seq is not None and self._take(self.lose_reply, text):
+                self._actions[seq] = None
+                return super().incoming(line)
+            for pattern, rewrites in self.rewrite_reply.items():
+                if seq is not None and rewrites and pattern in text:
+                    self._actions[seq] = rewrites.pop(0)
+                    break
+        return super().incoming(line)
+
+    def outgoing(self, line: bytes, is_reply: bool) -> list[bytes]:
+        with self._lock:
+            match = _REPLY_SEQ.match(line) if is_reply else None
+            if match is not None and int(match.group(1)) in self._actions:
+                action = self._actions.pop(int(match.group(1)))
+                if action is None:
+                    self.counts["reply_lost"] += 1
+                    return []
+                self.counts["garbled"] += 1
+                return [action(line)]
+            if not is_reply and self._take(self.drop_events, line.decode("ascii", errors="replace")):
+                self.counts["dropped"] += 1
+                return []
+        return super().outgoing(line, is_reply)
+
+
+def cut_to(keep: str) -> Callable[[bytes], bytes]:
+    """A reply rewrite that cuts the line right after the text `keep` (keeping the line end)."""
+
+    def rewrite(line: bytes) -> bytes:
+        body = line.rstrip(b"\r\n")
+        index = body.find(keep.encode())
+        return line if index < 0 else body[: index + len(keep)] + line[len(body) :]
+
+    return rewrite
+
+
+def replace_text(old: str, new: str) -> Callable[[bytes], bytes]:
+    """A reply rewrite that changes the first `old` into `new` (a changed digit keeps every format check)."""
+
+    def rewrite(line: bytes) -> bytes:
+        return line.replace(old.encode(), new.encode(), 1)
+
+    return rewrite

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sim_twin.serial_faults import FaultConfig
-from tests.uarm.helpers import JunkInjector, Rig, wait_until
+from tests.uarm.helpers import JunkInjector, Rig, ScriptedFaults, cut_to, replace_text, wait_until
 from uarm import serial_client as uarm_serial
 from uarm.backend import ArmError, ArmRefused
 from uarm.serial_client import MoveInterrupted, SerialArmBackend
@@ -303,7 +303,12 @@ def test_a_vanished_port_raises_then_reconnects_behind_the_symlink(
     error = outcome.get("error")
     assert not mover.is_alive() and isinstance(error, ArmError) and "serial link lost" in str(error), outcome
     wait_until(lambda: rig.emulator.generation == 3, 3.0, "the emulator's third pty")
-    np.testing.assert_allclose(backend.position_mm()[:2], target[:2], atol=1.0)
+    # The reset of the new port stopped the arm part-way down its (joint-space, so slightly curved) path: the
+    # pose read after reconnecting is where it really is.
+    pose = backend.position_mm()
+    with rig.emulator._twin_lock:
+        np.testing.assert_allclose(pose, rig.twin.position_mm(), atol=0.5)
+    np.testing.assert_allclose(pose[:2], target[:2], atol=2.0)
     assert rig.count("reconnects") == 2 and rig.count("link_faults") == 2
 
     rig.emulator.inject_port_vanish(5.0)
@@ -312,3 +317,183 @@ def test_a_vanished_port_raises_then_reconnects_behind_the_symlink(
     assert rig.count("stop_failures") == 1 and "stop not delivered" in backend.health()["last_error"]
     backend.close()  # pump off / stop are skipped on a dead port; never raises
     assert backend.health()["state"] == "closed"
+
+
+# ---------------------------------------------------------------------------------------------- a bad line
+def _walk(start: np.ndarray, count: int) -> list[np.ndarray]:
+    """Reachable targets 25-40 mm apart, in free space above the cube."""
+    rng = np.random.default_rng(7)
+    targets, here = [], start.copy()
+    while len(targets) < count:
+        step = rng.normal(size=3)
+        step *= rng.uniform(25.0, 40.0) / np.linalg.norm(step)
+        target = np.round(here + step, 2)
+        if np.all(target >= (170.0, -60.0, 80.0)) and np.all(target <= (250.0, 60.0, 150.0)):
+            targets.append(target)
+            here = target
+    return targets
+
+
+LINE_FAULTS = {
+    "lost replies": FaultConfig(drop_rate=0.15),
+    "truncated": FaultConfig(garble_rate=0.2, garble_kinds=("truncate",)),
+    "changed digits": FaultConfig(garble_rate=0.2, garble_kinds=("digit",)),
+    "junk": FaultConfig(garble_rate=0.2, garble_kinds=("bytes", "noise")),
+    "lost before the board": FaultConfig(command_loss_rate=0.15),
+    "lost after the board": FaultConfig(no_reply_rate=0.15),
+    "duplicated": FaultConfig(duplicate_rate=0.3),
+    "bursts": FaultConfig(burst_rate=0.03, burst_lines=4),
+}
+
+
+@pytest.mark.parametrize("fault", list(LINE_FAULTS))
+def test_each_line_fault_moves_complete_and_no_wrong_position_is_reported(rigs, dialect: str, fault: str) -> None:
+    rig = rigs(dialect, faults=LINE_FAULTS[fault], seed=1, time_scale=3.0, command_timeout_s=1.5, retry_interval_s=0.15)
+    completed, wrong = 0, []
+    for target in _walk(HOME, 6):
+        try:
+            reported = rig.backend.move_to(target, 150.0)
+        except ArmError:
+            continue
+        with rig.emulator._twin_lock:
+            true_tip = rig.twin.position_mm().copy()
+        if np.linalg.norm(reported - true_tip) > 1.0:
+            wrong.append((reported, true_tip))
+        completed += np.linalg.norm(true_tip - target) < 1.0
+    assert wrong == []  # the hard requirement: a reported position is the arm's position
+    assert completed >= 5, rig.backend.health()
+    assert sum(rig.emulator.faults.counts.values()) > 0  # the line really was bad
+
+
+def test_a_truncated_or_digit_changed_position_is_asked_again_never_used(rigs) -> None:
+    scripted = ScriptedFaults()
+    rig = rigs("4.x", scripted=scripted)
+    true_tip = rig.twin.position_mm().copy()
+    # `$n ok X200.0000 Y0.0000 Z150.0000` cut to `... Z15`: a well-formed number 135 mm off.
+    scripted.rewrite_reply["P2220"] = [cut_to(" Z15"), replace_text("X200.", "X260.")]
+    mark = len(rig.received)
+    for _ in range(2):
+        np.testing.assert_allclose(rig.backend.position_mm(), true_tip, atol=0.05)
+    assert sum(line.endswith("P2220") for line in rig.received_since(mark)) >= 4  # both bad replies re-asked
+    assert rig.count("garbled_lines") == 1 and rig.count("disagreeing_readings") == 0
+
+
+def test_a_cut_3x_position_report_is_never_a_position(rigs) -> None:
+    rig = rigs("3.x", command_timeout_s=1.5, retry_interval_s=0.15)
+    target = np.array([210.0, 10.0, 140.0])
+    scripted = ScriptedFaults(FaultConfig(garble_rate=0.5, garble_kinds=("truncate", "digit")), seed=3)
+    rig.emulator.faults = scripted  # reports (`@3`) are cut or changed half the time
+    for _ in range(3):
+        reported = rig.backend.move_to(target, 150.0)
+        with rig.emulator._twin_lock:
+            assert np.linalg.norm(reported - rig.twin.position_mm()) < 1.0
+        np.testing.assert_allclose(rig.backend.position_mm(), target, atol=1.0)
+        target = target + np.array([0.0, -10.0, -5.0])
+    assert scripted.counts["truncated"] > 0 and scripted.counts["digit_changed"] > 0
+
+
+def test_4x_a_move_lost_before_the_board_is_sent_again(rigs) -> None:
+    scripted = ScriptedFaults()
+    rig = rigs("4.x", scripted=scripted)
+    scripted.lose_before["G0 "] = 1
+    target = np.array([215.0, 20.0, 130.0])
+    mark, started = len(rig.received), time.monotonic()
+    assert np.linalg.norm(rig.backend.move_to(target, 150.0) - target) < 1.0
+    own_time = float(np.linalg.norm(target - HOME)) / 150.0
+    assert time.monotonic() - started < own_time + 2.0
+    assert sum(" G0 " in f" {line} " for line in rig.received_since(mark)) == 1  # the first never arrived
+    assert rig.count("lost_moves_resent") == 1 and scripted.counts["command_lost"] == 1
+
+
+def test_4x_a_move_whose_reply_is_lost_after_it_ran_is_confirmed_from_the_encoders(rigs) -> None:
+    scripted = ScriptedFaults()
+    rig = rigs("4.x", scripted=scripted)
+    scripted.lose_reply["G0 "] = 1
+    target = np.array([215.0, -20.0, 130.0])
+    mark, started = len(rig.received), time.monotonic()
+    assert np.linalg.norm(rig.backend.move_to(target, 150.0) - target) < 1.0
+    own_time = float(np.linalg.norm(target - HOME)) / 150.0
+    assert time.monotonic() - started < own_time + 2.0  # not a full move timeout
+    assert sum(" G0 " in f" {line} " for line in rig.received_since(mark)) == 1  # it ran: not sent again
+    assert rig.count("moves_confirmed_by_polling") == 1 and rig.count("lost_moves_resent") == 0
+    assert scripted.counts["reply_lost"] == 1
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_3x_a_lost_move_reply_or_command_is_asked_again(rigs, where: str) -> None:
+    scripted = ScriptedFaults()
+    rig = rigs("3.x", scripted=scripted)
+    (scripted.lose_before if where == "before" else scripted.lose_reply)["G0 "] = 1
+    target = np.array([215.0, 20.0, 130.0])
+    mark = len(rig.received)
+    assert np.linalg.norm(rig.backend.move_to(target, 150.0) - target) < 1.0
+    moves = sum(" G0 " in f" {line} " for line in rig.received_since(mark))
+    assert moves == (1 if where == "before" else 2)  # an absolute move asked twice is still one move
+    assert rig.count("retries") >= 1
+
+
+def test_3x_lost_and_corrupted_is_it_moving_polls_do_not_fail_the_move(rigs) -> None:
+    scripted = ScriptedFaults()
+    rig = rigs("3.x", scripted=scripted, retry_interval_s=0.1)
+    scripted.lose_reply["M2200"] = 3
+    scripted.rewrite_reply["M2200"] = [replace_text("V1", "V0"), cut_to(" ok")]  # "stopped" while moving; cut
+    target = np.array([200.0, 0.0, 100.0])  # 50 mm at 40 mm/s: many polls while it moves
+    mark, started = len(rig.received), time.monotonic()
+    assert np.linalg.norm(rig.backend.move_to(target, 40.0) - target) < 1.0
+    assert time.monotonic() - started < 50.0 / 40.0 + 2.0
+    assert rig.count("stops") == 0 and not any(line.endswith("M2000") for line in rig.received_since(mark))
+    assert scripted.counts["reply_lost"] == 3 and scripted.rewrite_reply["M2200"] == []
+    assert rig.count("garbled_lines") == 1  # the cut reply; the false "stopped" was outvoted by the next poll
+
+
+# ---------------------------------------------------------------------------------------------- connecting
+def test_connect_under_loss_asks_again_on_the_same_port_without_a_reset(rigs, dialect: str) -> None:
+    started = time.monotonic()
+    rig = rigs(dialect, faults=FaultConfig(drop_rate=0.15), seed=1, command_timeout_s=1.5, retry_interval_s=0.15)
+    assert time.monotonic() - started < 5.0
+    assert rig.backend.health()["state"] == "ready"
+    assert rig.emulator.boots == 1 and rig.count("reconnects") == 0  # the open's own reset, nothing more
+    assert rig.emulator.faults.counts["dropped"] > 0
+
+
+def test_a_lost_ready_line_is_probed_for(rigs, dialect: str) -> None:
+    scripted = ScriptedFaults()
+    scripted.drop_events["@1"] = 1
+    scripted.drop_events["@5 V1"] = 1
+    started = time.monotonic()
+    rig = rigs(dialect, scripted=scripted)
+    assert time.monotonic() - started < 2.0 and rig.backend.health()["state"] == "ready"
+    assert rig.emulator.boots == 1 and scripted.counts["dropped"] >= 1
+
+
+def test_reopening_the_port_does_not_reset_the_board_and_state_is_read_again(rigs, dialect: str) -> None:
+    rig = rigs(dialect)
+    target = np.array([220.0, 15.0, 120.0])
+    rig.backend.move_to(target, 150.0)
+    rig.backend.close()
+    wait_until(lambda: not rig.emulator.connected, 3.0, "the emulator to see the port closed")
+    rig.backend.connect()  # HUPCL was cleared: closing left DTR up, so this open raises no DTR edge
+    assert rig.emulator.boots == 1 and rig.count("resets_on_open") == 1  # only the very first open reset it
+    np.testing.assert_allclose(rig.backend.position_mm(), target, atol=1.0)  # re-read, not assumed
+    assert rig.backend.health()["state"] == "ready"
+
+
+def test_power_after_the_4x_ready_line_does_not_repeat_the_setup_but_a_real_power_cycle_does(rigs) -> None:
+    rig = rigs("4.x")
+    assert rig.count("power_restored") == 0 and sum(line.endswith("M17") for line in rig.received) == 1
+    assert rig.backend.health()["external_power"] == "on"
+    rig.backend.move_to(np.array([210.0, 0.0, 140.0]), 150.0)
+    assert sum(line.endswith("M17") for line in rig.received) == 1  # `@5 V1` at boot changed nothing
+    rig.emulator.inject_power(False)
+    wait_until(lambda: rig.backend.health()["external_power"] == "off", 3.0, "@5 V0")
+    rig.emulator.inject_power(True)
+    wait_until(lambda: rig.count("power_restored") == 1, 3.0, "@5 V1 after a loss")
+    target = np.array([205.0, 5.0, 135.0])
+    assert np.linalg.norm(rig.backend.move_to(target, 150.0) - target) < 1.0  # motors re-attached first
+    assert sum(line.endswith("M17") for line in rig.received) == 2 and rig.count("board_resets") == 0
+
+
+def test_a_duplicated_ready_line_is_not_a_second_reset(rigs, dialect: str) -> None:
+    rig = rigs(dialect, faults=FaultConfig(duplicate_rate=1.0))
+    assert rig.backend.health()["state"] == "ready" and rig.count("board_resets") == 0
+    assert rig.count("duplicate_lines") >= 1
