@@ -201,6 +201,7 @@ class SerialArmBackend:
         self._previous_line = ""
         self._stopped_at = 0.0  # monotonic time of the last `@9 V0`
         self._stop_generation = 0
+        self._move_pending: _Pending | None = None  # the 4.x move waiting for its reply
         self._last_speed_mm_per_s = 100.0
         self._motion_unsettled = False  # a move ended abnormally and may still be running
         self._tip: bool | None = None
@@ -335,6 +336,15 @@ class SerialArmBackend:
             self._stop_generation += 1
         with self._lock:
             self._counts["stops"] += 1
+        try:
+            self._deliver_stop()
+        finally:
+            with self._lock:  # the waiting move looks at the arm now, not at its deadline
+                if self._move_pending is not None:
+                    self._move_pending.arrived.set()
+                self._events.notify_all()
+
+    def _deliver_stop(self) -> None:
         link = self._link
         if link is None or not link.alive:
             if self._wanted_open:
@@ -463,6 +473,8 @@ class SerialArmBackend:
         arrived (the reply was lost after the move ran); still at the start is a move the board never got,
         sent again; anywhere else the arm is moving or was stopped there."""
         pending = _Pending(command)
+        with self._lock:
+            self._move_pending = pending  # stop() wakes this wait
         try:
             self._transmit(pending, generation)
             check_at = started + own_time + self.retry_interval_s
@@ -478,7 +490,8 @@ class SerialArmBackend:
                         self._refused(reply, target, command, "4.x")
                         interrupted = self._stop_generation != generation
                         return self._confirmed_pose(after=time.monotonic(), expect=None if interrupted else target)
-                    continue  # a corrupted reply: the pose tells whether the move ended
+                    check_at = time.monotonic()  # a corrupted reply, or stop(): the pose tells, now
+                    continue
                 if time.monotonic() < check_at:
                     continue
                 interrupted = self._stop_generation != generation
@@ -515,6 +528,8 @@ class SerialArmBackend:
                     # and its reply lost.
                     return self._confirmed_pose(after=time.monotonic(), first=reading)
         finally:
+            with self._lock:
+                self._move_pending = None
             self._finish(pending)
         return self._arrived_or_fail(target, deadline)
 

@@ -497,3 +497,29 @@ def test_a_duplicated_ready_line_is_not_a_second_reset(rigs, dialect: str) -> No
     rig = rigs(dialect, faults=FaultConfig(duplicate_rate=1.0))
     assert rig.backend.health()["state"] == "ready" and rig.count("board_resets") == 0
     assert rig.count("duplicate_lines") >= 1
+
+
+def test_stop_ends_a_move_whose_reply_is_lost_at_once_and_never_sends_it_again(rigs, dialect: str) -> None:
+    scripted = ScriptedFaults()
+    rig = rigs(dialect, scripted=scripted)
+    scripted.lose_reply["G0 "] = 1
+    outcome: dict[str, object] = {}
+
+    def slow_move() -> None:
+        try:
+            outcome["result"] = rig.backend.move_to(np.array([200.0, 0.0, 90.0]), 15.0)  # about 4 s
+        except Exception as exc:  # collected for the assertions in the test thread
+            outcome["error"] = exc
+
+    mover = threading.Thread(target=slow_move)
+    mover.start()
+    wait_until(lambda: rig.twin.position_mm()[2] < HOME[2] - 3.0, 3.0, "the arm to start moving down")
+    mark, started = len(rig.received), time.monotonic()
+    rig.backend.stop()
+    mover.join(timeout=3.0)
+    assert not mover.is_alive() and time.monotonic() - started < 1.5  # not at the move's deadline
+    error = outcome.get("error")
+    assert isinstance(error, MoveInterrupted) and error.position_mm is not None, outcome
+    with rig.emulator._twin_lock:
+        np.testing.assert_allclose(error.position_mm, rig.twin.position_mm(), atol=1.0)
+    assert not any(" G0 " in f" {line} " for line in rig.received_since(mark))  # a stopped move is not re-sent
