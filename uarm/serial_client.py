@@ -68,6 +68,9 @@ _READ_POLL_S = 0.05  # reader wake-up period: how quickly it notices close()
 _V3_IDLE_POLL_S = 0.05  # M2200 polling period on 3.x (an `@9 V0` event wakes the poll early)
 _V4_POLL_S = 0.1  # P2220 polling period on 4.x while a move's reply is overdue
 _READY_GRACE_S = 0.3  # wait this long for a ready line before probing the board with P2203
+# Silent this long after an open, the board did not reset (or its banner was lost): probe it. Until then it may
+# sit in its bootloader, which must not be sent bytes (an Arduino Mega's stk500v2 loader stays in it).
+_BOOT_QUIET_S = 1.5
 _GARBLE_LIMIT = 6  # corrupted replies to one command before giving up on the line
 _AGREEMENT_READS = 6  # readings tried before concluding that no two agree
 _MOVE_RESENDS = 2  # 4.x: times a move that never started is sent again
@@ -186,6 +189,7 @@ class SerialArmBackend:
         self._ready = threading.Event()
         self._booting = False
         self._banner_seen = False
+        self._opened_at = 0.0
         self._needs_init = True
         self._init_started = False
         self._wanted_open = False
@@ -434,7 +438,8 @@ class SerialArmBackend:
 
     def _move_v3(self, target: np.ndarray, command: str, generation: int, deadline: float) -> np.ndarray:
         """3.x: `ok` means queued; then poll `M2200` until two answers in a row say stopped, and measure."""
-        reply = self._request(command, gate_generation=generation)  # absolute: asking again cannot double it
+        # Absolute: asking again cannot double it.
+        reply = self._request(command, gate_generation=generation, validate=_no_payload)
         self._refused(reply, target, command, "3.x")
         with self._lock:
             self._v3_commanded = target.copy()
@@ -485,7 +490,7 @@ class SerialArmBackend:
                 if now >= deadline:
                     break
                 if pending.arrived.wait(max(0.0, min(check_at, deadline) - now)):
-                    reply = self._take(pending)
+                    reply = self._take(pending, _no_payload)
                     if reply is not None:
                         self._refused(reply, target, command, "4.x")
                         interrupted = self._stop_generation != generation
@@ -726,6 +731,7 @@ class SerialArmBackend:
         with self._lock:
             self._booting = True  # until a ready line or an answer: the open may have reset the board
             self._banner_seen = False
+            self._opened_at = time.monotonic()
             self._needs_init = True
             self._init_started = False
             self._ready.clear()
@@ -762,10 +768,13 @@ class SerialArmBackend:
 
     def _await_ready(self) -> None:
         """The board is ready when its ready line comes or it answers P2203. The ready line may be lost, and a
-        board that did not reset on this open prints none: probe it after a short grace period."""
+        board that did not reset on this open prints none: probe it, once its firmware runs (a banner line came)
+        or after `_BOOT_QUIET_S` of silence."""
         deadline = time.monotonic() + self.boot_timeout_s
-        problem: ArmError | None = None
+        problem = ArmError("not asked: the board was silent since the open and may still be in its bootloader")
         while not self._ready.wait(max(0.0, min(_READY_GRACE_S, deadline - time.monotonic()))):
+            with self._lock:
+                firmware_running = self._banner_seen or time.monotonic() - self._opened_at >= _BOOT_QUIET_S
             if time.monotonic() >= deadline:
                 with self._lock:
                     seen = list(self._recent_lines)
@@ -776,6 +785,8 @@ class SerialArmBackend:
                     f"the baud rate ({self.baudrate}), that the port is the arm's, and raise boot_timeout_s for "
                     "a slow boot"
                 )
+            if not firmware_running:
+                continue
             if self._probe(min(self.retry_interval_s, deadline - time.monotonic())):
                 with self._lock:
                     self._booting = False
@@ -826,7 +837,7 @@ class SerialArmBackend:
         if detected == "3.x":
             self._command("M2000")
         else:
-            reply = self._request("S1100")
+            reply = self._request("S1100", validate=_no_payload)
             if reply.error_code != 20:  # firmware < 4.5 lacks S1100; its queue was reset by the boot
                 self._raise_for_error(reply, "S1100")
         self._command("M2400 S0")  # suction mode 0: the tool offsets the reachability check assumes
@@ -882,7 +893,7 @@ class SerialArmBackend:
 
     # ================================================================== requests
     def _command(self, command: str) -> None:
-        self._raise_for_error(self._request(command), command)
+        self._raise_for_error(self._request(command, validate=_no_payload), command)
 
     def _query(self, command: str, parse: Callable[[tuple[str, ...]], T], timeout_s: float | None = None) -> T:
         reply = self._request(command, timeout_s, validate=parse)
@@ -1201,6 +1212,12 @@ class SerialArmBackend:
         self._motion_unsettled = False  # the reset stopped the motion and emptied the queue
         self._last_error = f"board reset detected ({line!r})"
         self._fail_pending_locked(f"{self.port}: the board reset ({line!r}); it is re-initialised on the next call")
+
+
+def _no_payload(tokens: tuple[str, ...]) -> None:
+    """A move or setting is answered with a bare `ok`: a payload means another reply whose id was corrupted."""
+    if tokens:
+        raise wire.WireError(f"expected a bare `ok`, got payload {' '.join(tokens)!r}")
 
 
 def _parse_moving(tokens: tuple[str, ...]) -> int:
