@@ -411,8 +411,10 @@ class SerialArmBackend:
         with self._lock:
             self._counts["moves"] += 1
             start = None if self._last_pose is None else self._last_pose.copy()
+        if start is None:  # the move's own time, and whether it ever started, are measured from here
+            start = self._confirmed_pose(after=started)
         speed = self._last_speed_mm_per_s
-        own_time = 0.0 if start is None else float(np.linalg.norm(target - start)) / speed
+        own_time = float(np.linalg.norm(target - start)) / speed
         deadline = started + min(self.move_timeout_s, own_time + self.move_margin_s)
         if dialect == "3.x":
             pose = self._move_v3(target, command, generation, deadline)
@@ -469,7 +471,7 @@ class SerialArmBackend:
         target: np.ndarray,
         command: str,
         generation: int,
-        start: np.ndarray | None,
+        start: np.ndarray,
         own_time: float,
         started: float,
         deadline: float,
@@ -516,8 +518,7 @@ class SerialArmBackend:
                 if not still:
                     continue  # moving (or a corrupted reading): look again
                 never_started = (
-                    start is not None
-                    and wire.poses_agree(reading, start, self.pose_tolerance_mm)
+                    wire.poses_agree(reading, start, self.pose_tolerance_mm)
                     and not wire.poses_agree(start, target, 2.0 * self.pose_tolerance_mm)
                 )
                 if never_started and not interrupted and resends < _MOVE_RESENDS:
@@ -553,10 +554,10 @@ class SerialArmBackend:
         """After a failed poll: a dead link or a board reset ends the move; a lost reply does not."""
         link = self._link
         with self._lock:
-            booting = self._booting
+            reset = self._booting or self._needs_init
         if link is None or not link.alive:
             raise ArmError(f"{self.port}: serial link lost ({link.reason if link else 'not open'}) during a move")
-        if booting:
+        if reset:
             raise ArmError(f"{self.port}: the board reset during a move ({self._last_error})")
 
     # ================================================================== measured pose

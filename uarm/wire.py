@@ -4,6 +4,11 @@ Requests are ``#<n> <CMD> <fields>\\n``; replies ``$<n> ok[ payload]`` or ``$<n>
 unreachable move ``$<n> ok E22 unreachable``); events start with ``@<code>``. Real boards print debug text
 and boot banners on the same line discipline, so replies and events are searched for anywhere in a line
 (reference ``uarm_and_real_robot_rl.md`` 1.2, section 4). No I/O here.
+
+What is found is parsed strictly: every field present, in order, each number in its dialect's exact format
+(``DECIMALS``: 2 on 3.x, 4 on 4.x). A line cut short on the wire therefore never reads as a number
+(``Z41`` of ``Z41.8600``); it is a `WireError` and the caller asks again. A digit changed into another passes
+every format check, so values that matter are also checked for plausibility (`poses_agree`).
 """
 
 from __future__ import annotations

@@ -36,3 +36,18 @@ def test_reply_framing_per_dialect() -> None:
     assert format_error(v3, 10, 22, move=True) == b"$10 ok E22 unreachable\r\n\r\n"
     assert format_ok(v4, None, "V4.10.0") == b"ok V4.10.0\n"
     assert format_error(v4, 4, 22, move=True) == b"$4 E22\n"
+
+
+def test_ready_lines_and_number_formats_match_the_clients_strict_parser() -> None:
+    from uarm import wire
+
+    v3, v4 = DIALECTS["3.x"], DIALECTS["4.x"]
+    assert v3.ready_lines == ("@5 V1",)
+    assert v4.ready_lines[-2:] == ("@1", "@5 V1")  # 4.x reports power right after its ready line
+    for dialect in (v3, v4):
+        zero = "0" * dialect.decimals
+        payload = f"X{format_number(-0.00001, dialect)} Y1.{zero} Z150.{zero}"
+        found = wire.find_reply(format_ok(dialect, 3, payload).decode())
+        assert found is not None and dialect.decimals == wire.DECIMALS[dialect.name]
+        xyz = wire.parse_xyz(wire.parse_reply(*found).payload, wire.DECIMALS[dialect.name])
+        assert list(xyz) == [0.0, 1.0, 150.0]
