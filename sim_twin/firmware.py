@@ -1,7 +1,9 @@
 """What the uArm firmware does with each command, per dialect, against the twin's physics.
 
-`receive_line` answers a request (or defers the answer), `tick` advances timed behaviour: V3 planner queue,
-V4 command queue with replies only when idle, deferred replies, `@3` reports, `@6` tip-switch and `@9` events.
+`receive_line` answers a request (or defers the answer), `realtime` executes a 4.x real-time character, `tick`
+advances timed behaviour: V3 planner queue, V4 command queue with replies only when idle, deferred replies,
+`@3` reports, `@6` tip-switch and `@9` events. 4.x suspend (`S1000 V0`, `!`, `@`) is grbl's feed hold: the move
+pauses where it is and resumes (`S1000 V1`, `~`) towards the same target; `S1100` resets motion.
 I/O and faults live in `serial_emulator`; wire formats in `serial_protocol`.
 """
 
@@ -85,6 +87,7 @@ _ACCEPTED_SETTINGS = {
 class FirmwareEmulation:
     def __init__(self, twin: UArmTwin, dialect: str = "4.x") -> None:
         self.twin = twin
+        self.powered = True
         self.dialect: Dialect = get_dialect(dialect)
         self._ready_at: float | None = None
         self._ready_lines_sent = True
@@ -110,6 +113,7 @@ class FirmwareEmulation:
         self._was_moving = False
         self._last_tip = self.twin.tip_switch()
         self.suspended = False
+        self._held_move: tuple[np.ndarray, float] | None = None  # the move a feed hold paused
 
     def boot(self, now: float, boot_delay_s: float) -> list[Output]:
         """Board reset: state cleared, banner; input is ignored until `accepting_input`."""
@@ -176,7 +180,8 @@ class FirmwareEmulation:
         if self._planner and not self.twin.is_moving():
             target, speed = self._planner.popleft()
             self.twin.begin_move(target, speed)
-        if self._pending is not None and self._pending[1].ready is not None and self._pending[1].ready(now):
+        released = self._pending is not None and not (self.dialect.name == "4.x" and self.suspended)
+        if released and self._pending[1].ready is not None and self._pending[1].ready(now):
             request, result = self._pending
             self._pending = None
             out.append(self._format(request, _Result("ok", result.payload, move=result.move)))
@@ -253,7 +258,7 @@ class FirmwareEmulation:
             "P2231": lambda r, t: _Result("ok", f"V{self.twin.pump_status()}"),
             "P2232": lambda r, t: _Result("ok", "V0"),
             "P2233": lambda r, t: _Result("ok", f"V{int(self.twin.tip_switch())}"),
-            "P2234": lambda r, t: _Result("ok", "V1"),
+            "P2234": lambda r, t: _Result("ok", f"V{int(self.powered)}"),
             "P2201": lambda r, t: _Result("ok", self.dialect.device_name_payload),
             "P2202": lambda r, t: _Result("ok", self.dialect.hardware_version),
             "P2203": lambda r, t: _Result("ok", self.dialect.firmware_version),
@@ -370,16 +375,60 @@ class FirmwareEmulation:
         return _OK
 
     def _suspend(self, request: Request, now: float) -> _Result:
-        self.suspended = _value(request, "V", 0.0) == 0.0
-        if self.suspended:
-            self.twin.stop()
+        if _value(request, "V", 0.0) == 0.0:
+            self.hold()
+        else:
+            self.resume()
         return _OK
+
+    def hold(self) -> None:
+        """Feed hold: the running move pauses where it is; queued commands wait; no reply while held."""
+        if not self.suspended and self.twin.is_moving():
+            self._held_move = (self.twin.commanded_target_mm(), self.speed_mm_per_s)
+        self.suspended = True
+        self.twin.stop()
+
+    def resume(self) -> None:
+        """Cycle start: a paused move continues to its target; the queue runs again."""
+        self.suspended = False
+        if self._held_move is not None:
+            target, speed = self._held_move
+            self._held_move = None
+            self.twin.begin_move(target, speed)
 
     def _motion_reset(self, request: Request, now: float) -> _Result:
         self._queue.clear()
         self.twin.stop()
         self.suspended = False
+        self._held_move = None
         return _OK
+
+    def power(self, on: bool) -> list[Output]:
+        """External power changed (reference 1.2 `@5`): without it the steppers hold nothing; the board runs on."""
+        self.powered = on
+        if not on:
+            self._planner.clear()
+            self.twin.stop()
+            self.twin.set_pump(False)
+            self.motors_attached = [False, False, False, False]
+        return [Output(format_event(self.dialect, f"@5 V{int(on)}"), False)]
+
+    def realtime(self, char: bytes, now: float, boot_delay_s: float) -> list[Output]:
+        """A 4.x real-time character, executed where it appears in the byte stream (reference 1.1):
+        `?` status report (grbl 0.9j's format, inferred), `!` feed hold, `~` resume, `@` safety door (held
+        like a feed hold), Ctrl-X soft reset (the board restarts: banner, state cleared)."""
+        if char == b"?":
+            state = "Hold" if self.suspended else "Run" if self.is_moving() else "Idle"
+            x, y, z = self.twin.position_mm()
+            pose = f"{x:.3f},{y:.3f},{z:.3f}"
+            return [Output(format_event(self.dialect, f"<{state},MPos:{pose},WPos:{pose}>"), False)]
+        if char in (b"!", b"@"):
+            self.hold()
+        elif char == b"~":
+            self.resume()
+        elif char == b"\x18":
+            return self.boot(now, boot_delay_s)
+        return []
 
     def _attach_all(self, request: Request, now: float) -> _Result:
         self.motors_attached = [True, True, True, True]
