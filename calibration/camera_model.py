@@ -2,9 +2,12 @@
 
 The map of the paper ("2D<->3D map") is a full 3x4 projection matrix ``P`` fitted by the normalised DLT
 (Hartley & Zisserman, alg. 7.1) inside RANSAC and refined by Levenberg-Marquardt on the reprojection error.
-A 3x4 matrix needs no intrinsics, which the real USB cameras do not come with; when intrinsics and lens
-distortion are known (``LensDistortion``), pixels are undistorted before the projective part and distorted
-after it, so every pixel coordinate that enters or leaves this module is a raw image pixel.
+A 3x4 matrix needs no intrinsics, which the real USB cameras do not come with. When intrinsics and lens
+distortion are known (``LensDistortion``, from ``calibration.intrinsics``), ``fit_lens_camera`` fits only the
+camera's pose in the arm's frame (6 parameters instead of 11: RANSAC over ``solvePnP``, then Levenberg-Marquardt
+on the raw-pixel reprojection error) and the model is ``K [R | t]`` with the distortion around it. In both
+cases pixels are undistorted before the projective part and distorted after it, so every pixel coordinate
+that enters or leaves this module is a raw image pixel.
 
 Pixel convention: OpenCV's, the centre of the top-left pixel is (0, 0).
 """
@@ -165,8 +168,14 @@ def fit_projective_camera(
     max_iterations: int = 1000,
     confidence: float = 0.999,
     seed: int = 0,
+    radial_image_size: tuple[int, int] | None = None,
 ) -> ProjectiveFit:
     """Fit a 3x4 projection to robot points and their raw pixels, robust to wrong detections.
+
+    Without a lens model and with ``radial_image_size`` (w, h), the fit also estimates radial distortion
+    (k1, k2) about the image centre, jointly with ``P``: an uncalibrated wide webcam (k1 = -0.3) otherwise
+    leaves tens of pixels of residual in the image corners. The estimate is stored as a ``LensDistortion``
+    whose camera matrix is only the normalisation (focal = half the image diagonal).
 
     Raises CalibrationError when the points cannot determine a camera (too few, all in one plane,
     or no consensus among them).
@@ -227,8 +236,116 @@ def fit_projective_camera(
         if np.array_equal(new_inliers, inliers) or new_inliers.sum() < MIN_POINTS_FOR_FIT:
             break
         inliers = new_inliers
+    if lens is None and radial_image_size is not None:
+        return _fit_radial(p, world, px, inliers, radial_image_size, ransac_threshold_px)
     model = ProjectiveCameraModel(_orient(p, world[inliers]), lens)
     residuals = np.linalg.norm(_project(model.projection, world) - ideal, axis=1)
+    return ProjectiveFit(model=model, inliers=residuals < ransac_threshold_px, residuals_px=residuals)
+
+
+def radial_normaliser(image_size: tuple[int, int]) -> np.ndarray:
+    """The camera matrix of an estimated radial distortion: image centre, focal = half the image diagonal."""
+    w, h = image_size
+    f = np.hypot(w, h) / 2.0
+    return np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
+
+
+def _radial_distort(ideal: np.ndarray, k: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
+    f, cx, cy = k[0, 0], k[0, 2], k[1, 2]
+    x, y = (ideal[:, 0] - cx) / f, (ideal[:, 1] - cy) / f
+    r2 = x * x + y * y
+    factor = 1.0 + coeffs[0] * r2 + coeffs[1] * r2 * r2
+    return np.column_stack([cx + f * x * factor, cy + f * y * factor])
+
+
+def _fit_radial(
+    p: np.ndarray,
+    world: np.ndarray,
+    pixels: np.ndarray,
+    inliers: np.ndarray,
+    image_size: tuple[int, int],
+    threshold_px: float,
+) -> ProjectiveFit:
+    """Joint refinement of P and (k1, k2), growing the inlier set as the distortion is found."""
+    from scipy.optimize import least_squares  # lazy: only the uncalibrated-lens path needs it
+
+    k = radial_normaliser(image_size)
+    params = np.concatenate([p.reshape(-1) / np.linalg.norm(p), [0.0, 0.0]])
+
+    def residuals(q: np.ndarray, w: np.ndarray, px: np.ndarray) -> np.ndarray:
+        ideal = _project(q[:12].reshape(3, 4), w)
+        return (_radial_distort(ideal, k, q[12:]) - px).reshape(-1)
+
+    def all_errors(q: np.ndarray) -> np.ndarray:
+        err = np.linalg.norm(residuals(q, world, pixels).reshape(-1, 2), axis=1)
+        return np.where(np.isfinite(err), err, np.inf)
+
+    for _ in range(8):
+        solution = least_squares(residuals, params, args=(world[inliers], pixels[inliers]), method="lm")
+        params = solution.x
+        params[:12] /= np.linalg.norm(params[:12])
+        new_inliers = all_errors(params) < threshold_px
+        if np.array_equal(new_inliers, inliers) or new_inliers.sum() < MIN_POINTS_FOR_FIT:
+            break
+        inliers = new_inliers
+    lens = LensDistortion(k, np.array([params[12], params[13], 0.0, 0.0, 0.0]))
+    model = ProjectiveCameraModel(_orient(params[:12].reshape(3, 4), world[inliers]), lens)
+    errors = np.linalg.norm(model.project(world) - pixels, axis=1)
+    errors = np.where(np.isfinite(errors), errors, np.inf)
+    return ProjectiveFit(model=model, inliers=errors < threshold_px, residuals_px=errors)
+
+
+def fit_lens_camera(
+    points_mm: np.ndarray,
+    pixels: np.ndarray,
+    lens: LensDistortion,
+    ransac_threshold_px: float = 2.0,
+    max_iterations: int = 1000,
+    confidence: float = 0.999,
+) -> ProjectiveFit:
+    """Fit the pose of a camera with known intrinsics and distortion to robot points and their raw pixels.
+
+    RANSAC over EPnP samples, then ``solvePnPRefineLM`` on the consensus set (iterated until the inlier set
+    stops changing). Residuals are raw-pixel reprojection errors. Raises CalibrationError when the points
+    cannot determine a pose or no consensus exists.
+    """
+    world = _as_points3(points_mm)
+    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if len(world) != len(px):
+        raise ValueError(f"got {len(world)} robot points but {len(px)} pixels")
+    if not (np.all(np.isfinite(world)) and np.all(np.isfinite(px))):
+        raise ValueError("robot points and pixels must be finite")
+    if len(world) < MIN_POINTS_FOR_FIT:
+        raise CalibrationError(
+            f"{len(world)} point pairs cannot determine the camera's pose (need at least "
+            f"{MIN_POINTS_FOR_FIT}, better 30+): add poses where the tag is visible"
+        )
+    k, dist = lens.camera_matrix, lens.dist_coeffs
+    ok, rvec, tvec, found = cv2.solvePnPRansac(
+        world, px, k, dist, iterationsCount=max_iterations, reprojectionError=float(ransac_threshold_px),
+        confidence=confidence, flags=cv2.SOLVEPNP_EPNP,
+    )
+    if not ok or found is None or len(found) < MIN_POINTS_FOR_FIT:
+        raise CalibrationError(
+            f"no consistent camera pose found: at most {0 if found is None else len(found)} of {len(world)} "
+            f"points agree within {ransac_threshold_px} px; check that the intrinsics belong to this camera "
+            "and resolution and that robot positions and tag detections belong together"
+        )
+    inliers = np.zeros(len(world), dtype=bool)
+    inliers[np.asarray(found).reshape(-1)] = True
+    for _ in range(5):
+        rvec, tvec = cv2.solvePnPRefineLM(world[inliers], px[inliers], k, dist, rvec, tvec)
+        projected, _ = cv2.projectPoints(world, rvec, tvec, k, dist)
+        residuals = np.linalg.norm(projected.reshape(-1, 2) - px, axis=1)
+        new_inliers = residuals < ransac_threshold_px
+        if np.array_equal(new_inliers, inliers) or new_inliers.sum() < MIN_POINTS_FOR_FIT:
+            break
+        inliers = new_inliers
+    rotation, _ = cv2.Rodrigues(rvec)
+    projection = k @ np.hstack([rotation, np.asarray(tvec, dtype=np.float64).reshape(3, 1)])
+    model = ProjectiveCameraModel(_orient(projection, world[inliers]), lens)
+    residuals = np.linalg.norm(model.project(world) - px, axis=1)
+    residuals = np.where(np.isfinite(residuals), residuals, np.inf)
     return ProjectiveFit(model=model, inliers=residuals < ransac_threshold_px, residuals_px=residuals)
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from calibration.camera_model import LensDistortion
 from calibration.errors import CalibrationError
 from calibration.interfaces import TwinCamera
 from calibration.routine import (
@@ -24,9 +25,14 @@ from calibration.routine import (
     collect_tag_samples,
     fit_camera_calibration,
     format_quality_report,
+    gate_on_table,
+    measure_on_table,
 )
 from calibration.storage import CameraCalibration, save_calibration
 from calibration.tags import TagDetector
+from calibration.target import TargetLocator
+from calibration.twin_eval import TwinCubePlacer
+from calibration.twin_eval import on_table_spots as on_table_spots_for
 
 
 @dataclass
@@ -51,8 +57,15 @@ def run_twin_calibration(
     thresholds: QualityThresholds | None = None,
     show_progress: bool = True,
     detector: TagDetector | None = None,
+    on_table_camera: str | None = "top",
+    on_table_spots: int = 8,
+    lenses: dict[str, LensDistortion] | None = None,
 ) -> TwinCalibrationRun:
-    """Collect tag samples with the twin's arm and cameras, then fit and check each camera."""
+    """Collect tag samples with the twin's arm and cameras, then fit and check each camera.
+
+    The camera that finds the cube (``on_table_camera``) is also checked on the table: the cube is placed
+    at ``on_table_spots`` spots and located through the new map. ``lenses`` gives known intrinsics per camera.
+    """
     sources = {name: TwinCamera(twin, name, width, height) for name in cameras}
 
     def progress(index: int, total: int) -> None:
@@ -71,9 +84,17 @@ def run_twin_calibration(
                 tag_offset_mm,
                 thresholds or QualityThresholds(),
                 heldout_fraction,
+                lens=(lenses or {}).get(name),
                 seed=seed,
                 source=f"twin seed={seed} grid={grid.n_stretch}x{grid.n_angle} z={list(grid.heights_mm)}",
             )
+            if name == on_table_camera and on_table_spots > 0:
+                calibration = run.calibrations.pop(name)
+                locator = TargetLocator.for_cube(calibration.model, twin.table_height_mm, twin.cube_size_mm)
+                errors = measure_on_table(
+                    TwinCubePlacer(twin), sources[name], locator, on_table_spots_for(on_table_spots, seed + 7)
+                )
+                run.calibrations[name] = gate_on_table(calibration, errors, thresholds or QualityThresholds())
         except CalibrationError as exc:
             run.refused[name] = str(exc)
     return run

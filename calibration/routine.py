@@ -8,8 +8,11 @@ model robustly and measures it on the held-out tag positions, refusing a fit tha
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -17,6 +20,7 @@ from calibration.camera_model import (
     LensDistortion,
     ResidualStats,
     back_projection_errors_mm,
+    fit_lens_camera,
     fit_projective_camera,
 )
 from calibration.errors import CalibrationError
@@ -24,6 +28,7 @@ from calibration.images import check_rgb_image, image_size
 from calibration.interfaces import Arm, CameraSource, as_camera_source
 from calibration.storage import CalibrationQuality, CameraCalibration, utc_now_iso
 from calibration.tags import TagDetector
+from calibration.target import TargetLocator
 
 
 @dataclass(frozen=True)
@@ -83,14 +88,44 @@ class TagCollection:
 
 @dataclass(frozen=True)
 class QualityThresholds:
-    """The bar a fit must pass to be saved. Defaults are the project targets for the twin at 640x480."""
+    """The bar a fit must pass to be saved (every figure is a node parameter and a CLI option).
+
+    The defaults come from ``benchmarks/derive_quality_gates.py`` (README, "Calibration quality gates"): the
+    99th percentile, rounded up, of each figure over simulated fits with an arm that misreports its position
+    by 1.5 mm per axis (2.6 mm RMS, inside the uArm's reported 1-3 mm repeatability) and 0.3 px tag-detection
+    noise, on the twin's two cameras and an ordinary 75 degree webcam (k1 = -0.3) above and in front of the
+    arm. Held-out figures are large on an oblique camera because its "truth" is the arm's own noisy report,
+    seen at a grazing angle; the on-table figures gate the camera that finds the cube. A wrong map (a camera
+    bumped during the collection, frames grabbed before the arm settled) is refused by tens of mm.
+    """
 
     min_points: int = 24
-    ransac_threshold_px: float = 2.0
+    ransac_threshold_px: float = 12.0  # a wrong detection or an unsettled arm is tens of px off
     max_outlier_fraction: float = 0.2
-    max_reprojection_rms_px: float = 1.0
-    max_heldout_mean_mm: float = 2.0
-    max_heldout_max_mm: float = 5.0
+    max_reprojection_rms_px: float = 4.0
+    max_heldout_mean_mm: float = 7.0  # over EVERY held-out point, the rejected ones included
+    max_heldout_max_mm: float = 19.0
+    max_heldout_rejected_fraction: float = 0.2  # held-out points beyond ransac_threshold_px
+    max_on_table_mean_mm: float = 3.5  # detector error at the cube's height, cube placed by the arm
+    max_on_table_max_mm: float = 7.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"quality threshold {f.name} must be a finite number > 0, got {value!r}")
+        for name in ("max_outlier_fraction", "max_heldout_rejected_fraction"):
+            if getattr(self, name) >= 1.0:
+                raise ValueError(f"quality threshold {name} must be below 1, got {getattr(self, name)}")
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, float]) -> QualityThresholds:
+        """Build from a mapping of field names (unknown names are an error that lists the known ones)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(doc) - known)
+        if unknown:
+            raise ValueError(f"unknown calibration quality thresholds {unknown}; known: {sorted(known)}")
+        return cls(**{k: (int(v) if k == "min_points" else float(v)) for k, v in doc.items()})
 
 
 def collect_tag_samples(
@@ -158,8 +193,12 @@ def fit_camera_calibration(
     lens: LensDistortion | None = None,
     seed: int = 0,
     source: str = "",
+    estimate_radial: bool = True,
 ) -> CameraCalibration:
     """Fit one camera's map on a random part of its samples and measure it on the rest.
+
+    With ``lens`` (intrinsics from ``sslrl calibrate intrinsics``) only the camera's pose is fitted; without
+    it, a 3x4 map with a radial distortion estimate (``estimate_radial``) or a plain 3x4 map.
 
     Raises CalibrationError, saying why and what to do, when there are too few detections, too many
     outliers, or residuals above the thresholds.
@@ -183,9 +222,16 @@ def fit_camera_calibration(
     n_heldout = max(1, int(round(heldout_fraction * seen)))
     heldout, train = order[:n_heldout], order[n_heldout:]
 
-    fit = fit_projective_camera(
-        points[train], pixels[train], lens=lens, ransac_threshold_px=thresholds.ransac_threshold_px, seed=seed
-    )
+    if lens is None:
+        fit = fit_projective_camera(
+            points[train],
+            pixels[train],
+            ransac_threshold_px=thresholds.ransac_threshold_px,
+            seed=seed,
+            radial_image_size=samples.image_size if estimate_radial else None,
+        )
+    else:
+        fit = fit_lens_camera(points[train], pixels[train], lens, ransac_threshold_px=thresholds.ransac_threshold_px)
     outliers = int((~fit.inliers).sum())
     if outliers > thresholds.max_outlier_fraction * len(train):
         raise CalibrationError(
@@ -199,21 +245,27 @@ def fit_camera_calibration(
         raise CalibrationError(
             f"camera {name!r}: reprojection RMS {reprojection.rms:.2f} px exceeds "
             f"{thresholds.max_reprojection_rms_px} px; blur, a loose camera or lens "
-            f"distortion without known intrinsics: {advice}"
+            f"distortion without known intrinsics (`sslrl calibrate intrinsics`): {advice}"
         )
 
+    # Every held-out point counts: the ones far from the model are counted, gated and stay in the figures.
     heldout_px = np.linalg.norm(fit.model.project(points[heldout]) - pixels[heldout], axis=1)
+    heldout_px = np.where(np.isfinite(heldout_px), heldout_px, np.inf)
     good = heldout_px < thresholds.ransac_threshold_px
-    heldout_mm = back_projection_errors_mm(fit.model, points[heldout][good], pixels[heldout][good])
-    mm_stats = ResidualStats.from_errors(heldout_mm)
-    if mm_stats.count == 0:
+    rejected = int((~good).sum())
+    if rejected > thresholds.max_heldout_rejected_fraction * n_heldout:
         raise CalibrationError(
-            f"camera {name!r}: none of the {n_heldout} held-out detections fits the model: {advice}"
+            f"camera {name!r}: {rejected} of {n_heldout} held-out detections are more than "
+            f"{thresholds.ransac_threshold_px} px from the fitted camera (allowed "
+            f"{thresholds.max_heldout_rejected_fraction:.0%}): {advice}"
         )
-    if mm_stats.mean > thresholds.max_heldout_mean_mm or mm_stats.max > thresholds.max_heldout_max_mm:
+    heldout_mm = back_projection_errors_mm(fit.model, points[heldout], pixels[heldout])
+    heldout_mm = np.where(np.isfinite(heldout_mm), heldout_mm, np.inf)
+    mm_stats = ResidualStats.from_errors(heldout_mm)
+    if not (mm_stats.mean <= thresholds.max_heldout_mean_mm and mm_stats.max <= thresholds.max_heldout_max_mm):
         raise CalibrationError(
-            f"camera {name!r}: held-out 3-D error mean {mm_stats.mean:.2f} mm / max "
-            f"{mm_stats.max:.2f} mm exceeds {thresholds.max_heldout_mean_mm} / "
+            f"camera {name!r}: held-out 3-D error over all {n_heldout} held-out points mean {mm_stats.mean:.2f} "
+            f"mm / max {mm_stats.max:.2f} mm exceeds {thresholds.max_heldout_mean_mm} / "
             f"{thresholds.max_heldout_max_mm} mm; the camera sees the workspace at too "
             f"shallow an angle or from too far: {advice}, or move the camera"
         )
@@ -222,9 +274,9 @@ def fit_camera_calibration(
         points_used=int(fit.inliers.sum()),
         outliers_rejected=outliers,
         heldout_points=int(good.sum()),
-        heldout_rejected=int((~good).sum()),
+        heldout_rejected=rejected,
         reprojection_px=reprojection,
-        heldout_px=ResidualStats.from_errors(heldout_px[good]),
+        heldout_px=ResidualStats.from_errors(heldout_px),
         heldout_mm=mm_stats,
     )
     offset = tuple(float(v) for v in np.asarray(tag_offset_mm, dtype=float).reshape(3))
@@ -240,15 +292,82 @@ def fit_camera_calibration(
     )
 
 
+class CubePlacer(Protocol):
+    """Something that puts the cube on the table at a spot and says where it believes the cube's centre is.
+
+    On the robot that is the arm releasing the cube at the spot (its reported position); on the twin the
+    cube is set down and the arm's belief carries the twin's arm error.
+    """
+
+    def place_cube_at(self, x_mm: float, y_mm: float) -> np.ndarray: ...
+
+
+def measure_on_table(
+    placer: CubePlacer, camera: CameraSource | Callable[[], np.ndarray], locator: TargetLocator, spots: np.ndarray
+) -> np.ndarray:
+    """Detector error (mm, 3-D) at each spot; inf where the cube was not found."""
+    source = as_camera_source(camera)
+    errors = []
+    for x, y in np.asarray(spots, dtype=float).reshape(-1, 2):
+        believed = np.asarray(placer.place_cube_at(float(x), float(y)), dtype=float).reshape(3)
+        location = locator.locate(check_rgb_image(source.grab(), "on-table check frame"))
+        errors.append(float(np.linalg.norm(location.point_mm - believed)) if location.found else float("inf"))
+    return np.asarray(errors)
+
+
+def gate_on_table(
+    calibration: CameraCalibration, errors_mm: np.ndarray, thresholds: QualityThresholds = QualityThresholds()
+) -> CameraCalibration:
+    """The calibration with its on-table figures, or CalibrationError when they miss the bar."""
+    errors = np.asarray(errors_mm, dtype=float)
+    stats = ResidualStats.from_errors(errors)
+    name = calibration.camera
+    missed = int((~np.isfinite(errors)).sum())
+    if errors.size == 0:
+        raise ValueError("the on-table check needs at least one spot")
+    if missed:
+        raise CalibrationError(
+            f"camera {name!r}: the cube was not found at {missed} of {errors.size} on-table spots: tune the "
+            "colour thresholds (`sslrl target tune`) or the lighting"
+        )
+    if not (stats.mean <= thresholds.max_on_table_mean_mm and stats.max <= thresholds.max_on_table_max_mm):
+        heldout = calibration.quality.heldout_mm
+        limit = (
+            "the map's extrapolation from the tag heights down to the table (the held-out error at tag heights "
+            f"is only {heldout.mean:.2f} mm): check the tag offset and the table height"
+            if stats.mean > 2.0 * heldout.mean
+            else "the arm's position error, which the held-out figures show as well"
+        )
+        raise CalibrationError(
+            f"camera {name!r}: cube located with error mean {stats.mean:.2f} mm / max {stats.max:.2f} mm at "
+            f"{errors.size} spots, over {thresholds.max_on_table_mean_mm} / {thresholds.max_on_table_max_mm} "
+            f"mm; the limit is {limit}"
+        )
+    return dataclasses.replace(calibration, quality=dataclasses.replace(calibration.quality, on_table_mm=stats))
+
+
 def format_quality_report(calibration: CameraCalibration) -> str:
     """One human-readable block per camera for the CLI."""
     q = calibration.quality
     w, h = calibration.image_size
+    model_lens = calibration.model.lens
+    if model_lens is None:
+        lens = "none (plain 3x4 map)"
+    else:
+        k1, k2 = model_lens.dist_coeffs[:2]
+        lens = f"k1 {k1:+.3f}, k2 {k2:+.3f} (normalised focal {model_lens.camera_matrix[0, 0]:.1f} px)"
     return (
         f"camera {calibration.camera} ({w}x{h}): {q.points_used} points used, {q.outliers_rejected} "
         f"outliers rejected (of {q.points_collected} detections)\n"
         f"  reprojection RMS {q.reprojection_px.rms:.3f} px (max {q.reprojection_px.max:.3f} px)\n"
         f"  held-out ({q.heldout_points} points, {q.heldout_rejected} rejected): 3-D error mean "
         f"{q.heldout_mm.mean:.3f} mm, max {q.heldout_mm.max:.3f} mm; reprojection mean "
-        f"{q.heldout_px.mean:.3f} px"
+        f"{q.heldout_px.mean:.3f} px\n"
+        f"  lens: {lens}"
+        + (
+            ""
+            if q.on_table_mm is None
+            else f"\n  on the table ({q.on_table_mm.count} cube spots): error mean {q.on_table_mm.mean:.3f} mm, "
+            f"max {q.on_table_mm.max:.3f} mm"
+        )
     )

@@ -38,6 +38,8 @@ class CalibrationQuality:
     reprojection_px: ResidualStats  # training inliers
     heldout_px: ResidualStats
     heldout_mm: ResidualStats  # pixel + true height -> 3-D point, against the robot's own coordinates
+    # Detector error at the cube's height, the cube placed by the arm at known spots (None: not checked).
+    on_table_mm: ResidualStats | None = None
 
 
 @dataclass(frozen=True)
@@ -217,13 +219,22 @@ def _quality_to_dict(quality: CalibrationQuality) -> dict:
     out: dict[str, Any] = {}
     for f in dataclasses.fields(quality):
         value = getattr(quality, f.name)
-        out[f.name] = _stats_to_dict(value) if isinstance(value, ResidualStats) else int(value)
+        if value is None:
+            out[f.name] = None
+        else:
+            out[f.name] = _stats_to_dict(value) if isinstance(value, ResidualStats) else int(value)
     return out
+
+
+_OPTIONAL_QUALITY = ("on_table_mm",)
 
 
 def _quality_from_dict(doc: dict, where: str) -> CalibrationQuality:
     values: dict[str, Any] = {}
     for f in dataclasses.fields(CalibrationQuality):
+        if f.name in _OPTIONAL_QUALITY and doc.get(f.name) is None:
+            values[f.name] = None
+            continue
         if f.name not in doc:
             raise CalibrationFileError(
                 f"{where}: quality lacks {f.name!r}; the file is incomplete, recalibrate"

@@ -45,6 +45,31 @@ def park_arm(twin: Any, away_from_y: float) -> None:
     twin.move_to(np.array([x, -y if away_from_y > 0 else y, z]))
 
 
+class TwinCubePlacer:
+    """``CubePlacer`` on the twin: the cube is set down where the arm would release it.
+
+    The arm's belief is the spot itself; the cube lands off it by the twin's arm error (``arm_error_mm``,
+    zero on the clean twin), as a real arm misplaces what it believes it placed exactly.
+    """
+
+    def __init__(self, twin: Any, settle_s: float = 1.0) -> None:
+        self.twin, self.settle_s = twin, settle_s
+
+    def place_cube_at(self, x_mm: float, y_mm: float) -> np.ndarray:
+        error = np.asarray(getattr(self.twin, "arm_error_mm", lambda: np.zeros(3))(), dtype=float)
+        park_arm(self.twin, y_mm)
+        self.twin.show_cube()
+        self.twin.place_cube(x_mm + error[0], y_mm + error[1], yaw_deg=0.0)
+        self.twin.settle(self.settle_s)
+        return np.array([x_mm, y_mm, self.twin.table_height_mm + self.twin.cube_size_mm / 2.0])
+
+
+def on_table_spots(count: int, seed: int) -> np.ndarray:
+    """Spots spread over the reacher's workspace for the on-table check."""
+    rng = np.random.default_rng(seed)
+    return np.array([random_cube_spot(rng) for _ in range(count)])
+
+
 def measure_localisation(
     twin: Any,
     locator: TargetLocator,
