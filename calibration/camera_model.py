@@ -51,6 +51,16 @@ class LensDistortion:
         )
         return ideal.reshape(-1, 2)
 
+    def raw_to_ideal_maps(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """For every raw pixel, where it lies in the ideal pinhole image: ``cv2.remap`` maps that turn a
+        pinhole rendering into what this lens records (how the realistic twin distorts its frames)."""
+        u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+        ideal = self.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
+        return (
+            ideal[:, 0].reshape(height, width).astype(np.float32),
+            ideal[:, 1].reshape(height, width).astype(np.float32),
+        )
+
     def distort_pixels(self, pixels: np.ndarray) -> np.ndarray:
         """Ideal pinhole pixels -> raw (distorted) pixels."""
         pts = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)

@@ -60,6 +60,7 @@ def run_twin_calibration(
     on_table_camera: str | None = "top",
     on_table_spots: int = 8,
     lenses: dict[str, LensDistortion] | None = None,
+    settle_s: float = 0.3,
 ) -> TwinCalibrationRun:
     """Collect tag samples with the twin's arm and cameras, then fit and check each camera.
 
@@ -72,8 +73,15 @@ def run_twin_calibration(
         if show_progress and (index % 10 == 0 or index == total - 1):
             print(f"calibration pose {index + 1}/{total}", file=sys.stderr, flush=True)
 
+    # Wait (simulated time) for the arm to stop ringing and for frames exposed after the stop.
+    latency = max((getattr(twin, "camera_latency_s", lambda c: 0.0)(c) for c in cameras), default=0.0)
+
+    def settle() -> None:
+        twin.run_for(settle_s + latency + 0.02)
+
     collection = collect_tag_samples(
-        twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress
+        twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress,
+        settle=settle if settle_s > 0 else None,
     )
     run = TwinCalibrationRun(collection=collection)
     for name in cameras:

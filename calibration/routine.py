@@ -136,8 +136,13 @@ def collect_tag_samples(
     tag_offset_mm: Sequence[float],
     detector: TagDetector | None = None,
     progress: Callable[[int, int], None] | None = None,
+    settle: Callable[[], None] | None = None,
 ) -> TagCollection:
     """Visit every pose, read the arm's measured position and detect the tag in each camera.
+
+    ``settle`` runs after each move returned (the arm stopped) and before the position is read and frames
+    are grabbed: it waits out the arm's ringing and the cameras' latency, so every frame was exposed after
+    the stop (the camera sources return frames stamped after their call).
 
     Unreachable poses (the arm raises ValueError, as the twin's UnreachableError does) are skipped and
     listed. The robot point of a sample uses the *measured* position, not the commanded one.
@@ -162,6 +167,8 @@ def collect_tag_samples(
             collection.unreachable_poses.append(target)
             continue
         collection.visited_poses += 1
+        if settle is not None:
+            settle()
         tag_point = np.asarray(arm.position_mm(), dtype=float).reshape(3) + offset
         for name, source in sources.items():
             frame = check_rgb_image(source.grab(), f"frame of camera {name!r}")

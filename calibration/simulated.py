@@ -87,6 +87,77 @@ def simulate_samples(
     return samples, true[seen]
 
 
+def render_board_view(
+    board_image: np.ndarray,
+    pixels_per_mm: float,
+    camera_matrix: np.ndarray,
+    dist_coeffs: np.ndarray,
+    rvec: np.ndarray,
+    tvec_mm: np.ndarray,
+    size: tuple[int, int] = (640, 480),
+    rng: np.random.Generator | None = None,
+    noise_sigma: float = 2.0,
+) -> np.ndarray:
+    """RGB image of a flat board (its image at ``pixels_per_mm``, board frame z = 0) seen by a distorted camera.
+
+    A pinhole rendering (homography of the board plane, at 2x for anti-aliasing) is remapped through the
+    distortion and down-sampled, with a mild blur and Gaussian sensor noise.
+    """
+    scale = 2
+    w, h = size
+    k2 = np.diag([scale, scale, 1.0]) @ camera_matrix
+    k2[0, 2] = (camera_matrix[0, 2] + 0.5) * scale - 0.5
+    k2[1, 2] = (camera_matrix[1, 2] + 0.5) * scale - 0.5
+    rotation, _ = cv2.Rodrigues(np.asarray(rvec, float))
+    # Board pixel (c, r) -> board point ((c + 0.5) / s, (r + 0.5) / s, 0) mm.
+    to_board = np.array([[1 / pixels_per_mm, 0, 0.5 / pixels_per_mm], [0, 1 / pixels_per_mm, 0.5 / pixels_per_mm],
+                         [0, 0, 1]])
+    homography = k2 @ np.column_stack([rotation[:, 0], rotation[:, 1], np.asarray(tvec_mm, float)]) @ to_board
+    ideal = cv2.warpPerspective(board_image, homography, (w * scale, h * scale), flags=cv2.INTER_AREA,
+                                borderValue=170)
+    lens = LensDistortion(camera_matrix, dist_coeffs)
+    map_x, map_y = _scaled_maps(lens, w, h, scale)
+    raw = cv2.remap(ideal, map_x, map_y, cv2.INTER_LINEAR, borderValue=170)
+    raw = cv2.resize(raw, (w, h), interpolation=cv2.INTER_AREA)
+    raw = cv2.GaussianBlur(raw, (0, 0), 0.6).astype(np.float64)
+    if rng is not None and noise_sigma > 0:
+        raw = raw + rng.normal(0.0, noise_sigma, raw.shape)
+    grey = np.clip(raw, 0, 255).astype(np.uint8)
+    return cv2.cvtColor(grey, cv2.COLOR_GRAY2RGB)
+
+
+def _scaled_maps(lens: LensDistortion, w: int, h: int, scale: int) -> tuple[np.ndarray, np.ndarray]:
+    """Maps at ``scale`` x resolution: raw sub-pixel -> ideal pixel in the ``scale`` x ideal image."""
+    u, v = np.meshgrid((np.arange(w * scale) + 0.5) / scale - 0.5, (np.arange(h * scale) + 0.5) / scale - 0.5)
+    ideal = lens.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
+    ideal = (ideal + 0.5) * scale - 0.5
+    return (ideal[:, 0].reshape(h * scale, w * scale).astype(np.float32),
+            ideal[:, 1].reshape(h * scale, w * scale).astype(np.float32))
+
+
+def random_board_poses(
+    rng: np.random.Generator, count: int, board_size_mm: tuple[float, float], distance_mm: tuple[float, float],
+    camera_matrix: np.ndarray, size: tuple[int, int] = (640, 480),
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Board poses (rvec, tvec mm) that spread the board over the image, tilted up to 40 degrees."""
+    poses = []
+    w, h = size
+    fx = camera_matrix[0, 0]
+    while len(poses) < count:
+        distance = rng.uniform(*distance_mm)
+        tilt = np.radians(rng.uniform(-40, 40, 2))
+        rotation, _ = cv2.Rodrigues(np.array([tilt[0], tilt[1], np.radians(rng.uniform(-20, 20))]))
+        # Aim the board's centre at a random spot of the image (corners included).
+        target = np.array([rng.uniform(0.15, 0.85) * w, rng.uniform(0.15, 0.85) * h])
+        ray = np.array([(target[0] - camera_matrix[0, 2]) / fx, (target[1] - camera_matrix[1, 2]) / fx, 1.0])
+        centre = ray * distance
+        half = np.array([board_size_mm[0] / 2, board_size_mm[1] / 2, 0.0])
+        tvec = centre - rotation @ half
+        rvec, _ = cv2.Rodrigues(rotation)
+        poses.append((rvec.reshape(3), tvec))
+    return poses
+
+
 def twin_like_top_camera(dist_coeffs: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)) -> SimulatedCamera:
     """The twin's top camera: 800 mm above the workspace centre, 34 deg vertical field of view."""
     return SimulatedCamera.looking_at((230.0, 0.0, 800.0), (230.0, 0.0, 0.0), (1.0, 0.0, 0.0), 41.7, dist_coeffs)

@@ -7,6 +7,7 @@ joint-interpolated, speed-limited trajectory (the firmware's G0). All readouts c
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import mujoco
@@ -14,7 +15,9 @@ import numpy as np
 
 from sim_twin.config import TwinConfig
 from sim_twin.model import CAMERA_NAMES, MAX_RENDER_SIZE, build_mjcf
-from sim_twin.projection import camera_matrix_from_data, project_points
+from calibration.camera_model import LensDistortion
+from sim_twin.projection import camera_matrix_from_data, intrinsic_matrix, project_points
+from sim_twin.realism import ArmReportError, CameraRealism, move_duration_s, shifted_hue_rgba
 from sim_twin.suction import SuctionCup
 from uarm.kinematics import check_reachable, forward_kinematics, is_reachable
 
@@ -85,7 +88,30 @@ class UArmTwin:
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._cube_hidden = False
         self._trajectory: _Trajectory | None = None
+        self._setup_realism(seed)
         self.reset(home_mm=(200.0, 0.0, 150.0))
+
+    def _setup_realism(self, seed: int | None) -> None:
+        realism = self.config.realism
+        self._arm_error: ArmReportError | None = None
+        self._camera_realism: dict[str, CameraRealism] = {}
+        self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=64)  # (time, qpos) per control tick
+        if realism is None:
+            return
+        rng = np.random.default_rng([0x5EA1, 0 if seed is None else seed])
+        self._realism_rng = rng
+        self._arm_error = ArmReportError(realism, rng)
+        for name in self.camera_names:
+            native = intrinsic_matrix(self.model, name, 640, 480)
+            self._camera_realism[name] = CameraRealism(realism, rng, native)
+        self._base_light_diffuse *= rng.uniform(*realism.light_scale)
+        self.set_light_scale(1.0)
+        cube_material = self.model.geom_matid[self._cube_geom]
+        hue = rng.uniform(-realism.cube_hue_deg, realism.cube_hue_deg)
+        if cube_material >= 0:
+            self.model.mat_rgba[cube_material] = shifted_hue_rgba(self.model.mat_rgba[cube_material], hue)
+        else:
+            self.model.geom_rgba[self._cube_geom] = shifted_hue_rgba(self.model.geom_rgba[self._cube_geom], hue)
 
     # ---------------------------------------------------------------- state
     def reset(
@@ -147,8 +173,14 @@ class UArmTwin:
             raise ValueError(f"speed must be a positive number of mm/s, got {speed_mm_per_s}")
         speed = min(speed_mm_per_s, self.config.max_speed_mm_per_s)
         start = self.commanded_angles_deg()
-        distance = float(np.linalg.norm(target - forward_kinematics(start, self.config.geometry)))
-        duration = distance / speed
+        here = forward_kinematics(start, self.config.geometry)
+        distance = float(np.linalg.norm(target - here))
+        if self.config.realism is None:
+            duration = distance / speed
+        else:
+            duration = move_duration_s(distance, speed, self.config.realism.acceleration_mm_s2)
+        if self._arm_error is not None:
+            self._arm_error.on_move(here, target)
         self._trajectory = _Trajectory(start, end, target, self.time_s, duration)
         return duration
 
@@ -189,6 +221,8 @@ class UArmTwin:
             remaining -= chunk
 
     def _control_tick(self) -> None:
+        if self._camera_realism:
+            self._history.append((self.time_s, self.data.qpos.copy()))
         self.data.ctrl[self._servos] = firmware_to_joint_rad(self.commanded_angles_deg())
         self.suction.update()
         if self._cube_hidden:
@@ -199,10 +233,21 @@ class UArmTwin:
 
     # ---------------------------------------------------------------- readouts
     def position_mm(self) -> np.ndarray:
-        """Suction-cup tip in the robot frame, from the physics state (what the encoders report)."""
-        return self.data.site_xpos[self._tip_site] * 1000.0
+        """The suction-cup tip as the arm reports it: the physics state, plus the arm's report error when
+        the twin is realistic (``true_position_mm`` is the physics alone)."""
+        if self._arm_error is None:
+            return self.true_position_mm()
+        return self.true_position_mm() + self._arm_error.error_mm()
 
     tool_position_mm = position_mm
+
+    def true_position_mm(self) -> np.ndarray:
+        """Suction-cup tip in the robot frame, from the physics state."""
+        return self.data.site_xpos[self._tip_site] * 1000.0
+
+    def arm_error_mm(self) -> np.ndarray:
+        """Reported minus true tool position (zero on the ideal twin)."""
+        return np.zeros(3) if self._arm_error is None else self._arm_error.error_mm()
 
     def joint_angles_deg(self) -> np.ndarray:
         """Measured firmware angles (B, L, R) in degrees."""
@@ -311,8 +356,51 @@ class UArmTwin:
         if renderer is None:
             renderer = mujoco.Renderer(self.model, height, width)
             self._renderers[(width, height)] = renderer
-        renderer.update_scene(self.data, camera=camera)
-        return renderer.render()
+        realism = self._camera_realism.get(camera)
+        if realism is None:
+            renderer.update_scene(self.data, camera=camera)
+            return renderer.render()
+        # The frame delivered now was exposed a latency ago, over the exposure time: render those states.
+        exposed = self.time_s - realism.frame_delay_s()
+        states = [self._state_at(exposed + dt) for dt in realism.sample_offsets_s()]
+        if all(np.array_equal(states[0], q) for q in states[1:]):
+            states = states[:1]  # nothing moved during the exposure: one rendering is the blurred one
+        images = [self._render_state(renderer, camera, q) for q in states]
+        image = images[0] if len(images) == 1 else np.mean(images, axis=0).astype(np.uint8)
+        return realism.process(image, intrinsic_matrix(self.model, camera, width, height))
+
+    def _state_at(self, time_s: float) -> np.ndarray:
+        """qpos at time_s: the newest recorded state not after it (the oldest one, or now, if none)."""
+        for t, qpos in reversed(self._history):
+            if t <= time_s:
+                return qpos
+        return self._history[0][1] if self._history else self.data.qpos.copy()
+
+    def _render_state(self, renderer: mujoco.Renderer, camera: str, past: np.ndarray) -> np.ndarray:
+        """Render the scene with the given qpos, then restore the present one."""
+        if np.array_equal(past, self.data.qpos):
+            renderer.update_scene(self.data, camera=camera)
+            return renderer.render()
+        now = self.data.qpos.copy()
+        self.data.qpos[:] = past
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+        try:
+            renderer.update_scene(self.data, camera=camera)
+            return renderer.render()
+        finally:
+            self.data.qpos[:] = now
+            mujoco.mj_kinematics(self.model, self.data)
+            mujoco.mj_camlight(self.model, self.data)
+
+    def camera_lens(self, camera: str, width: int = 640, height: int = 480) -> LensDistortion | None:
+        """The ground-truth lens of a camera (None on the ideal twin: a pinhole)."""
+        realism = self._camera_realism.get(camera)
+        return None if realism is None else realism.lens(intrinsic_matrix(self.model, camera, width, height))
+
+    def camera_latency_s(self, camera: str) -> float:
+        realism = self._camera_realism.get(camera)
+        return 0.0 if realism is None else realism.latency_s
 
     def camera_matrix(self, camera: str, width: int = 640, height: int = 480) -> np.ndarray:
         """3x4 projection from robot-frame mm (homogeneous) to pixels (OpenCV convention, centres at ints)."""
@@ -323,7 +411,11 @@ class UArmTwin:
     def project_mm(
         self, camera: str, xyz_mm: np.ndarray, width: int = 640, height: int = 480
     ) -> tuple[float, float]:
-        u, v = project_points(self.camera_matrix(camera, width, height), np.asarray(xyz_mm, float)[None])[0]
+        pixel = project_points(self.camera_matrix(camera, width, height), np.asarray(xyz_mm, float)[None])
+        lens = self.camera_lens(camera, width, height)
+        if lens is not None:
+            pixel = lens.distort_pixels(pixel)
+        u, v = pixel[0]
         return float(u), float(v)
 
     def close(self) -> None:

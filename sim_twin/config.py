@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim_twin.realism import RealismConfig
 from uarm.kinematics import FIRMWARE_DIALECTS, ArmGeometry
 
 NATIVE_WIDTH = 640
@@ -57,6 +58,8 @@ class TwinConfig:
         eye_mm=(640.0, -260.0, 300.0), target_mm=(220.0, 0.0, 40.0), fovy_deg=42.0
     )
     randomization: RandomizationConfig | None = None
+    # Webcam and arm imperfections (lens distortion, noise, latency, blur, arm report error...); None: ideal.
+    realism: RealismConfig | None = None
 
     def __post_init__(self) -> None:
         if self.firmware not in FIRMWARE_DIALECTS:

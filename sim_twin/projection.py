@@ -6,6 +6,19 @@ import mujoco
 import numpy as np
 
 
+def intrinsic_matrix(model: mujoco.MjModel, camera: str, width: int, height: int) -> np.ndarray:
+    """3x3 camera matrix K of a named camera at a render size (OpenCV convention, centres at integers)."""
+    cam = model.camera(camera)
+    sensor_w, sensor_h = model.cam_sensorsize[cam.id]
+    focal_x, focal_y = model.cam_intrinsic[cam.id][:2]
+    principal_x, principal_y = model.cam_intrinsic[cam.id][2:]
+    fx = focal_x / sensor_w * width
+    fy = focal_y / sensor_h * height
+    cx = (width - 1) / 2.0 + principal_x / sensor_w * width
+    cy = (height - 1) / 2.0 - principal_y / sensor_h * height
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+
 def camera_matrix_from_data(
     model: mujoco.MjModel, data: mujoco.MjData, camera: str, width: int, height: int
 ) -> np.ndarray:

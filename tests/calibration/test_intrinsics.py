@@ -1,0 +1,79 @@
+"""Intrinsics from rendered ChArUco views (known lens), the printable board and the intrinsics files."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+
+from calibration.errors import CalibrationError, CalibrationFileError
+from calibration.intrinsics import (
+    BoardDetector,
+    CharucoSpec,
+    Coverage,
+    fit_intrinsics,
+    load_intrinsics,
+    save_intrinsics,
+    write_board_png,
+)
+from calibration.simulated import random_board_poses, render_board_view, webcam_top_camera
+
+
+@pytest.fixture(scope="module")
+def views():
+    spec = CharucoSpec()
+    camera = webcam_top_camera(-0.3)
+    rng = np.random.default_rng(0)
+    board = spec.image(3.0)
+    detector = BoardDetector(spec)
+    coverage = Coverage((640, 480))
+    found = []
+    for rvec, tvec in random_board_poses(rng, 14, spec.size_mm, (320.0, 480.0), camera.camera_matrix):
+        view = detector.detect(render_board_view(board, 3.0, camera.camera_matrix, camera.dist_coeffs, rvec, tvec,
+                                                 rng=rng))
+        if view is not None:
+            found.append(view)
+            coverage.add(view)
+    return spec, camera, found, coverage
+
+
+def test_fit_recovers_a_strongly_distorted_lens(views) -> None:
+    spec, camera, found, coverage = views
+    assert len(found) >= 12 and coverage.covered >= 10, coverage.render()
+    result = fit_intrinsics(found, (640, 480), "top", spec)
+    assert result.rms_px < 0.5
+    np.testing.assert_allclose(result.lens.camera_matrix, camera.camera_matrix, rtol=0.01, atol=2.0)
+    assert result.lens.dist_coeffs[0] == pytest.approx(-0.3, abs=0.02)
+    with pytest.raises(CalibrationError, match="board views, need at least"):
+        fit_intrinsics(found[:3], (640, 480), "top", spec)
+
+
+def test_intrinsics_files_round_trip_and_refuse_mismatches(views, tmp_path) -> None:
+    spec, _, found, _ = views
+    result = fit_intrinsics(found, (640, 480), "top", spec, camera_id="usb-1.2")
+    path = save_intrinsics(result, tmp_path / "robot_top_intrinsics.yaml")
+    loaded = load_intrinsics(path, camera="top", image_size=(640, 480))
+    np.testing.assert_allclose(loaded.lens.dist_coeffs, result.lens.dist_coeffs)
+    assert loaded.camera_id == "usb-1.2" and loaded.board == spec
+    with pytest.raises(CalibrationFileError, match="fitted at 640x480 but frames are 320x240"):
+        load_intrinsics(path, image_size=(320, 240))
+    with pytest.raises(CalibrationFileError, match="not 'front'"):
+        load_intrinsics(path, camera="front")
+
+
+def test_printable_board_states_its_real_size(tmp_path) -> None:
+    spec = CharucoSpec()
+    path = write_board_png(spec, tmp_path / "board.png", dpi=200, margin_mm=10.0)
+    data = path.read_bytes()
+    at = data.index(b"pHYs")
+    ppm_x, ppm_y, unit = struct.unpack(">IIB", data[at + 4 : at + 13])
+    assert unit == 1 and ppm_x == ppm_y == round(200 / 25.4 * 1000)
+    import cv2
+
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    width_mm = image.shape[1] / (ppm_x / 1000)
+    assert width_mm == pytest.approx(spec.size_mm[0] + 20.0, abs=0.5)
+    assert BoardDetector(spec).detect(image) is not None
+    with pytest.raises(ValueError, match="marker_mm"):
+        CharucoSpec(marker_mm=40.0)
