@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from calibration.camera_model import LensDistortion
 from sim_twin.config import TwinConfig
 from sim_twin.model import CAMERA_NAMES, MAX_RENDER_SIZE, build_mjcf
-from calibration.camera_model import LensDistortion
 from sim_twin.projection import camera_matrix_from_data, intrinsic_matrix, project_points
 from sim_twin.realism import ArmReportError, CameraRealism, move_duration_s, shifted_hue_rgba
 from sim_twin.suction import SuctionCup
