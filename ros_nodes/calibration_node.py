@@ -1,9 +1,16 @@
 """Calibration service: drive the arm through the pose grid, detect the tag in each camera, fit and save the
-maps, publish them latched. At start, maps saved earlier are loaded and published."""
+maps, publish them latched. At start, maps saved earlier are loaded and published.
+
+The quality gates are parameters (``quality.<name>``, defaults from ``calibration.routine.QualityThresholds``);
+a camera with intrinsics (``<prefix>_<camera>_intrinsics.yaml`` from ``sslrl calibrate intrinsics``) is
+fitted with its lens model. After each move the node waits ``settle_s`` and takes the first frame stamped
+after that (the camera node subtracts its latency from the stamps), so no frame shows the arm moving."""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
+import time
 from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -12,6 +19,7 @@ from rclpy.node import Node
 
 from calibration import overlays
 from calibration.errors import CalibrationError, CalibrationFileError
+from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples, fit_camera_calibration
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
@@ -66,6 +74,16 @@ class CalibrationNode(Node):
         self.heights_mm = list(declare("heights_mm", [30.0, 70.0, 110.0, 150.0], "tool heights of the grid"))
         self.grid = list(declare("grid", [5, 5], "stretch x angle poses per height"))
         self.tag_upsample = declare("tag_upsample", 2, "enlarge frames before tag detection")
+        self.settle_s = float(declare("settle_s", 0.3, "wait after each move before grabbing frames, s"))
+        self.intrinsics_prefix = declare("intrinsics_prefix", "", "prefix of <prefix>_<camera>_intrinsics.yaml "
+                                         "(empty: the same as prefix)") or self.prefix
+        defaults = QualityThresholds()
+        self.thresholds = QualityThresholds.from_dict({
+            f.name: declare(f"quality.{f.name}", getattr(defaults, f.name), f"quality gate {f.name}")
+            for f in dataclasses.fields(QualityThresholds)
+        })
+        if not 0.0 <= self.settle_s <= 10.0:
+            raise ValueError(f"calibration: settle_s must be in [0, 10] s, got {self.settle_s}")
         unknown = [c for c in self.cameras if c not in contract.CAMERAS]
         if unknown or len(self.grid) != 2 or len(self.tag_offset_mm) != 3:
             raise ValueError(f"calibration: cameras must be among {contract.CAMERAS} (got {unknown}), grid two "
@@ -100,21 +118,31 @@ class CalibrationNode(Node):
         try:
             response.message = self.run()
             response.success = True
-        except (CalibrationError, TimeoutError, RuntimeError, ValueError) as exc:
+        except (CalibrationError, CalibrationFileError, TimeoutError, RuntimeError, ValueError) as exc:
             response.success, response.message = False, str(exc)
             self.get_logger().error(f"calibration failed: {exc}")
         return response
+
+    def _lens(self, camera: str, image_size):
+        """The camera's intrinsics when saved (checked against the frames' size), else None."""
+        path = intrinsics_path(self.directory, self.intrinsics_prefix, camera)
+        if not path.exists():
+            self.get_logger().info(f"no intrinsics for {camera} at {path}: 3x4 map with a radial estimate")
+            return None
+        return load_intrinsics(path, camera=camera, image_size=image_size).lens
 
     def run(self) -> str:
         self.arm.wait_until_ready()
         grid = PoseGrid(heights_mm=tuple(self.heights_mm), n_stretch=int(self.grid[0]), n_angle=int(self.grid[1]))
         sources = {c: self.debug.source(c, s) for c, s in self.sources.items()}
         collection = collect_tag_samples(self.arm, sources, grid.poses(0), self.tag_id, self.tag_offset_mm,
-                                         detector=self.debug)
+                                         detector=self.debug, settle=lambda: time.sleep(self.settle_s))
         lines = []
         for camera in self.cameras:
-            calibration = fit_camera_calibration(collection.cameras[camera], self.tag_id, self.tag_offset_mm,
-                                                 QualityThresholds(), source=f"ros {self.get_name()}")
+            samples = collection.cameras[camera]
+            lens = self._lens(camera, samples.image_size)
+            calibration = fit_camera_calibration(samples, self.tag_id, self.tag_offset_mm, self.thresholds,
+                                                 lens=lens, source=f"ros {self.get_name()}")
             self.directory.mkdir(parents=True, exist_ok=True)
             save_calibration(calibration, self._path(camera))
             self.pubs[camera].publish(to_camera_info(calibration, self.get_clock().now().to_msg()))

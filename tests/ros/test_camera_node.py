@@ -72,3 +72,51 @@ def test_camera_node_refuses_an_unknown_camera_name(tmp_path):
     proc = start("-m", "ros_nodes.camera_node", "--ros-args", "-p", "camera:=side")
     out = proc.communicate(timeout=60)[0]
     assert proc.returncode == 2 and "camera must be one of" in out
+
+
+class _FakeCapture:
+    """A capture that takes some settings and ignores others, like real V4L2 drivers do."""
+
+    def __init__(self, refuses: set[int]) -> None:
+        self.values: dict[int, float] = {}
+        self.refuses = refuses
+        self.order: list[int] = []
+
+    def set(self, prop: int, value: float) -> bool:
+        self.order.append(prop)
+        if prop in self.refuses:
+            return False
+        self.values[prop] = value
+        return True
+
+    def get(self, prop: int) -> float:
+        return self.values.get(prop, 0.0)
+
+
+def test_camera_controls_are_set_in_order_read_back_and_reported():
+    from ros_nodes.frame_grabber import CameraControls, apply_controls
+
+    controls = CameraControls(fourcc="MJPG", exposure_auto=False, exposure=150.0, white_balance_k=4000.0,
+                              autofocus=False, focus=0.0)
+    capture = _FakeCapture(refuses={cv2.CAP_PROP_FOCUS})
+    problems = apply_controls(capture, controls, 640, 480, 30.0)
+    assert capture.order[0] == cv2.CAP_PROP_FOURCC and capture.order[1] == cv2.CAP_PROP_FRAME_WIDTH
+    assert capture.order.index(cv2.CAP_PROP_AUTO_EXPOSURE) < capture.order.index(cv2.CAP_PROP_EXPOSURE)
+    assert capture.values[cv2.CAP_PROP_BUFFERSIZE] == 1.0
+    assert capture.values[cv2.CAP_PROP_FOURCC] == cv2.VideoWriter_fourcc(*"MJPG")
+    assert problems == ["focus: asked 0, camera has 0 (set refused)"]
+    assert CameraControls(exposure_auto=True, exposure=10.0).settings()[2][0] == "exposure_auto"
+    assert "exposure" not in [n for n, _, _ in CameraControls(exposure_auto=True, exposure=10.0).settings()]
+
+
+def test_latency_is_subtracted_from_the_frame_time(tmp_path):
+    import time
+
+    video = tmp_path / "cam.avi"
+    _video(video, frames=4)
+    grabber = FrameGrabber(str(video), 64, 48, fps=40.0, latency_s=0.5).start()
+    try:
+        wait_for(lambda: grabber.latest() is not None, 10, "the first frame")
+        assert time.time() - grabber.latest().wall_time >= 0.5
+    finally:
+        grabber.stop()
