@@ -99,6 +99,9 @@ REWARD = Topic("/target/reward", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
 TARGET_DEBUG = Topic("/target/debug_image", Image, DRIVER_QOS, SENSOR_QOS,
                      "rgb8 raw frame of the target camera annotated: the cube's bbox and centroid, the projected "
                      "move box, distance and reward (published while someone subscribes)")
+TARGET_MASK = Topic("/target/mask_image", Image, DRIVER_QOS, SENSOR_QOS,
+                    "mono8 colour-threshold mask of the target camera's frame, what the cube detector keeps "
+                    "(published while someone subscribes; tune the thresholds with `sslrl target tune`)")
 CALIBRATION_DEBUG = Topic("/calibration/debug_image", Image, DRIVER_QOS, SENSOR_QOS,
                           "rgb8 frame of the last tag detection of the calibration routine, the tag drawn")
 
@@ -116,7 +119,8 @@ LEARNER_PAUSE = Service("/learner/pause", SetBool, "pause (true) or resume (fals
 ESTOP = Service("/estop", Trigger, "emergency stop, served by `sslrl up`: calls /uarm/stop and /learner/pause(true) "
                                    "at once; resume with /learner/pause(false)")
 
-TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, TARGET, REWARD, TARGET_DEBUG, CALIBRATION_DEBUG,
+TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, TARGET, REWARD, TARGET_DEBUG, TARGET_MASK,
+          CALIBRATION_DEBUG,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP]
 

@@ -1,6 +1,11 @@
 """Colour-threshold cube detection on the top camera, its 3-D position through the calibration, and the
 paper's reward from every new pose. Stamped output: targets with their image's stamp, rewards with their
-pose's stamp, so a learner can take the first reward computed after the pose it caused."""
+pose's stamp, so a learner can take the first reward computed after the pose it caused.
+
+The colour thresholds and blob limits are parameters (``hsv_hue``, ``hsv_saturation``, ``hsv_value`` in OpenCV
+units, hue may wrap: [170, 10]; ``min_area_px``...); ``sslrl target tune`` proposes them from a snapshot.
+``/target/mask_image`` shows the thresholded mask while someone subscribes. With a lens model in the
+calibration, the cube's centroid is undistorted before it is lifted to 3-D."""
 
 from __future__ import annotations
 
@@ -14,7 +19,7 @@ from rclpy.node import Node
 
 from calibration import overlays
 from calibration.reward import ReachReward
-from calibration.target import TargetLocator
+from calibration.target import TargetDetector, TargetDetectorConfig, TargetLocator
 from calibration.tracking import TargetTracker
 from ros_nodes import contract
 from ros_nodes.calibration_msgs import model_from_camera_info
@@ -39,6 +44,18 @@ class TargetNode(Node):
                                           "close (xy) to it")
         self.move_min = list(declare("move_min", [0.16, -0.11, 0.03], "move box drawn on the debug image, m"))
         self.move_max = list(declare("move_max", [0.28, 0.11, 0.14], "move box drawn on the debug image, m"))
+        defaults = TargetDetectorConfig()
+        detector_doc = {
+            "hsv": {"hue": list(declare("hsv_hue", list(defaults.hsv.hue), "hue bounds, OpenCV 0..179, may wrap")),
+                    "saturation": list(declare("hsv_saturation", list(defaults.hsv.saturation), "0..255")),
+                    "value": list(declare("hsv_value", list(defaults.hsv.value), "0..255"))},
+            **{name: declare(name, getattr(defaults, name), f"target detector {name}")
+               for name in ("open_kernel_px", "close_kernel_px", "min_area_px", "max_area_px")},
+        }
+        try:
+            self.detector_config = TargetDetectorConfig.from_dict(detector_doc)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"target: colour threshold parameters: {exc}") from exc
         if len(self.move_min) != 3 or len(self.move_max) != 3:
             raise ValueError("target: move_min and move_max must be three numbers (m)")
         if self.camera not in contract.CAMERAS:
@@ -53,6 +70,8 @@ class TargetNode(Node):
         self.last_reward = None
         self.debug_pub = self.create_publisher(contract.TARGET_DEBUG.type, contract.TARGET_DEBUG.name,
                                                contract.TARGET_DEBUG.qos_pub)
+        self.mask_pub = self.create_publisher(contract.TARGET_MASK.type, contract.TARGET_MASK.name,
+                                              contract.TARGET_MASK.qos_pub)
         self.target_pub = self.create_publisher(contract.TARGET.type, contract.TARGET.name, contract.TARGET.qos_pub)
         self.reward_pub = self.create_publisher(contract.REWARD.type, contract.REWARD.name, contract.REWARD.qos_pub)
         cal = contract.calibration(self.camera)
@@ -64,7 +83,8 @@ class TargetNode(Node):
 
     def _on_calibration(self, msg) -> None:
         model = model_from_camera_info(msg)
-        locator = TargetLocator.for_cube(model, self.table_height_m * _MM, self.cube_size_m * _MM)
+        locator = TargetLocator.for_cube(model, self.table_height_m * _MM, self.cube_size_m * _MM,
+                                         TargetDetector(self.detector_config))
         self.box_px = overlays.project_box(model, np.array(self.move_min) * _MM, np.array(self.move_max) * _MM)
         self.tracker = TargetTracker(locator, self.reward, self.occlusion_radius_m * _MM)
         self.calibration_size = (int(msg.width), int(msg.height))
@@ -95,6 +115,9 @@ class TargetNode(Node):
             target.header.frame_id = contract.BASE_FRAME
             target.point.x, target.point.y, target.point.z = (float(c) / _MM for c in self.tracker.state.position_mm)
             self.target_pub.publish(target)
+        if self.mask_pub.get_subscription_count() > 0:
+            mask = self.tracker.locator.detector.mask(image)
+            self.mask_pub.publish(to_msg(mask[..., None], msg.header.stamp, msg.header.frame_id, encoding="mono8"))
         if self.debug_pub.get_subscription_count() > 0:  # drawing costs nothing when nobody watches
             result = self.last_reward
             debug = overlays.draw_target(image, self.tracker.locator.detector.detect(image), self.box_px,

@@ -89,20 +89,42 @@ def cmd_agents(args: argparse.Namespace) -> int:
 
 
 def _add_calibrate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate", help="fit the camera maps (with --twin: against the MuJoCo twin, no ROS)",
+    p = sub.add_parser("calibrate", help="fit the camera maps (with --twin: against the MuJoCo twin, no ROS); "
+                                         "`calibrate board` / `calibrate intrinsics`: the lens",
                        description="Calibrate the cameras from AprilTag detections; further options go to the "
-                                   "routine (see `sslrl calibrate --twin --help`).", add_help=False)
+                                   "routine (see `sslrl calibrate --twin --help`). `sslrl calibrate board --out "
+                                   "board.png` writes the ChArUco board, `sslrl calibrate intrinsics --camera top` "
+                                   "fits a camera's lens from it.", add_help=False)
     p.add_argument("--twin", action="store_true", help="run against the MuJoCo twin without ROS")
     p.set_defaults(func=cmd_calibrate, passthrough=True)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    if args.extra and args.extra[0] in ("board", "intrinsics"):
+        from calibration.intrinsics_cli import board_main, intrinsics_main
+
+        rest = args.extra[1:] + (["--twin"] if args.twin else [])
+        return board_main(rest) if args.extra[0] == "board" else intrinsics_main(rest)
     if not args.twin:
         raise ValueError("on the robot the calibration runs as the calibration node's service "
                          "(`sslrl up robot`, then call /calibration/run); use --twin to calibrate the twin here")
     from calibration.cli import calibrate_twin_main
 
     return calibrate_twin_main(args.extra)
+
+
+def _add_target(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("target", help="`target tune`: propose the cube's HSV thresholds from a snapshot",
+                       add_help=False)
+    p.set_defaults(func=cmd_target, passthrough=True)
+
+
+def cmd_target(args: argparse.Namespace) -> int:
+    if not args.extra or args.extra[0] != "tune":
+        raise ValueError("usage: sslrl target tune --image SNAPSHOT.png --box X,Y,WIDTH,HEIGHT")
+    from calibration.tune import tune_main
+
+    return tune_main(args.extra[1:])
 
 
 def _add_twin_serial(sub: argparse._SubParsersAction) -> None:
@@ -132,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train(sub)
     _add_agents(sub)
     _add_calibrate(sub)
+    _add_target(sub)
     _add_twin_serial(sub)
     for module in SUBCOMMAND_MODULES:  # each registers its own subcommands
         importlib.import_module(module).add_parsers(sub)

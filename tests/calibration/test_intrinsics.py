@@ -77,3 +77,23 @@ def test_printable_board_states_its_real_size(tmp_path) -> None:
     assert BoardDetector(spec).detect(image) is not None
     with pytest.raises(ValueError, match="marker_mm"):
         CharucoSpec(marker_mm=40.0)
+
+
+def test_sslrl_calibrate_board_and_twin_intrinsics(tmp_path, capsys) -> None:
+    from sslrl.cli import main
+
+    assert main(["calibrate", "board", "--out", str(tmp_path / "board.png"), "--dpi", "150"]) == 0
+    assert "board 210 x 150 mm" in capsys.readouterr().out
+    assert main(["calibrate", "intrinsics", "--camera", "top", "--twin", "--views", "10", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "coverage" in out and "RMS" in out
+    saved = load_intrinsics(tmp_path / "twin_top_intrinsics.yaml", camera="top", image_size=(640, 480))
+    assert saved.rms_px < 0.5
+    from sim_twin import TwinConfig, UArmTwin
+    from sim_twin.realism import RealismConfig
+
+    truth = UArmTwin(TwinConfig(fast_render=True, realism=RealismConfig()), seed=0).camera_lens("top")
+    grid = np.array([[u, v] for u in (10.0, 320.0, 630.0) for v in (10.0, 240.0, 470.0)])
+    # The fitted lens bends the image like the twin's own lens, to a fraction of a pixel, corners included.
+    np.testing.assert_allclose(saved.lens.undistort_pixels(grid), truth.undistort_pixels(grid), atol=1.0)
+    assert main(["calibrate", "board", "--out", str(tmp_path / "b.png"), "--marker-mm", "40"]) == 2
