@@ -1,5 +1,8 @@
 """``sslrl calibrate --twin``: run the calibration routine against the MuJoCo twin, without ROS.
 
+``--realism`` calibrates the realistic twin; intrinsics saved in ``--out`` (``sslrl calibrate intrinsics
+--twin``) give the lens model; every quality gate is an option (``--max-heldout-mean-mm`` ...).
+
 The lead's ``sslrl`` console script forwards its arguments to ``calibrate_twin_main``. The twin is imported
 inside the function so that ``calibration`` itself never depends on ``sim_twin``.
 """
@@ -7,6 +10,7 @@ inside the function so that ``calibration`` itself never depends on ``sim_twin``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from calibration.camera_model import LensDistortion
-from calibration.errors import CalibrationError
+from calibration.errors import CalibrationError, CalibrationFileError
 from calibration.interfaces import TwinCamera
+from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import (
     PoseGrid,
     QualityThresholds,
@@ -173,6 +178,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--fast-render", action="store_true", help="the twin's cheaper renderer (about 3x faster)"
     )
+    parser.add_argument("--realism", action="store_true",
+                        help="the realistic twin (lens distortion, noise, latency, blur, arm report error)")
+    parser.add_argument("--no-intrinsics", action="store_true",
+                        help="ignore <prefix>_<camera>_intrinsics.yaml in --out (fit a 3x4 map with a radial "
+                             "estimate instead of the lens model)")
+    parser.add_argument("--on-table-spots", type=int, default=8,
+                        help="cube spots of the on-table check of the top camera (0: skip it)")
+    for f in dataclasses.fields(QualityThresholds):
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f"gate_{f.name}", type=type(f.default),
+                            default=f.default, help=f"quality gate (default {f.default})")
     parser.add_argument("--dry-run", action="store_true", help="print the report, write nothing")
     return parser
 
@@ -188,12 +203,31 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
         return 2
     cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
     import sim_twin  # lazy: calibration must not depend on the twin
+    from sim_twin.realism import RealismConfig
 
-    twin = sim_twin.UArmTwin(config=sim_twin.TwinConfig(fast_render=args.fast_render), seed=args.seed)
+    realism = RealismConfig() if args.realism else None
+    twin = sim_twin.UArmTwin(config=sim_twin.TwinConfig(fast_render=args.fast_render, realism=realism),
+                             seed=args.seed)
     unknown = [c for c in cameras if c not in twin.camera_names]
     if unknown:
         print(f"the twin has no camera(s) {unknown}; it has {list(twin.camera_names)}", file=sys.stderr)
         return 2
+    try:
+        thresholds = QualityThresholds(**{f.name: getattr(args, f"gate_{f.name}")
+                                          for f in dataclasses.fields(QualityThresholds)})
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    lenses = {}
+    for name in cameras:
+        path = intrinsics_path(args.out, args.prefix, name)
+        if path.exists() and not args.no_intrinsics:
+            try:
+                lenses[name] = load_intrinsics(path, camera=name, image_size=(args.width, args.height)).lens
+            except CalibrationFileError as exc:
+                print(str(exc), file=sys.stderr)
+                return 2
+            print(f"camera {name}: lens model from {path}")
     grid = PoseGrid(
         stretch_mm=tuple(args.stretch),
         angle_deg=tuple(args.angle),
@@ -211,7 +245,10 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
         args.height,
         args.seed,
         args.heldout_fraction,
+        thresholds=thresholds,
         detector=TagDetector(upsample=args.tag_upsample),
+        on_table_spots=args.on_table_spots,
+        lenses=lenses,
     )
     collection = run.collection
     assert collection is not None

@@ -94,3 +94,24 @@ def test_cli_writes_loadable_calibrations(tmp_path: Path, capsys) -> None:
     loaded = load_calibration(tmp_path / "twin_top.yaml", camera="top", image_size=(640, 480))
     assert loaded.quality.heldout_mm.max <= 5.0
     assert calibrate_twin_main(["--cameras", "side", "--out", str(tmp_path)]) == 2
+
+
+def test_realistic_twin_calibrates_through_its_fitted_lens(tmp_path: Path) -> None:
+    """The realistic twin end to end: intrinsics from rendered board views, then the tag routine with that
+    lens model, the on-table check, and the cube located against the twin's ground truth."""
+    from calibration.intrinsics_cli import intrinsics_main
+    from sim_twin.realism import RealismConfig
+
+    assert intrinsics_main(["--camera", "top", "--twin", "--views", "10", "--out", str(tmp_path)]) == 0
+    argv = ["--cameras", "top", "--out", str(tmp_path), "--grid", "4x3", "--heights", "30,90,150", "--fast-render",
+            "--realism"]
+    assert calibrate_twin_main(argv) == 0
+    calibration = load_calibration(tmp_path / "twin_top.yaml", camera="top", image_size=(640, 480))
+    q = calibration.quality
+    assert calibration.model.lens is not None and q.on_table_mm is not None
+    assert q.heldout_mm.count == q.heldout_points + q.heldout_rejected
+    assert q.on_table_mm.mean <= 3.5 and q.on_table_mm.max <= 7.0
+    twin = sim_twin.UArmTwin(sim_twin.TwinConfig(fast_render=True, realism=RealismConfig()), seed=0)
+    locator = TargetLocator.for_cube(calibration.model, twin.table_height_mm, twin.cube_size_mm)
+    report = measure_localisation(twin, locator, "top", placements=6, seed=5)
+    assert report.detected == report.placements and report.mean_error_mm <= 3.0, report.errors_mm
