@@ -54,6 +54,7 @@ class CameraCalibration:
     tag_offset_mm: tuple[float, float, float]
     created_utc: str
     source: str = ""
+    camera_id: str = ""  # serial number or USB path of the camera (from its intrinsics), "" when unknown
 
     def check_image_size(self, width: int, height: int) -> None:
         if (width, height) != tuple(self.image_size):
@@ -80,6 +81,7 @@ def save_calibration(calibration: CameraCalibration, path: str | Path) -> Path:
         "image_size": {"width": int(calibration.image_size[0]), "height": int(calibration.image_size[1])},
         "created_utc": calibration.created_utc,
         "source": calibration.source,
+        "camera_id": calibration.camera_id,
         "tag": {"id": int(calibration.tag_id), "offset_mm": [float(v) for v in calibration.tag_offset_mm]},
         "model": {
             "type": MODEL_TYPE,
@@ -154,6 +156,7 @@ def load_calibration(
         tag_offset_mm=tuple(float(v) for v in tag_offset),
         created_utc=created,
         source=str(doc.get("source", "")),
+        camera_id=str(doc.get("camera_id", "") or ""),
     )
 
 

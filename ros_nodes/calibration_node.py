@@ -123,13 +123,13 @@ class CalibrationNode(Node):
             self.get_logger().error(f"calibration failed: {exc}")
         return response
 
-    def _lens(self, camera: str, image_size):
+    def _intrinsics(self, camera: str, image_size):
         """The camera's intrinsics when saved (checked against the frames' size), else None."""
         path = intrinsics_path(self.directory, self.intrinsics_prefix, camera)
         if not path.exists():
             self.get_logger().info(f"no intrinsics for {camera} at {path}: 3x4 map with a radial estimate")
             return None
-        return load_intrinsics(path, camera=camera, image_size=image_size).lens
+        return load_intrinsics(path, camera=camera, image_size=image_size)
 
     def run(self) -> str:
         self.arm.wait_until_ready()
@@ -140,9 +140,12 @@ class CalibrationNode(Node):
         lines = []
         for camera in self.cameras:
             samples = collection.cameras[camera]
-            lens = self._lens(camera, samples.image_size)
+            intrinsics = self._intrinsics(camera, samples.image_size)
             calibration = fit_camera_calibration(samples, self.tag_id, self.tag_offset_mm, self.thresholds,
-                                                 lens=lens, source=f"ros {self.get_name()}")
+                                                 lens=None if intrinsics is None else intrinsics.lens,
+                                                 source=f"ros {self.get_name()}")
+            if intrinsics is not None:
+                calibration = dataclasses.replace(calibration, camera_id=intrinsics.camera_id)
             self.directory.mkdir(parents=True, exist_ok=True)
             save_calibration(calibration, self._path(camera))
             self.pubs[camera].publish(to_camera_info(calibration, self.get_clock().now().to_msg()))

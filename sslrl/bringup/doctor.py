@@ -235,8 +235,42 @@ def check_usb_bandwidth(devices: list[str], fps: list[float]) -> CheckResult:
 
 
 # ----------------------------------------------------------------------------------------------- calibration
-def check_calibration(directory: Path, prefix: str, camera: str, device: str | None = None) -> CheckResult:
+def quality_problems(calibration) -> list[str]:
+    """What is wrong with a calibration's quality figures: not finite, over the default gates, or empty."""
+    import dataclasses
+    import math
+
+    from calibration.camera_model import ResidualStats
+    from calibration.routine import QualityThresholds
+
+    gates = QualityThresholds()
+    q = calibration.quality
+    problems = []
+    for f in dataclasses.fields(q):
+        value = getattr(q, f.name)
+        if isinstance(value, ResidualStats):
+            bad = [s for s in ("rms", "mean", "median", "max") if not math.isfinite(getattr(value, s))]
+            if bad or value.count <= 0:
+                problems.append(f"{f.name} {', '.join(bad) or 'count'} not a valid number")
+    if q.heldout_mm.mean > gates.max_heldout_mean_mm or q.heldout_mm.max > gates.max_heldout_max_mm:
+        problems.append(f"held-out error {q.heldout_mm.mean:.3g} / {q.heldout_mm.max:.3g} mm is over the gates "
+                        f"{gates.max_heldout_mean_mm} / {gates.max_heldout_max_mm} mm")
+    if q.reprojection_px.rms > gates.max_reprojection_rms_px:
+        problems.append(f"reprojection RMS {q.reprojection_px.rms:.3g} px is over {gates.max_reprojection_rms_px} px")
+    if q.on_table_mm is not None and (q.on_table_mm.mean > gates.max_on_table_mean_mm
+                                      or q.on_table_mm.max > gates.max_on_table_max_mm):
+        problems.append(f"on-table error {q.on_table_mm.mean:.3g} / {q.on_table_mm.max:.3g} mm is over the gates")
+    return problems
+
+
+def check_calibration(directory: Path, prefix: str, camera: str, device: str | None = None,
+                      frame_size: tuple[int, int] | None = None) -> CheckResult:
+    """The saved map: loads, has valid quality figures, matches the frames' size and the camera's identity
+    (the serial number or USB path its intrinsics were fitted with). Whether the camera moved since is the
+    drift check's job: a file's age says nothing about that."""
     from calibration.errors import CalibrationFileError
+    from calibration.intrinsics import intrinsics_path, load_intrinsics
+    from calibration.intrinsics_cli import camera_identity
     from calibration.storage import load_calibration
 
     path = Path(directory) / f"{prefix}_{camera}.yaml"
@@ -248,12 +282,48 @@ def check_calibration(directory: Path, prefix: str, camera: str, device: str | N
     except CalibrationFileError as exc:
         return CheckResult(name, False, str(exc), f"calibrate: {calibrate}")
     detail = f"{path} ({calibration.image_size[0]}x{calibration.image_size[1]}, {calibration.created_utc})"
+    problems = quality_problems(calibration)
+    if problems:
+        return CheckResult(name, False, f"{path}: {'; '.join(problems)}", f"recalibrate: {calibrate}")
+    if frame_size is not None and tuple(frame_size) != tuple(calibration.image_size):
+        return CheckResult(name, False, f"{path} was made at {calibration.image_size[0]}x{calibration.image_size[1]} "
+                           f"but the camera delivers {frame_size[0]}x{frame_size[1]}",
+                           f"set the camera back to the calibrated size or recalibrate: {calibrate}")
+    recorded = calibration.camera_id
+    intrinsics_file = intrinsics_path(directory, prefix, camera)
+    if not recorded and intrinsics_file.exists():
+        try:
+            recorded = load_intrinsics(intrinsics_file, camera=camera).camera_id
+        except CalibrationFileError as exc:
+            return CheckResult(name, False, str(exc), f"rerun `sslrl calibrate intrinsics --camera {camera}`")
     if device is not None:
-        changed = os.stat(device).st_mtime
-        if changed > path.stat().st_mtime:
-            return CheckResult(name, False, detail + f" is older than {device}'s last change "
-                               f"({time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(changed))})",
-                               f"the camera was re-plugged or replaced after calibrating; recalibrate: {calibrate}")
+        current = camera_identity(device)
+        if recorded and current and recorded != current:
+            return CheckResult(name, False, f"{path} belongs to camera {recorded}, but {device} is {current}",
+                               f"swap the cameras back, or fit this camera: `sslrl calibrate intrinsics --camera "
+                               f"{camera}` then {calibrate}")
+        detail += f", camera {current or recorded or 'identity not recorded'}"
+    return CheckResult(name, True, detail)
+
+
+def check_drift(calibration, frame, tag_point_mm, tolerance_px: float | None = None) -> CheckResult:
+    """The tag at a known pose must appear where the calibration projects it (a bumped camera does not)."""
+    import numpy as np
+
+    from calibration.tags import TagDetector
+
+    name = f"calibration drift {calibration.camera}"
+    tolerance = tolerance_px if tolerance_px is not None else max(4.0, 4.0 * calibration.quality.reprojection_px.rms)
+    detection = TagDetector(upsample=2).detect_id(frame, calibration.tag_id)
+    if detection is None:
+        return CheckResult(name, False, f"tag {calibration.tag_id} not found at the start pose",
+                           "make sure the tag faces the camera and is lit, then run doctor again", required=False)
+    expected = calibration.model.project(np.asarray(tag_point_mm, float))
+    error = float(np.linalg.norm(detection.center_px - expected))
+    detail = f"tag {error:.1f} px from where the calibration puts it (tolerance {tolerance:.1f} px)"
+    if not np.isfinite(error) or error > tolerance:
+        return CheckResult(name, False, detail, "the camera moved or was bumped since calibrating: fix it in place "
+                           "and recalibrate")
     return CheckResult(name, True, detail)
 
 
@@ -308,11 +378,23 @@ def robot_checks(port: str | None, cameras: list[str], calibration_dir: Path, ca
         results.append(check_usb_bandwidth(devices, fps))
     from ros_nodes.contract import CAMERAS
 
-    for role, spec in zip(CAMERAS, cameras, strict=False):
-        results.append(check_calibration(calibration_dir, "robot", role, camera_device_path(spec)))
+    for role, spec, camera_result in zip(CAMERAS, cameras, camera_results, strict=False):
+        size = _delivered_size(camera_result)
+        results.append(check_calibration(calibration_dir, "robot", role, camera_device_path(spec), size))
     results += check_fastdds()
     results.append(check_gpu())
     return results
+
+
+def _delivered_size(result: CheckResult) -> tuple[int, int] | None:
+    """(w, h) from a camera check's detail ('640x480 at 30.0 fps' or 'delivers 320x240, not ...')."""
+    import re
+
+    match = re.match(r"(?:delivers )?(\d+)x(\d+)", result.detail)
+    return (int(match.group(1)), int(match.group(2))) if match else None
+
+
+TWIN_START_MM = (200.0, 0.0, 130.0)  # the reset's start pose (config/ros/twin.yaml)
 
 
 def twin_checks(calibration_dir: Path, camera_seconds: float = 1.0) -> list[CheckResult]:
@@ -332,13 +414,29 @@ def twin_checks(calibration_dir: Path, camera_seconds: float = 1.0) -> list[Chec
 
             frames, fps, size = measure_frames(grab, camera_seconds)
             results.append(_camera_result(f"camera {camera} (twin render)", frames, fps, size))
+        for camera in CAMERAS:
+            results.append(check_calibration(calibration_dir, "twin", camera, frame_size=CAMERA_SIZE))
+            if results[-1].ok:
+                results.append(_twin_drift(calibration_dir, camera, emulator.twin, lock))
     finally:
         emulator.stop()
-    for camera in CAMERAS:
-        results.append(check_calibration(calibration_dir, "twin", camera))
     results += check_fastdds()
     results.append(check_gpu())
     return results
+
+
+def _twin_drift(calibration_dir: Path, camera: str, twin, lock) -> CheckResult:
+    import numpy as np
+
+    from calibration.storage import load_calibration
+
+    calibration = load_calibration(Path(calibration_dir) / f"twin_{camera}.yaml", camera=camera)
+    with lock:
+        twin.move_to(np.array(TWIN_START_MM))
+        twin.run_for(0.3 + getattr(twin, "camera_latency_s", lambda c: 0.0)(camera))
+        tag = twin.position_mm() + np.asarray(calibration.tag_offset_mm)
+        frame = twin.render(camera, *calibration.image_size)
+    return check_drift(calibration, frame, tag)
 
 
 def report(results: list[CheckResult]) -> int:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 
 import imageio.v2 as imageio
 import numpy as np
@@ -59,23 +58,55 @@ def test_the_uarm_is_found_by_its_usb_id_in_sysfs(tmp_path):
     assert result.ok and "/dev/ttyACM3" in result.detail
 
 
-def test_a_camera_from_a_video_file_and_a_calibration_older_than_its_device(tmp_path):
+def test_a_camera_from_a_video_file_and_calibrations_checked_by_size_identity_and_quality(tmp_path, monkeypatch):
+    import dataclasses
+
+    from calibration.camera_model import ResidualStats
+    from calibration.storage import load_calibration, save_calibration
+
     video = tmp_path / "cam.mp4"
     with imageio.get_writer(video, fps=30, codec="libx264", macro_block_size=16) as writer:
         for i in range(40):
             writer.append_data(np.full((480, 640, 3), i * 5, np.uint8))
     result = doctor.check_camera(str(video), seconds=0.5)
     assert result.ok and result.detail.startswith("640x480 at"), result
-    shutil.copy(doctor.ROOT / "config" / "calibration" / "twin_top.yaml", tmp_path / "robot_top.yaml")
+    assert doctor._delivered_size(result) == (640, 480)
+    saved = load_calibration(doctor.ROOT / "config" / "calibration" / "twin_top.yaml")
+    save_calibration(dataclasses.replace(saved, camera_id="by-id/usb-Cam_A-video-index0"), tmp_path / "robot_top.yaml")
     device = tmp_path / "video0"
     device.write_text("")
-    saved_at = os.stat(tmp_path / "robot_top.yaml").st_mtime
-    os.utime(device, (saved_at - 60, saved_at - 60))
-    fresh = doctor.check_calibration(tmp_path, "robot", "top", str(device))
-    os.utime(device, (saved_at + 60, saved_at + 60))
-    stale = doctor.check_calibration(tmp_path, "robot", "top", str(device))
-    assert fresh.ok, fresh
-    assert not stale.ok and "older than" in stale.detail and "recalibrate" in stale.fix
+    os.utime(device, None)  # a device touched after calibrating (every reboot does it) is not a finding
+    identity = {"value": "by-id/usb-Cam_A-video-index0"}
+    monkeypatch.setattr("calibration.intrinsics_cli.camera_identity", lambda _device: identity["value"])
+    same = doctor.check_calibration(tmp_path, "robot", "top", str(device), (640, 480))
+    assert same.ok and "usb-Cam_A" in same.detail, same
+    identity["value"] = "by-id/usb-Cam_B-video-index0"
+    swapped = doctor.check_calibration(tmp_path, "robot", "top", str(device), (640, 480))
+    assert not swapped.ok and "belongs to camera by-id/usb-Cam_A" in swapped.detail and "Cam_B" in swapped.detail
+    smaller = doctor.check_calibration(tmp_path, "robot", "top", None, (320, 240))
+    assert not smaller.ok and "delivers 320x240" in smaller.detail
+    for heldout in (ResidualStats(24, float("nan"), float("nan"), float("nan"), float("nan")),
+                    ResidualStats(24, 999.0, 999.0, 999.0, 999.0)):
+        quality = dataclasses.replace(saved.quality, heldout_mm=heldout)
+        save_calibration(dataclasses.replace(saved, quality=quality), tmp_path / "robot_top.yaml")
+        bad = doctor.check_calibration(tmp_path, "robot", "top")
+        assert not bad.ok and "heldout_mm" in bad.detail or "held-out error" in bad.detail, bad
+        assert "recalibrate" in bad.fix
+
+
+def test_drift_check_notices_a_bumped_camera():
+    from calibration.storage import load_calibration
+    from sim_twin import TwinConfig, UArmTwin
+
+    calibration = load_calibration(doctor.ROOT / "config" / "calibration" / "twin_top.yaml")
+    twin = UArmTwin(TwinConfig(fast_render=True), seed=0)
+    twin.move_to(np.array(doctor.TWIN_START_MM))
+    tag = twin.position_mm() + np.asarray(calibration.tag_offset_mm)
+    frame = twin.render("top")
+    assert doctor.check_drift(calibration, frame, tag).ok
+    bumped = np.roll(frame, 12, axis=1)  # the camera turned by about one degree
+    result = doctor.check_drift(calibration, bumped, tag)
+    assert not result.ok and "px from where the calibration puts it" in result.detail and "bumped" in result.fix
 
 
 def test_fast_dds_and_discovery_checks():
