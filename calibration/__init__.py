@@ -7,12 +7,21 @@ from calibration.camera_model import (
     LensDistortion,
     ProjectiveCameraModel,
     ResidualStats,
+    fit_lens_camera,
     fit_projective_camera,
 )
 from calibration.errors import CalibrationError, CalibrationFileError, ImageFormatError
 from calibration.interfaces import Arm, CameraSource, TwinCamera
+from calibration.intrinsics import CameraIntrinsics, CharucoSpec, fit_intrinsics, load_intrinsics, save_intrinsics
 from calibration.reward import ReachReward, RewardResult, reach_reward
-from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples, fit_camera_calibration
+from calibration.routine import (
+    PoseGrid,
+    QualityThresholds,
+    collect_tag_samples,
+    fit_camera_calibration,
+    gate_on_table,
+    measure_on_table,
+)
 from calibration.storage import CalibrationQuality, CameraCalibration, load_calibration, save_calibration
 from calibration.tags import TagDetection, TagDetector
 from calibration.target import (
@@ -30,6 +39,8 @@ __all__ = [
     "CalibrationFileError",
     "CalibrationQuality",
     "CameraCalibration",
+    "CameraIntrinsics",
+    "CharucoSpec",
     "CameraSource",
     "HsvRange",
     "ImageFormatError",
@@ -50,8 +61,14 @@ __all__ = [
     "TwinCamera",
     "collect_tag_samples",
     "fit_camera_calibration",
+    "fit_intrinsics",
+    "fit_lens_camera",
     "fit_projective_camera",
+    "gate_on_table",
     "load_calibration",
+    "load_intrinsics",
+    "measure_on_table",
     "reach_reward",
     "save_calibration",
+    "save_intrinsics",
 ]
