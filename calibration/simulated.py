@@ -126,8 +126,21 @@ def render_board_view(
     return cv2.cvtColor(grey, cv2.COLOR_GRAY2RGB)
 
 
+_MAPS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+
 def _scaled_maps(lens: LensDistortion, w: int, h: int, scale: int) -> tuple[np.ndarray, np.ndarray]:
-    """Maps at ``scale`` x resolution: raw sub-pixel -> ideal pixel in the ``scale`` x ideal image."""
+    """Maps at ``scale`` x resolution: raw sub-pixel -> ideal pixel in the ``scale`` x ideal image (cached:
+    every view of one camera shares them)."""
+    key = lens.camera_matrix.tobytes() + lens.dist_coeffs.tobytes() + np.array([w, h, scale]).tobytes()
+    if key not in _MAPS:
+        if len(_MAPS) > 8:
+            _MAPS.clear()
+        _MAPS[key] = _compute_scaled_maps(lens, w, h, scale)
+    return _MAPS[key]
+
+
+def _compute_scaled_maps(lens: LensDistortion, w: int, h: int, scale: int) -> tuple[np.ndarray, np.ndarray]:
     u, v = np.meshgrid((np.arange(w * scale) + 0.5) / scale - 0.5, (np.arange(h * scale) + 0.5) / scale - 0.5)
     ideal = lens.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
     ideal = (ideal + 0.5) * scale - 0.5
