@@ -268,6 +268,47 @@ def _radial_distort(ideal: np.ndarray, k: np.ndarray, coeffs: np.ndarray) -> np.
     return np.column_stack([cx + f * x * factor, cy + f * y * factor])
 
 
+def _radial_is_monotonic(k1: float, k2: float) -> bool:
+    """r (1 + k1 r^2 + k2 r^4) increases over the image (normalised radius 0..1, the corners at 1)."""
+    r2 = np.linspace(0.0, 1.0, 101)
+    return bool(np.all(1.0 + 3.0 * k1 * r2 + 5.0 * k2 * r2 * r2 > 0.05))
+
+
+def _refine_radial(
+    start: np.ndarray,
+    world: np.ndarray,
+    pixels: np.ndarray,
+    inliers: np.ndarray,
+    k: np.ndarray,
+    threshold_px: float,
+    n_coeffs: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Least squares over P (12) and the first ``n_coeffs`` of (k1, k2), re-selecting inliers until stable."""
+    from scipy.optimize import least_squares  # lazy: only the uncalibrated-lens path needs it
+
+    def full(q: np.ndarray) -> np.ndarray:
+        return np.concatenate([q[:12], q[12:], np.zeros(2 - n_coeffs)])
+
+    def residuals(q: np.ndarray, w: np.ndarray, px: np.ndarray) -> np.ndarray:
+        ideal = _project(q[:12].reshape(3, 4), w)
+        return (_radial_distort(ideal, k, full(q)[12:]) - px).reshape(-1)
+
+    def all_errors(q: np.ndarray) -> np.ndarray:
+        err = np.linalg.norm(residuals(q, world, pixels).reshape(-1, 2), axis=1)
+        return np.where(np.isfinite(err), err, np.inf)
+
+    params = np.concatenate([start, np.zeros(n_coeffs)])
+    for _ in range(8):
+        solution = least_squares(residuals, params, args=(world[inliers], pixels[inliers]), method="lm")
+        params = solution.x
+        params[:12] /= np.linalg.norm(params[:12])
+        new_inliers = all_errors(params) < threshold_px
+        if np.array_equal(new_inliers, inliers) or new_inliers.sum() < MIN_POINTS_FOR_FIT:
+            break
+        inliers = new_inliers
+    return full(params), inliers
+
+
 def _fit_radial(
     p: np.ndarray,
     world: np.ndarray,
@@ -277,27 +318,14 @@ def _fit_radial(
     threshold_px: float,
 ) -> ProjectiveFit:
     """Joint refinement of P and (k1, k2), growing the inlier set as the distortion is found."""
-    from scipy.optimize import least_squares  # lazy: only the uncalibrated-lens path needs it
-
     k = radial_normaliser(image_size)
-    params = np.concatenate([p.reshape(-1) / np.linalg.norm(p), [0.0, 0.0]])
-
-    def residuals(q: np.ndarray, w: np.ndarray, px: np.ndarray) -> np.ndarray:
-        ideal = _project(q[:12].reshape(3, 4), w)
-        return (_radial_distort(ideal, k, q[12:]) - px).reshape(-1)
-
-    def all_errors(q: np.ndarray) -> np.ndarray:
-        err = np.linalg.norm(residuals(q, world, pixels).reshape(-1, 2), axis=1)
-        return np.where(np.isfinite(err), err, np.inf)
-
-    for _ in range(8):
-        solution = least_squares(residuals, params, args=(world[inliers], pixels[inliers]), method="lm")
-        params = solution.x
-        params[:12] /= np.linalg.norm(params[:12])
-        new_inliers = all_errors(params) < threshold_px
-        if np.array_equal(new_inliers, inliers) or new_inliers.sum() < MIN_POINTS_FOR_FIT:
+    start, start_inliers = p.reshape(-1) / np.linalg.norm(p), inliers
+    for n_coeffs in (2, 1):  # k1 and k2; k1 alone when the pair bends the image non-monotonically
+        params, inliers = _refine_radial(start, world, pixels, start_inliers, k, threshold_px, n_coeffs)
+        if _radial_is_monotonic(params[12], params[13]):
             break
-        inliers = new_inliers
+    else:
+        params, inliers = _refine_radial(start, world, pixels, start_inliers, k, threshold_px, 0)
     lens = LensDistortion(k, np.array([params[12], params[13], 0.0, 0.0, 0.0]))
     model = ProjectiveCameraModel(_orient(params[:12].reshape(3, 4), world[inliers]), lens)
     errors = np.linalg.norm(model.project(world) - pixels, axis=1)

@@ -113,3 +113,14 @@ def test_thresholds_are_checked_and_read_from_a_mapping() -> None:
         QualityThresholds.from_dict({"max_rms": 1.0})
     with pytest.raises(ValueError, match="finite number > 0"):
         QualityThresholds(max_heldout_mean_mm=float("nan"))
+
+
+def test_radial_estimate_stays_monotonic() -> None:
+    from calibration.camera_model import _radial_is_monotonic
+
+    assert _radial_is_monotonic(-0.3, 0.05) and _radial_is_monotonic(0.0, 0.0)
+    assert not _radial_is_monotonic(-0.6, 0.0)  # folds the image corners back inwards
+    camera = webcam_top_camera(-0.3)
+    samples, _ = simulate_samples(camera, _tags(2), np.random.default_rng(2), 1.0, 0.3)
+    lens = fit_camera_calibration(samples, 0, TAG_OFFSET, seed=2).model.lens
+    assert _radial_is_monotonic(*lens.dist_coeffs[:2])
