@@ -24,6 +24,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     doctor.add_argument("--calibration-dir", default=str(ROOT / "config" / "calibration"),
                         help="where <prefix>_<camera>.yaml calibrations live")
     doctor.add_argument("--camera-seconds", type=float, default=1.0, help="how long to measure each camera's fps")
+    doctor.add_argument("--drift", action="store_true",
+                        help="robot: move the arm to the start pose and check that the tag appears where each "
+                             "calibration projects it (the twin checks always do)")
     doctor.set_defaults(func=cmd_doctor)
 
     snapshot = sub.add_parser("snapshot", help="write the running stack's camera and debug images as PNG files",
@@ -63,7 +66,7 @@ def cmd_doctor(args: argparse.Namespace) -> int:
         results = doctor.twin_checks(calibration_dir, args.camera_seconds)
     else:
         cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
-        results = doctor.robot_checks(args.port, cameras, calibration_dir, args.camera_seconds)
+        results = doctor.robot_checks(args.port, cameras, calibration_dir, args.camera_seconds, drift=args.drift)
     return doctor.report(results)
 
 

@@ -365,7 +365,7 @@ def check_gpu() -> CheckResult:
 
 # ----------------------------------------------------------------------------------------------- runs
 def robot_checks(port: str | None, cameras: list[str], calibration_dir: Path, camera_seconds: float = 1.0,
-                 boot_timeout_s: float = 5.0) -> list[CheckResult]:
+                 boot_timeout_s: float = 5.0, drift: bool = False) -> list[CheckResult]:
     results = [check_usb_arm()]
     port = port or default_port()
     results.append(check_port_permissions(port))
@@ -381,6 +381,9 @@ def robot_checks(port: str | None, cameras: list[str], calibration_dir: Path, ca
     for role, spec, camera_result in zip(CAMERAS, cameras, camera_results, strict=False):
         size = _delivered_size(camera_result)
         results.append(check_calibration(calibration_dir, "robot", role, camera_device_path(spec), size))
+    if drift and all(r.ok for r in results[:3]):
+        grabs = {role: _device_grab(spec) for role, spec in zip(CAMERAS, cameras, strict=False)}
+        results += arm_drift_checks(port, grabs, calibration_dir)
     results += check_fastdds()
     results.append(check_gpu())
     return results
@@ -423,6 +426,61 @@ def twin_checks(calibration_dir: Path, camera_seconds: float = 1.0) -> list[Chec
     results += check_fastdds()
     results.append(check_gpu())
     return results
+
+
+def arm_drift_checks(port: str, grabs: dict, calibration_dir: Path, prefix: str = "robot",
+                     start_mm: tuple[float, float, float] = TWIN_START_MM, speed_mm_per_s: float = 50.0,
+                     settle_s: float = 0.5) -> list[CheckResult]:
+    """Move the arm to the start pose over its serial port, then check each camera's drift.
+
+    ``grabs``: camera name -> zero-argument function returning a fresh RGB frame (taken after the call).
+    """
+    import numpy as np
+
+    from calibration.errors import CalibrationFileError
+    from calibration.storage import load_calibration
+    from uarm.serial_client import SerialArmBackend
+
+    backend = SerialArmBackend(port, reconnect_attempts=1)
+    try:
+        backend.connect()
+        backend.move_to(np.asarray(start_mm, float), speed_mm_per_s)
+        time.sleep(settle_s)  # the arm's ringing and the cameras' latency
+        tip = backend.position_mm()
+    except Exception as exc:  # noqa: BLE001 - any failure to move the arm is this check's finding
+        return [CheckResult("calibration drift", False, f"could not move the arm to {start_mm} mm: {exc}",
+                            "fix the arm checks above first", required=False)]
+    finally:
+        backend.close()
+    results = []
+    for camera, grab in grabs.items():
+        try:
+            calibration = load_calibration(Path(calibration_dir) / f"{prefix}_{camera}.yaml", camera=camera)
+        except CalibrationFileError:
+            continue  # the calibration check already failed for this camera
+        results.append(check_drift(calibration, grab(), tip + np.asarray(calibration.tag_offset_mm)))
+    return results
+
+
+def _device_grab(spec: str):
+    import cv2
+
+    def grab():
+        cap = cv2.VideoCapture(_camera_source(spec))
+        try:
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, CAMERA_SIZE[0])
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, CAMERA_SIZE[1])
+            frame = None
+            for _ in range(5):  # skip what the driver queued before the arm stopped
+                ok, bgr = cap.read()
+                frame = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB) if ok else frame
+            if frame is None:
+                raise RuntimeError(f"camera {spec} delivered no frame")
+            return frame
+        finally:
+            cap.release()
+
+    return grab
 
 
 def _twin_drift(calibration_dir: Path, camera: str, twin, lock) -> CheckResult:

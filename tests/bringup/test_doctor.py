@@ -134,3 +134,27 @@ def test_udev_rules_name_the_arm_and_each_camera(tmp_path):
     assert 'KERNELS=="1-1:1.0"' in rules and 'SYMLINK+="cam_top"' in rules
     assert 'KERNELS=="1-4:1.0"' in rules and 'SYMLINK+="cam_front"' in rules
     assert "video1" not in rules and "/etc/udev/rules.d/99-sslrl.rules" in rules and "udevadm trigger" in rules
+
+
+def test_arm_drift_check_moves_the_arm_over_its_serial_port_and_finds_the_tag():
+    import threading
+
+    from sim_twin.serial_emulator import UArmSerialEmulator
+
+    lock = threading.Lock()
+    emulator = UArmSerialEmulator(dialect="4.x", twin_lock=lock).start()
+    try:
+        def grab():
+            with lock:
+                return emulator.twin.render("top")
+
+        results = doctor.arm_drift_checks(emulator.device_path, {"top": grab},
+                                          doctor.ROOT / "config" / "calibration", prefix="twin", settle_s=0.3)
+        with lock:
+            tip = emulator.twin.position_mm()
+    finally:
+        emulator.stop()
+    assert np.linalg.norm(tip - np.array(doctor.TWIN_START_MM)) < 1.0
+    assert len(results) == 1 and results[0].ok, results
+    failed = doctor.arm_drift_checks("/dev/null-uarm", {"top": grab}, doctor.ROOT / "config" / "calibration")
+    assert not failed[0].ok and "could not move the arm" in failed[0].detail
