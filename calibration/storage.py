@@ -33,8 +33,8 @@ class CalibrationQuality:
     points_collected: int  # tag detections of this camera
     points_used: int  # training points kept by the outlier rejection
     outliers_rejected: int  # training points the fit rejected
-    heldout_points: int  # held-out points that entered the 3-D error figures
-    heldout_rejected: int  # held-out points whose reprojection error marked them as wrong detections
+    heldout_points: int  # held-out points within the RANSAC threshold of the fitted camera
+    heldout_rejected: int  # held-out points beyond it (counted, gated, and still in the error figures)
     reprojection_px: ResidualStats  # training inliers
     heldout_px: ResidualStats
     heldout_mm: ResidualStats  # pixel + true height -> 3-D point, against the robot's own coordinates
