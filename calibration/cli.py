@@ -1,5 +1,8 @@
 """``sslrl calibrate --twin``: run the calibration routine against the MuJoCo twin, without ROS.
 
+``--realism`` calibrates the realistic twin; intrinsics saved in ``--out`` (``sslrl calibrate intrinsics
+--twin``) give the lens model; every quality gate is an option (``--max-heldout-mean-mm`` ...).
+
 The lead's ``sslrl`` console script forwards its arguments to ``calibrate_twin_main``. The twin is imported
 inside the function so that ``calibration`` itself never depends on ``sim_twin``.
 """
@@ -7,6 +10,7 @@ inside the function so that ``calibration`` itself never depends on ``sim_twin``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -15,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from calibration.errors import CalibrationError
+from calibration.camera_model import LensDistortion
+from calibration.errors import CalibrationError, CalibrationFileError
 from calibration.interfaces import TwinCamera
+from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import (
     PoseGrid,
     QualityThresholds,
@@ -24,9 +30,14 @@ from calibration.routine import (
     collect_tag_samples,
     fit_camera_calibration,
     format_quality_report,
+    gate_on_table,
+    measure_on_table,
 )
 from calibration.storage import CameraCalibration, save_calibration
 from calibration.tags import TagDetector
+from calibration.target import TargetLocator
+from calibration.twin_eval import TwinCubePlacer
+from calibration.twin_eval import on_table_spots as on_table_spots_for
 
 
 @dataclass
@@ -51,16 +62,31 @@ def run_twin_calibration(
     thresholds: QualityThresholds | None = None,
     show_progress: bool = True,
     detector: TagDetector | None = None,
+    on_table_camera: str | None = "top",
+    on_table_spots: int = 8,
+    lenses: dict[str, LensDistortion] | None = None,
+    settle_s: float = 0.3,
 ) -> TwinCalibrationRun:
-    """Collect tag samples with the twin's arm and cameras, then fit and check each camera."""
+    """Collect tag samples with the twin's arm and cameras, then fit and check each camera.
+
+    The camera that finds the cube (``on_table_camera``) is also checked on the table: the cube is placed
+    at ``on_table_spots`` spots and located through the new map. ``lenses`` gives known intrinsics per camera.
+    """
     sources = {name: TwinCamera(twin, name, width, height) for name in cameras}
 
     def progress(index: int, total: int) -> None:
         if show_progress and (index % 10 == 0 or index == total - 1):
             print(f"calibration pose {index + 1}/{total}", file=sys.stderr, flush=True)
 
+    # Wait (simulated time) for the arm to stop ringing and for frames exposed after the stop.
+    latency = max((getattr(twin, "camera_latency_s", lambda c: 0.0)(c) for c in cameras), default=0.0)
+
+    def settle() -> None:
+        twin.run_for(settle_s + latency + 0.02)
+
     collection = collect_tag_samples(
-        twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress
+        twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress,
+        settle=settle if settle_s > 0 else None,
     )
     run = TwinCalibrationRun(collection=collection)
     for name in cameras:
@@ -71,9 +97,17 @@ def run_twin_calibration(
                 tag_offset_mm,
                 thresholds or QualityThresholds(),
                 heldout_fraction,
+                lens=(lenses or {}).get(name),
                 seed=seed,
                 source=f"twin seed={seed} grid={grid.n_stretch}x{grid.n_angle} z={list(grid.heights_mm)}",
             )
+            if name == on_table_camera and on_table_spots > 0:
+                calibration = run.calibrations.pop(name)
+                locator = TargetLocator.for_cube(calibration.model, twin.table_height_mm, twin.cube_size_mm)
+                errors = measure_on_table(
+                    TwinCubePlacer(twin), sources[name], locator, on_table_spots_for(on_table_spots, seed + 7)
+                )
+                run.calibrations[name] = gate_on_table(calibration, errors, thresholds or QualityThresholds())
         except CalibrationError as exc:
             run.refused[name] = str(exc)
     return run
@@ -144,6 +178,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--fast-render", action="store_true", help="the twin's cheaper renderer (about 3x faster)"
     )
+    parser.add_argument("--realism", action="store_true",
+                        help="the realistic twin (lens distortion, noise, latency, blur, arm report error)")
+    parser.add_argument("--no-intrinsics", action="store_true",
+                        help="ignore <prefix>_<camera>_intrinsics.yaml in --out (fit a 3x4 map with a radial "
+                             "estimate instead of the lens model)")
+    parser.add_argument("--on-table-spots", type=int, default=8,
+                        help="cube spots of the on-table check of the top camera (0: skip it)")
+    for f in dataclasses.fields(QualityThresholds):
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f"gate_{f.name}", type=type(f.default),
+                            default=f.default, help=f"quality gate (default {f.default})")
     parser.add_argument("--dry-run", action="store_true", help="print the report, write nothing")
     return parser
 
@@ -159,12 +203,31 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
         return 2
     cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
     import sim_twin  # lazy: calibration must not depend on the twin
+    from sim_twin.realism import RealismConfig
 
-    twin = sim_twin.UArmTwin(config=sim_twin.TwinConfig(fast_render=args.fast_render), seed=args.seed)
+    realism = RealismConfig() if args.realism else None
+    twin = sim_twin.UArmTwin(config=sim_twin.TwinConfig(fast_render=args.fast_render, realism=realism),
+                             seed=args.seed)
     unknown = [c for c in cameras if c not in twin.camera_names]
     if unknown:
         print(f"the twin has no camera(s) {unknown}; it has {list(twin.camera_names)}", file=sys.stderr)
         return 2
+    try:
+        thresholds = QualityThresholds(**{f.name: getattr(args, f"gate_{f.name}")
+                                          for f in dataclasses.fields(QualityThresholds)})
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    lenses = {}
+    for name in cameras:
+        path = intrinsics_path(args.out, args.prefix, name)
+        if path.exists() and not args.no_intrinsics:
+            try:
+                lenses[name] = load_intrinsics(path, camera=name, image_size=(args.width, args.height)).lens
+            except CalibrationFileError as exc:
+                print(str(exc), file=sys.stderr)
+                return 2
+            print(f"camera {name}: lens model from {path}")
     grid = PoseGrid(
         stretch_mm=tuple(args.stretch),
         angle_deg=tuple(args.angle),
@@ -182,7 +245,10 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
         args.height,
         args.seed,
         args.heldout_fraction,
+        thresholds=thresholds,
         detector=TagDetector(upsample=args.tag_upsample),
+        on_table_spots=args.on_table_spots,
+        lenses=lenses,
     )
     collection = run.collection
     assert collection is not None

@@ -33,11 +33,13 @@ class CalibrationQuality:
     points_collected: int  # tag detections of this camera
     points_used: int  # training points kept by the outlier rejection
     outliers_rejected: int  # training points the fit rejected
-    heldout_points: int  # held-out points that entered the 3-D error figures
-    heldout_rejected: int  # held-out points whose reprojection error marked them as wrong detections
+    heldout_points: int  # held-out points within the RANSAC threshold of the fitted camera
+    heldout_rejected: int  # held-out points beyond it (counted, gated, and still in the error figures)
     reprojection_px: ResidualStats  # training inliers
     heldout_px: ResidualStats
     heldout_mm: ResidualStats  # pixel + true height -> 3-D point, against the robot's own coordinates
+    # Detector error at the cube's height, the cube placed by the arm at known spots (None: not checked).
+    on_table_mm: ResidualStats | None = None
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,7 @@ class CameraCalibration:
     tag_offset_mm: tuple[float, float, float]
     created_utc: str
     source: str = ""
+    camera_id: str = ""  # serial number or USB path of the camera (from its intrinsics), "" when unknown
 
     def check_image_size(self, width: int, height: int) -> None:
         if (width, height) != tuple(self.image_size):
@@ -78,6 +81,7 @@ def save_calibration(calibration: CameraCalibration, path: str | Path) -> Path:
         "image_size": {"width": int(calibration.image_size[0]), "height": int(calibration.image_size[1])},
         "created_utc": calibration.created_utc,
         "source": calibration.source,
+        "camera_id": calibration.camera_id,
         "tag": {"id": int(calibration.tag_id), "offset_mm": [float(v) for v in calibration.tag_offset_mm]},
         "model": {
             "type": MODEL_TYPE,
@@ -152,6 +156,7 @@ def load_calibration(
         tag_offset_mm=tuple(float(v) for v in tag_offset),
         created_utc=created,
         source=str(doc.get("source", "")),
+        camera_id=str(doc.get("camera_id", "") or ""),
     )
 
 
@@ -217,13 +222,22 @@ def _quality_to_dict(quality: CalibrationQuality) -> dict:
     out: dict[str, Any] = {}
     for f in dataclasses.fields(quality):
         value = getattr(quality, f.name)
-        out[f.name] = _stats_to_dict(value) if isinstance(value, ResidualStats) else int(value)
+        if value is None:
+            out[f.name] = None
+        else:
+            out[f.name] = _stats_to_dict(value) if isinstance(value, ResidualStats) else int(value)
     return out
+
+
+_OPTIONAL_QUALITY = ("on_table_mm",)
 
 
 def _quality_from_dict(doc: dict, where: str) -> CalibrationQuality:
     values: dict[str, Any] = {}
     for f in dataclasses.fields(CalibrationQuality):
+        if f.name in _OPTIONAL_QUALITY and doc.get(f.name) is None:
+            values[f.name] = None
+            continue
         if f.name not in doc:
             raise CalibrationFileError(
                 f"{where}: quality lacks {f.name!r}; the file is incomplete, recalibrate"
