@@ -1,0 +1,394 @@
+"""``sslrl view``: a thin rclpy node that republishes the running stack on a Foxglove WebSocket server.
+
+It subscribes to the stack's topics (names from ``ros_nodes.contract``) and logs them on foxglove-sdk channels
+(names in ``sslrl.view.topics``); it serves the operator's services, each of which calls the stack's own ROS
+services. JPEG encoding happens here, rate-limited and dropping frames (``sslrl.view.frames``), so a viewer costs
+the control loop nothing but this process's share of the CPU.
+
+Parameters: host (127.0.0.1), port (8765; 0 picks a free one), image_rate_hz, jpeg_quality, scene_rate_hz,
+home_m, cube_size_m, max_step_m, call_timeout_s, reset_timeout_s.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+
+import foxglove
+import numpy as np
+from foxglove.channels import CompressedImageChannel, SceneUpdateChannel
+from foxglove.messages import CompressedImage, Timestamp
+from foxglove.websocket import Capability
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.srv import GetParameters
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from ros_nodes import contract
+from ros_nodes.arm_client import RosArm
+from ros_nodes.images import from_msg
+from ros_nodes.node_main import run_node
+from sslrl.view import topics
+from sslrl.view.frames import FrameEncoder
+from sslrl.view.scene import Box, SceneState, scene_update
+from sslrl.view.steps import StepTracker
+
+DRIVER_NODES = ("uarm_driver", "twin")  # the node that serves the arm (robot driver, or the twin)
+_VALUE_SCHEMA = {"type": "object", "properties": {"data": {"type": "number"}}}
+_POINT_SCHEMA = {"type": "object", "properties": {
+    "header": {"type": "object", "properties": {"stamp": {"type": "object", "properties": {
+        "sec": {"type": "integer"}, "nanosec": {"type": "integer"}}}, "frame_id": {"type": "string"}}},
+    "point": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"},
+                                                "z": {"type": "number"}}}}}
+_TRIGGER_SCHEMA = foxglove.ServiceSchema(
+    "std_srvs/Trigger",
+    request=foxglove.MessageSchema(encoding="json", schema=foxglove.Schema(
+        name="sslrl.view.Request", encoding="jsonschema", data=json.dumps({"type": "object"}).encode())),
+    response=foxglove.MessageSchema(encoding="json", schema=foxglove.Schema(
+        name="sslrl.view.Response", encoding="jsonschema", data=json.dumps({"type": "object", "properties": {
+            "success": {"type": "boolean"}, "message": {"type": "string"}}}).encode())))
+
+
+def _ns(stamp) -> int:
+    return contract.stamp_to_ns(stamp)
+
+
+def _header(stamp) -> dict:
+    return {"stamp": {"sec": int(stamp.sec), "nanosec": int(stamp.nanosec)}, "frame_id": contract.BASE_FRAME}
+
+
+class ViewNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("view", **kwargs)
+
+        def declare(name, default, description):
+            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+
+        self.host = declare("host", "127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)")
+        self.port = declare("port", 8765, "WebSocket port (0: any free port, printed at start)")
+        image_rate_hz = declare("image_rate_hz", 5.0, "most JPEG frames per second per image stream")
+        quality = declare("jpeg_quality", 80, "JPEG quality, 1..100")
+        scene_rate_hz = declare("scene_rate_hz", 10.0, "3-D scene updates per second")
+        self.home_m = np.array(declare("home_m", [0.20, 0.0, 0.13], "home pose of the home service, m"), float)
+        self.cube_size_m = declare("cube_size_m", 0.025, "cube side drawn in the scene, m")
+        self.max_step_m = declare("max_step_m", 0.015, "the learner's max_step_m (moves -> actions in [-1, 1])")
+        self.call_timeout_s = declare("call_timeout_s", 10.0, "how long a service call may take")
+        self.reset_timeout_s = declare("reset_timeout_s", 180.0, "how long the reset service may take")
+        if not 0 <= self.port <= 65535 or scene_rate_hz <= 0 or self.home_m.shape != (3,):
+            raise ValueError("view: port must be 0..65535, scene_rate_hz > 0, home_m [x, y, z]")
+
+        group = ReentrantCallbackGroup()
+        self._lock = threading.Lock()
+        self.state = SceneState(cube_size_m=self.cube_size_m)
+        self.tracker = StepTracker(max_step_m=self.max_step_m)
+        self.paused: bool | None = None  # as last set from this view (the learner does not publish it)
+        self.estopped = False
+        self.driver_values: dict[str, str] = {}
+        self.counts: dict[str, int] = {}
+        self.calls: list[dict] = []
+
+        self.encoder = FrameEncoder(image_rate_hz, quality)
+        self.image_channels = {name: CompressedImageChannel(name) for name in topics.IMAGE_TOPICS}
+        self.scene_channel = SceneUpdateChannel(topics.SCENE)
+        self.json_channels = {name: foxglove.Channel(name, schema=schema) for name, schema in (
+            (topics.POSE, _POINT_SCHEMA), (topics.TARGET, _POINT_SCHEMA), (topics.REWARD, _VALUE_SCHEMA),
+            (topics.DISTANCE, _VALUE_SCHEMA), (topics.EPISODE_RETURN, _VALUE_SCHEMA),
+            (topics.STEP_PERIOD, _VALUE_SCHEMA), (topics.SUCCESS, {"type": "object"}),
+            (topics.ACTION, {"type": "object"}), (topics.EPISODE, {"type": "object"}),
+            (topics.LEARNER, {"type": "object"}), (topics.HEALTH, {"type": "object"}),
+            (topics.DRIVER, {"type": "object"}), (topics.OPERATOR_LOG, {"type": "object"}))}
+        self._mask_detector = None
+
+        # Image streams: the callback hands the message over; decoding and JPEG run on the encoder thread.
+        for camera in contract.CAMERAS:
+            self._image_stream(contract.image_raw(camera), topics.camera_image(camera), from_msg)
+        self._image_stream(contract.TARGET_DEBUG, topics.TARGET_DEBUG, from_msg)
+        self._image_stream(contract.CALIBRATION_DEBUG, topics.CALIBRATION_DEBUG, from_msg)
+        self.encoder.add(topics.TARGET_MASK, self._mask, self._publisher(topics.TARGET_MASK),
+                         self.image_channels[topics.TARGET_MASK].has_sinks)
+        self._target_camera = contract.CAMERAS[0]
+
+        self._subscribe(contract.POSE, self._on_pose, group)
+        self._subscribe(contract.TARGET, self._on_target, group)
+        self._subscribe(contract.REWARD, self._on_reward, group)
+        self._subscribe(contract.MOVE, self._on_move, group)
+        self._subscribe(contract.COMMAND_RESULT, self._on_result, group)
+        self._subscribe(contract.DRIVER_STATUS, self._on_driver_status, group)
+        self._subscribe(contract.PUMP_STATUS, lambda m: None, group)
+
+        self.arm = RosArm(self, timeout_s=self.call_timeout_s)
+        self.service_clients = {s.name: self.create_client(s.type, s.name, callback_group=group) for s in (
+            contract.ESTOP, contract.STOP, contract.LEARNER_PAUSE, contract.PUMP, contract.RESET)}
+        self._geometry_from = None
+        self.create_timer(1.0, self._publish_health, callback_group=group)
+        self.create_timer(1.0 / scene_rate_hz, self._publish_scene, callback_group=group)
+        self.create_timer(2.0, self._fetch_geometry, callback_group=group)
+
+        self.encoder.start()
+        services = [foxglove.Service(name=name, schema=_TRIGGER_SCHEMA, handler=self._handler(name))
+                    for name in topics.SERVICES]
+        self.server = foxglove.start_server(name="sslrl", host=self.host, port=self.port,
+                                            capabilities=[Capability.Services], supported_encodings=["json"],
+                                            services=services)
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{self.host}:{self.server.port} "
+                               "(Foxglove: Open connection -> Foxglove WebSocket; layout config/foxglove/sslrl.json)")
+        print(f"view: listening on ws://{self.host}:{self.server.port}", flush=True)
+
+    # --- wiring ---------------------------------------------------------------------------------------
+    def _subscribe(self, topic, callback, group) -> None:
+        self.counts[topic.name] = 0
+
+        def counted(msg):
+            self.counts[topic.name] += 1
+            callback(msg)
+
+        self.create_subscription(topic.type, topic.name, counted, topic.qos_sub, callback_group=group)
+
+    def _publisher(self, channel_name: str):
+        channel = self.image_channels[channel_name]
+
+        def publish(jpeg: bytes, msg) -> None:
+            stamp = msg.header.stamp
+            channel.log(CompressedImage(timestamp=Timestamp(sec=int(stamp.sec), nsec=int(stamp.nanosec)),
+                                        frame_id=msg.header.frame_id, data=jpeg, format="jpeg"))
+        return publish
+
+    def _image_stream(self, topic, channel_name: str, to_image) -> None:
+        self.encoder.add(channel_name, to_image, self._publisher(channel_name),
+                         self.image_channels[channel_name].has_sinks)
+
+        def offer(msg):
+            self.encoder.offer(channel_name, msg)
+            if topic.name == contract.image_raw(self._target_camera).name:
+                self.encoder.offer(topics.TARGET_MASK, msg)
+
+        self._subscribe(topic, offer, None)
+
+    def _mask(self, msg) -> np.ndarray:
+        if self._mask_detector is None:
+            from calibration.target import TargetDetector
+
+            self._mask_detector = TargetDetector()
+        return self._mask_detector.mask(from_msg(msg))
+
+    def _log(self, channel: str, message: dict, stamp_ns: int | None = None) -> None:
+        self.json_channels[channel].log(message, log_time=stamp_ns)
+
+    # --- stack topics ---------------------------------------------------------------------------------
+    def _on_pose(self, msg) -> None:
+        with self._lock:
+            self.state.tip_m = np.array([msg.point.x, msg.point.y, msg.point.z])
+        self._log(topics.POSE, {"header": _header(msg.header.stamp), "point": {
+            "x": msg.point.x, "y": msg.point.y, "z": msg.point.z}}, _ns(msg.header.stamp))
+
+    def _on_target(self, msg) -> None:
+        with self._lock:
+            self.state.cube_m = np.array([msg.point.x, msg.point.y, msg.point.z])
+        self._log(topics.TARGET, {"header": _header(msg.header.stamp), "point": {
+            "x": msg.point.x, "y": msg.point.y, "z": msg.point.z}}, _ns(msg.header.stamp))
+
+    def _on_move(self, msg) -> None:
+        stamp = _ns(msg.header.stamp)
+        with self._lock:
+            period = self.tracker.on_move(stamp, (msg.vector.x, msg.vector.y, msg.vector.z))
+            self.state.action = self.tracker.last_action
+        self._log(topics.ACTION, {"data": list(self.tracker.last_action)}, stamp)
+        if period is not None:
+            self._log(topics.STEP_PERIOD, {"data": period}, stamp)
+
+    def _on_result(self, msg) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        try:
+            command_ns = contract.str_to_ns(values.get("command_stamp", "0.0"))
+            reached_ns = contract.str_to_ns(values["reached_stamp"]) if "reached_stamp" in values else None
+        except ValueError:
+            return
+        with self._lock:
+            finished = self.tracker.on_result(msg.name, msg.level == msg.OK, command_ns, reached_ns)
+        if finished is not None:
+            self._log(topics.EPISODE_RETURN, {"data": finished}, command_ns)
+            self._log(topics.EPISODE, {"data": "truncated"}, command_ns)
+
+    def _on_reward(self, msg) -> None:
+        if not msg.status:
+            return
+        values = {kv.key: kv.value for kv in msg.status[0].values}
+        try:
+            reward, distance = float(values["reward"]), float(values["distance_m"])
+        except (KeyError, ValueError):
+            return
+        success = values.get("success") == "True"
+        stamp = _ns(msg.header.stamp)
+        if np.isfinite(distance):
+            self._log(topics.DISTANCE, {"data": distance}, stamp)
+        with self._lock:
+            step = self.tracker.on_reward(stamp, reward, distance, success)
+        if step is not None:
+            self._log(topics.REWARD, {"data": step.reward}, stamp)
+            self._log(topics.SUCCESS, {"data": step.success}, stamp)
+
+    def _on_driver_status(self, msg) -> None:
+        if not msg.status:
+            return
+        status = msg.status[0]
+        values = {kv.key: kv.value for kv in status.values}
+        stopped = any(v.lower() in ("true", "latched", "stopped") for k, v in values.items() if "stop" in k
+                      and not k.endswith(("_stops", "failures")))
+        with self._lock:
+            self.driver_values = values
+            self.state.stopped = stopped or self.estopped
+        self._log(topics.DRIVER, {"level": int.from_bytes(status.level, "little") if isinstance(status.level, bytes)
+                                  else int(status.level), "message": status.message, "values": values,
+                                  "stopped": self.state.stopped, "estop_from_view": self.estopped},
+                  _ns(msg.header.stamp))
+
+    # --- periodic -------------------------------------------------------------------------------------
+    def _publish_scene(self) -> None:
+        if not self.scene_channel.has_sinks():
+            return
+        with self._lock:
+            update = scene_update(self.state, time.time_ns())
+        self.scene_channel.log(update)
+
+    def _publish_health(self) -> None:
+        nodes = sorted(f"{ns.rstrip('/')}/{n}" for n, ns in self.get_node_names_and_namespaces()
+                       if n != self.get_name())
+        counts, self.counts = self.counts, dict.fromkeys(self.counts, 0)
+        with self._lock:
+            t = self.tracker
+            learner = {"running": any(n.endswith("/learner") for n in nodes),
+                       "paused": self.paused, "estopped": self.estopped, "steps_seen": t.steps,
+                       "episodes_seen": t.episodes, "refused_moves": t.refused, "episode_steps": t.episode_steps,
+                       "episode_return_so_far": t.episode_return, "last_episode_return": t.last_episode_return,
+                       "step_period_s": t.step_period_s}
+        self._log(topics.LEARNER, learner)
+        self._log(topics.HEALTH, {"nodes": nodes, "topic_rates_hz": counts, "images": self.encoder.stats(),
+                                  "viewer_services": list(topics.SERVICES)})
+
+    def _fetch_geometry(self) -> None:
+        """The move box and workspace as the running driver enforces them (its parameters)."""
+        if self._geometry_from is not None:
+            return
+        present = {n for n, _ in self.get_node_names_and_namespaces()}
+        for name in DRIVER_NODES:
+            if name not in present:
+                continue
+            client = self.create_client(GetParameters, f"/{name}/get_parameters")
+            if not client.wait_for_service(timeout_sec=1.0):
+                continue
+            wanted = ["move_min", "move_max", "workspace_min", "workspace_max"]
+            done = threading.Event()
+            future = client.call_async(GetParameters.Request(names=wanted))
+            future.add_done_callback(lambda _f, d=done: d.set())
+            if not done.wait(3.0) or future.result() is None:
+                continue
+            found = {}
+            for key, value in zip(wanted, future.result().values, strict=True):
+                if value.type == ParameterType.PARAMETER_DOUBLE_ARRAY:
+                    found[key] = np.array(value.double_array_value, float)
+            if len(found) == 4:
+                with self._lock:
+                    self.state.move_box = Box("move_box", found["move_min"], found["move_max"])
+                    self.state.workspace = Box("workspace", found["workspace_min"], found["workspace_max"])
+                    self.state.keep_out = _keep_out_boxes()
+                self._geometry_from = name
+                self.get_logger().info(f"workspace and move box from /{name}'s parameters")
+            self.destroy_client(client)
+            return
+
+    # --- operator services ----------------------------------------------------------------------------
+    def _handler(self, name: str):
+        def handle(request: foxglove.ServiceRequest) -> bytes:
+            t0 = time.monotonic()
+            try:
+                ok, message = self._operate(name)
+            except Exception as exc:  # say what failed; the view stays up
+                ok, message = False, f"{type(exc).__name__}: {exc}"
+            entry = {"service": name, "client": request.client_id, "success": ok, "message": message,
+                     "seconds": round(time.monotonic() - t0, 3), "time": time.time()}
+            self.calls.append(entry)
+            self._log(topics.OPERATOR_LOG, entry)
+            (self.get_logger().warning if ok else self.get_logger().error)(
+                f"operator {name} from Foxglove client {request.client_id}: {'OK' if ok else 'FAILED'}: {message}")
+            return json.dumps({"success": ok, "message": message}).encode()
+        return handle
+
+    def _call(self, service, request, timeout_s: float | None = None) -> tuple[bool, str]:
+        client = self.service_clients[service.name]
+        if not client.wait_for_service(timeout_sec=2.0):
+            return False, f"{service.name} is not available"
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _f: done.set())
+        timeout_s = timeout_s or self.call_timeout_s
+        if not done.wait(timeout_s):
+            return False, f"{service.name} did not answer in {timeout_s:g} s"
+        response = future.result()
+        return bool(response.success), f"{service.name}: {response.message}"
+
+    def _set_paused(self, paused: bool) -> tuple[bool, str]:
+        ok, message = self._call(contract.LEARNER_PAUSE, contract.LEARNER_PAUSE.type.Request(data=paused))
+        if ok:
+            self.paused = paused
+        return ok, message
+
+    def _operate(self, name: str) -> tuple[bool, str]:
+        trigger = contract.STOP.type.Request
+        if name == "/sslrl/estop":
+            self.estopped = True
+            if self.service_clients[contract.ESTOP.name].service_is_ready():
+                ok, message = self._call(contract.ESTOP, trigger())
+            else:  # a stack without the launcher's /estop: stop the arm and pause the learner here
+                ok, message = self._call(contract.STOP, trigger())
+                learner = self._set_paused(True)
+                message = f"{message}; {learner[1]}"
+            if ok:
+                self.paused = True
+            return ok, message
+        if name == "/sslrl/resume":
+            ok, message = self._set_paused(False)
+            if ok:
+                self.estopped = False
+            return ok, message
+        if name == "/sslrl/pause_learner":
+            return self._set_paused(True)
+        if name == "/sslrl/resume_learner":
+            return self._set_paused(False)
+        if name == "/sslrl/pump_off":
+            return self._call(contract.PUMP, contract.PUMP.type.Request(data=False))
+        if name == "/sslrl/reset":
+            return self._call(contract.RESET, trigger(), self.reset_timeout_s)
+        if name == "/sslrl/home":
+            self.arm.move_to(self.home_m * 1000.0)
+            return True, f"arm at home {self.home_m.round(3).tolist()} m"
+        raise ValueError(f"unknown view service {name}")
+
+    def shutdown(self) -> None:
+        self.encoder.stop()
+        self.server.stop()
+
+
+def _keep_out_boxes() -> list[Box]:
+    """Keep-out volumes of the safety geometry, when the installed ``uarm`` defines one."""
+    try:
+        from uarm.safety import load_safety_geometry
+    except ImportError:
+        return []
+    geometry = load_safety_geometry()
+    boxes = []
+    for i, volume in enumerate(getattr(geometry, "keep_out", None) or []):
+        low = getattr(volume, "min_m", None) if hasattr(volume, "min_m") else getattr(volume, "low", None)
+        high = getattr(volume, "max_m", None) if hasattr(volume, "max_m") else getattr(volume, "high", None)
+        if low is not None and high is not None:
+            boxes.append(Box(getattr(volume, "name", f"keep_out_{i}"), np.asarray(low, float), np.asarray(high, float)))
+    return boxes
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(ViewNode, args, threads=4))
+
+
+if __name__ == "__main__":
+    main()
