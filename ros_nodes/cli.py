@@ -19,6 +19,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                     help="run the calibration service before the learner starts")
     up.add_argument("--log-dir", help="where node logs go (default: a new temporary folder)")
     up.add_argument("--quiet", action="store_true", help="do not echo node output")
+    up.add_argument("--view", action="store_true", help="also start the Foxglove view (`sslrl view`) in the stack")
+    up.add_argument("--view-port", type=int, default=8765, help="WebSocket port of --view (default 8765)")
+    up.add_argument("--dry-run", action="store_true",
+                    help="arm read-only: the driver refuses every move and pump-on, no reset node; the learner's "
+                         "actions are drawn in the view but never reach the arm (stacks with a driver node)")
     up.set_defaults(func=cmd_up)
 
     status = sub.add_parser("status", help="show running nodes, topics and their rates (rclpy graph API)")
@@ -34,6 +39,10 @@ def cmd_up(args: argparse.Namespace) -> int:
         if not isinstance(values, dict):
             raise ValueError(f"--set {node}=... must name NODE.PARAM=VALUE")
     specs = load_stack(args.stack, overrides, args.only.split(",") if args.only else None)
+    if args.dry_run or args.view:
+        from sslrl.view.stack import adapt_stack
+
+        specs = adapt_stack(specs, dry_run=args.dry_run, view_port=args.view_port if args.view else None)
     stack = Stack(specs, args.log_dir, echo=not args.quiet)
     print(f"sslrl up: {len(specs)} nodes ({', '.join(s.name for s in specs)}); logs in {stack.log_dir}",
           file=sys.stderr)

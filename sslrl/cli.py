@@ -123,6 +123,7 @@ SUBCOMMAND_MODULES = (
     "sslrl.analysis_cli",  # analysis
     "sslrl.experiments.cli",  # bench, report, search
     "sslrl.bringup.cli",  # doctor, snapshot, video
+    "sslrl.view.cli",  # view, jog
 )
 
 

@@ -371,19 +371,13 @@ class ViewNode(Node):
 
 
 def _keep_out_boxes() -> list[Box]:
-    """Keep-out volumes of the safety geometry, when the installed ``uarm`` defines one."""
+    """Keep-out volumes of the safety geometry (``uarm.safety``, issue 13), when this tree has it."""
     try:
         from uarm.safety import load_safety_geometry
     except ImportError:
         return []
-    geometry = load_safety_geometry()
-    boxes = []
-    for i, volume in enumerate(getattr(geometry, "keep_out", None) or []):
-        low = getattr(volume, "min_m", None) if hasattr(volume, "min_m") else getattr(volume, "low", None)
-        high = getattr(volume, "max_m", None) if hasattr(volume, "max_m") else getattr(volume, "high", None)
-        if low is not None and high is not None:
-            boxes.append(Box(getattr(volume, "name", f"keep_out_{i}"), np.asarray(low, float), np.asarray(high, float)))
-    return boxes
+    return [Box(name, np.asarray(box.low, float), np.asarray(box.high, float))
+            for name, box in load_safety_geometry().keep_out_boxes()]
 
 
 def main(args: list[str] | None = None) -> None:
