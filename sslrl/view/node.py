@@ -86,6 +86,7 @@ class ViewNode(Node):
         self.paused: bool | None = None  # as last set from this view (the learner does not publish it)
         self.estopped = False
         self.driver_values: dict[str, str] = {}
+        self.pump_status: int | None = None
         self.counts: dict[str, int] = {}
         self.calls: list[dict] = []
 
@@ -101,14 +102,25 @@ class ViewNode(Node):
             (topics.DRIVER, {"type": "object"}), (topics.OPERATOR_LOG, {"type": "object"}))}
         self._mask_detector = None
 
-        # Image streams: the callback hands the message over; decoding and JPEG run on the encoder thread.
-        for camera in contract.CAMERAS:
-            self._image_stream(contract.image_raw(camera), topics.camera_image(camera), from_msg)
-        self._image_stream(contract.TARGET_DEBUG, topics.TARGET_DEBUG, from_msg)
-        self._image_stream(contract.CALIBRATION_DEBUG, topics.CALIBRATION_DEBUG, from_msg)
-        self.encoder.add(topics.TARGET_MASK, self._mask, self._publisher(topics.TARGET_MASK),
-                         self.image_channels[topics.TARGET_MASK].has_sinks)
-        self._target_camera = contract.CAMERAS[0]
+        # Image streams: the callback hands the message over; decoding and JPEG run on the encoder thread. A ROS
+        # image topic is subscribed only while a viewer subscribes to a channel it feeds (no image transport, and
+        # no debug drawing in the target node, while nobody watches).
+        self._image_topics = {contract.image_raw(c).name: contract.image_raw(c) for c in contract.CAMERAS}
+        self._image_topics.update({t.name: t for t in (contract.TARGET_DEBUG, contract.CALIBRATION_DEBUG)})
+        target_camera = contract.image_raw(contract.CAMERAS[0]).name
+        self._feeds = {topics.camera_image(c): contract.image_raw(c).name for c in contract.CAMERAS}
+        self._feeds.update({topics.TARGET_DEBUG: contract.TARGET_DEBUG.name,
+                            topics.CALIBRATION_DEBUG: contract.CALIBRATION_DEBUG.name,
+                            topics.TARGET_MASK: target_camera})
+        for channel_name in self._feeds:
+            to_image = self._mask if channel_name == topics.TARGET_MASK else from_msg
+            self.encoder.add(channel_name, to_image, self._publisher(channel_name),
+                             self.image_channels[channel_name].has_sinks)
+        self._viewers: set[tuple[int, str]] = set()
+        self._image_subs: dict[str, object] = {}
+        self._subs_lock = threading.Lock()
+        for name in self._image_topics:
+            self.counts[name] = 0
 
         self._subscribe(contract.POSE, self._on_pose, group)
         self._subscribe(contract.TARGET, self._on_target, group)
@@ -116,7 +128,7 @@ class ViewNode(Node):
         self._subscribe(contract.MOVE, self._on_move, group)
         self._subscribe(contract.COMMAND_RESULT, self._on_result, group)
         self._subscribe(contract.DRIVER_STATUS, self._on_driver_status, group)
-        self._subscribe(contract.PUMP_STATUS, lambda m: None, group)
+        self._subscribe(contract.PUMP_STATUS, lambda m: setattr(self, "pump_status", int(m.data)), group)
 
         self.arm = RosArm(self, timeout_s=self.call_timeout_s)
         self.service_clients = {s.name: self.create_client(s.type, s.name, callback_group=group) for s in (
@@ -131,7 +143,7 @@ class ViewNode(Node):
                     for name in topics.SERVICES]
         self.server = foxglove.start_server(name="sslrl", host=self.host, port=self.port,
                                             capabilities=[Capability.Services], supported_encodings=["json"],
-                                            services=services)
+                                            services=services, server_listener=self)
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.host}:{self.server.port} "
                                "(Foxglove: Open connection -> Foxglove WebSocket; layout config/foxglove/sslrl.json)")
         print(f"view: listening on ws://{self.host}:{self.server.port}", flush=True)
@@ -155,16 +167,32 @@ class ViewNode(Node):
                                         frame_id=msg.header.frame_id, data=jpeg, format="jpeg"))
         return publish
 
-    def _image_stream(self, topic, channel_name: str, to_image) -> None:
-        self.encoder.add(channel_name, to_image, self._publisher(channel_name),
-                         self.image_channels[channel_name].has_sinks)
+    # --- viewers' subscriptions (foxglove ServerListener) ---------------------------------------------
+    def on_subscribe(self, client, channel) -> None:
+        with self._subs_lock:
+            self._viewers.add((client.id, channel.topic))
+        self._refresh_image_subscriptions()
 
-        def offer(msg):
-            self.encoder.offer(channel_name, msg)
-            if topic.name == contract.image_raw(self._target_camera).name:
-                self.encoder.offer(topics.TARGET_MASK, msg)
+    def on_unsubscribe(self, client, channel) -> None:
+        with self._subs_lock:
+            self._viewers.discard((client.id, channel.topic))
+        self._refresh_image_subscriptions()
 
-        self._subscribe(topic, offer, None)
+    def _refresh_image_subscriptions(self) -> None:
+        with self._subs_lock:
+            wanted = {self._feeds[t] for _, t in self._viewers if t in self._feeds}
+            for name in wanted - set(self._image_subs):
+                topic = self._image_topics[name]
+                self._image_subs[name] = self.create_subscription(
+                    topic.type, topic.name, lambda m, n=name: self._on_image(n, m), topic.qos_sub)
+            for name in set(self._image_subs) - wanted:
+                self.destroy_subscription(self._image_subs.pop(name))
+
+    def _on_image(self, ros_topic: str, msg) -> None:
+        self.counts[ros_topic] += 1
+        for channel_name, source in self._feeds.items():
+            if source == ros_topic:
+                self.encoder.offer(channel_name, msg)
 
     def _mask(self, msg) -> np.ndarray:
         if self._mask_detector is None:
@@ -241,7 +269,8 @@ class ViewNode(Node):
             self.state.stopped = stopped or self.estopped
         self._log(topics.DRIVER, {"level": int.from_bytes(status.level, "little") if isinstance(status.level, bytes)
                                   else int(status.level), "message": status.message, "values": values,
-                                  "stopped": self.state.stopped, "estop_from_view": self.estopped},
+                                  "stopped": self.state.stopped, "estop_from_view": self.estopped,
+                                  "pump_status": self.pump_status},
                   _ns(msg.header.stamp))
 
     # --- periodic -------------------------------------------------------------------------------------
