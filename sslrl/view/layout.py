@@ -1,0 +1,94 @@
+"""The Foxglove layout of the view, built with foxglove-sdk's layout types and shipped as
+``config/foxglove/sslrl.json`` (``python -m sslrl.view.layout`` rewrites it; a test keeps the two equal).
+
+One screen: both cameras and the 3-D scene on top; the target's debug and mask images and the plots in the
+middle; the operator's buttons, the driver's stop state and the status panels at the bottom. Images and plots
+name the recording's topics too (``sslrl.view.topics``), so the same layout opens a bag."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import foxglove.layouts as fl
+
+from sslrl.view import topics
+
+LAYOUT_PATH = Path(__file__).resolve().parents[2] / "config" / "foxglove" / "sslrl.json"
+
+# The operator's buttons: service, label, colour.
+BUTTONS = [
+    ("/sslrl/estop", "E-STOP", "#d32f2f"),
+    ("/sslrl/resume", "Resume", "#388e3c"),
+    ("/sslrl/pump_off", "Pump off", "#f57c00"),
+    ("/sslrl/home", "Home", "#1976d2"),
+    ("/sslrl/reset", "Reset episode", "#1976d2"),
+    ("/sslrl/pause_learner", "Pause learner", "#616161"),
+    ("/sslrl/resume_learner", "Resume learner", "#616161"),
+]
+
+
+def _image(topic: str, title: str) -> fl.ImagePanel:
+    return fl.ImagePanel(title=title, config=fl.ImageConfig(image_mode=fl.ImageModeConfig(image_topic=topic)))
+
+
+def _plot(title: str, *series: tuple[str, str]) -> fl.PlotPanel:
+    return fl.PlotPanel(title=title, config=fl.PlotConfig(
+        paths=[fl.PlotSeries(value=path, label=label) for path, label in series],
+        show_legend=True, legend_display="top", time_window_mode="sliding", following_view_width=120.0))
+
+
+def _row(*panels, proportions=None) -> fl.SplitContainer:
+    proportions = proportions or [1] * len(panels)
+    return fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=p, content=panel) for p, panel in zip(proportions, panels, strict=True)])
+
+
+def build_layout() -> fl.Layout:
+    scene = fl.ThreeDeePanel(title="arm, cube, move box, keep-out (uarm_base)", config=fl.ThreeDeeConfig(
+        follow_tf=topics.bag.BASE_FRAME, topics={topics.SCENE: fl.BaseRendererSceneUpdateTopicSettings(
+            visible=True)}))
+    cameras = _row(_image(topics.camera_image("top"), "top camera"),
+                   _image(topics.camera_image("front"), "front camera"), scene, proportions=[1, 1, 1.3])
+    plots = _row(
+        _image(topics.TARGET_DEBUG, "target debug"), _image(topics.TARGET_MASK, "target mask"),
+        _plot("reward and distance", (f"{topics.REWARD}.data", "reward"), (f"{topics.DISTANCE}.data", "distance m")),
+        _plot("episode return", (f"{topics.EPISODE_RETURN}.data", "return")),
+        _plot("step period", (f"{topics.STEP_PERIOD}.data", "seconds")),
+        _plot("tip position", (f"{topics.POSE}.point.x", "x"), (f"{topics.POSE}.point.y", "y"),
+              (f"{topics.POSE}.point.z", "z")))
+    buttons = fl.SplitContainer(direction="column", items=[fl.SplitItem(content=fl.ServiceCallPanel(
+        title=label, config=fl.ServiceCallConfig(service_name=name, request_payload="{}", button_text=label,
+                                                 button_color=color, layout="horizontal", timeout_seconds=180.0)))
+        for name, label, color in BUTTONS])
+    stop = fl.IndicatorPanel(title="driver stop state", config=fl.IndicatorConfig(
+        path=f"{topics.DRIVER}.stopped", style="background", fallback_color="#388e3c", fallback_label="running",
+        rules=[fl.IndicatorRule(raw_value="true", operator="=", color="#d32f2f", label="STOPPED")]))
+    status = _row(
+        fl.SplitContainer(direction="column", items=[fl.SplitItem(content=stop, proportion=0.4),
+                                                     fl.SplitItem(content=buttons, proportion=3)]),
+        fl.RawMessagesPanel(title="learner", config=fl.RawMessagesConfig(topic_path=topics.LEARNER)),
+        fl.RawMessagesPanel(title="driver", config=fl.RawMessagesConfig(topic_path=topics.DRIVER)),
+        fl.RawMessagesPanel(title="node health", config=fl.RawMessagesConfig(topic_path=topics.HEALTH)),
+        fl.RawMessagesPanel(title="operator calls", config=fl.RawMessagesConfig(topic_path=topics.OPERATOR_LOG)),
+        proportions=[1, 1, 1, 1, 1])
+    return fl.Layout(content=fl.SplitContainer(direction="column", items=[
+        fl.SplitItem(proportion=3, content=cameras), fl.SplitItem(proportion=2, content=plots),
+        fl.SplitItem(proportion=2.2, content=status)]))
+
+
+def layout_json() -> str:
+    return json.dumps(json.loads(build_layout().to_json()), indent=2) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    path = Path((argv or sys.argv[1:] or [str(LAYOUT_PATH)])[0])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(layout_json())
+    print(f"layout written to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
