@@ -33,9 +33,9 @@ class ReadOnlyBackend:
         raise ArmRefused(f"{REFUSAL} (move to {np.round(np.asarray(xyz_mm, float), 1).tolist()} mm not sent)")
 
     def set_pump(self, on: bool) -> None:
-        if on:
+        if on:  # ArmError: the driver answers the pump service with success false and this message
             self.refused += 1
-            raise ArmRefused(f"{REFUSAL} (pump on not sent)")
+            raise ArmError(f"{REFUSAL} (pump on not sent)")
         self.inner.set_pump(False)
 
     def health(self) -> dict[str, str]:

@@ -18,7 +18,7 @@ from sslrl.view.layout import LAYOUT_PATH, layout_json
 from sslrl.view.scene import Box, SceneState, scene_update
 from sslrl.view.stack import adapt_stack
 from sslrl.view.steps import StepTracker
-from uarm.backend import ArmRefused
+from uarm.backend import ArmError, ArmRefused
 
 
 def test_jpeg_round_trip():
@@ -159,7 +159,7 @@ def test_read_only_backend_refuses_motion_and_pump_on():
     backend = ReadOnlyBackend(Fake())
     with pytest.raises(ArmRefused, match="dry run"):
         backend.move_to(np.array([200.0, 0, 100]), 100.0)
-    with pytest.raises(ArmRefused, match="dry run"):
+    with pytest.raises(ArmError, match="dry run"):
         backend.set_pump(True)
     backend.set_pump(False)
     assert calls == [("pump", False)] and backend.health()["dry_run_refused"] == "2"

@@ -1,0 +1,237 @@
+"""`sslrl view` on the running twin stack, spoken to as the Foxglove app does; the dry run's driver against the
+emulated firmware; jog and touch-off through the running driver."""
+
+from __future__ import annotations
+
+import re
+import sys
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped, Vector3Stamped
+
+from ros_nodes import contract
+from sslrl.view import topics
+from tests.ros.helpers import FAST_STACK, Probe, sslrl, start, stop, wait_for
+from tests.view.foxglove_client import FoxgloveClient
+
+MOTION_COMMANDS = ("G0", "G1", "G2201", "G2202", "G2204", "G2205")
+
+
+def _port_from_log(log_dir) -> int:
+    def port():
+        path = log_dir / "view.log"
+        match = re.search(r"listening on ws://127\.0\.0\.1:(\d+)", path.read_text()) if path.exists() else None
+        return int(match.group(1)) if match else None
+
+    return wait_for(port, 120, "the view's WebSocket server to start")
+
+
+@pytest.fixture
+def viewed_stack(tmp_path):
+    """Twin (real time, slow moves), target, calibration (saved twin map) and reset nodes, with the view."""
+    logs = tmp_path / "logs"
+    pairs = zip(FAST_STACK[::2], FAST_STACK[1::2], strict=True)
+    fast = [a for flag, value in pairs if value != "twin.real_time=false" for a in (flag, value)]
+    proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--view", "--view-port",
+                 "0", "--quiet", "--log-dir", str(logs), *fast, "--set", "twin.speed_mm_per_s=20.0")
+    try:
+        yield proc, logs, _port_from_log(logs)
+    finally:
+        out = stop(proc)
+        for log in logs.glob("*.log"):
+            assert "Traceback" not in log.read_text(), f"{log.name}:\n{log.read_text()[-3000:]}\n{out[-2000:]}"
+
+
+def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
+    proc, logs, port = viewed_stack
+    probe = Probe("view_test_probe")
+    poses: list = []
+    results: list = []
+    probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
+    probe.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, results.append,
+                                   contract.COMMAND_RESULT.qos_sub)
+    goal_pub = probe.node.create_publisher(contract.GOAL.type, contract.GOAL.name, contract.GOAL.qos_pub)
+    client = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        assert client.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
+        camera = topics.camera_image("top")
+        for topic in (camera, topics.TARGET_DEBUG, topics.SCENE, topics.OPERATOR_LOG):
+            client.subscribe(topic)
+
+        # Camera frames: decodable JPEG at the camera's native size.
+        stamp, payload = client.wait_messages(camera, 2, 120)[-1]
+        image = client.decode(camera, payload)
+        assert image.format == "jpeg"
+        frame = cv2.imdecode(np.frombuffer(image.data, np.uint8), cv2.IMREAD_COLOR)
+        assert frame is not None and frame.shape == (480, 640, 3) and frame.std() > 5
+        debug = client.decode(topics.TARGET_DEBUG, client.wait_messages(topics.TARGET_DEBUG, 1, 120)[-1][1])
+        assert cv2.imdecode(np.frombuffer(debug.data, np.uint8), cv2.IMREAD_COLOR).shape == (480, 640, 3)
+
+        # The scene's tip is where /uarm/pose says the arm is (idle arm: the newest pose).
+        wait_for(lambda: poses, 60, "poses")
+
+        def scene_matches_pose():
+            for _, payload in reversed(client.messages[topics.SCENE][-5:]):
+                entities = {e.id: e for e in client.decode(topics.SCENE, payload).entities}
+                if "tip" in entities and "move_box" in entities:
+                    p = entities["tip"].spheres[0].pose.position
+                    q = poses[-1].point
+                    assert entities["tip"].frame_id == contract.BASE_FRAME
+                    return np.allclose([p.x, p.y, p.z], [q.x, q.y, q.z], atol=1e-4)
+            return False
+
+        wait_for(scene_matches_pose, 60, "a scene update whose tip matches /uarm/pose")
+
+        # A slow goal (60 mm at 20 mm/s); the view's e-stop stops it on the way.
+        wait_for(lambda: goal_pub.get_subscription_count() > 0, 30, "the twin to subscribe to goals")
+        start_z = poses[-1].point.z
+        goal = PointStamped()
+        goal.header.stamp = probe.node.get_clock().now().to_msg()
+        goal.header.frame_id = contract.BASE_FRAME
+        goal.point.x, goal.point.y, goal.point.z = poses[-1].point.x, poses[-1].point.y, start_z - 0.06
+        key = contract.stamp_to_str(goal.header.stamp)
+        goal_pub.publish(goal)
+        wait_for(lambda: poses[-1].point.z < start_z - 0.003, 30, "the arm to start moving")
+        answer = client.call("/sslrl/estop", timeout=30)
+        assert answer["success"], answer
+        result = wait_for(lambda: next((r for r in results if any(kv.value == key for kv in r.values)), None), 30,
+                          "the goal's result")
+        assert result.message.startswith("stopped"), result.message
+        stopped_z = float({kv.key: kv.value for kv in result.values}["z"])
+        assert stopped_z > start_z - 0.055, "the arm went (nearly) all the way: the stop came too late"
+        seen = len(poses)
+        wait_for(lambda: len(poses) >= seen + 5, 10, "poses after the stop")
+        assert abs(poses[-1].point.z - stopped_z) < 5e-4, "the arm kept moving after the e-stop"
+
+        # Every call is logged: on the view's channel and in its log.
+        entry = client.decode(topics.OPERATOR_LOG, client.wait_messages(topics.OPERATOR_LOG, 1, 10)[-1][1])
+        assert entry["service"] == "/sslrl/estop" and entry["success"]
+        wait_for(lambda: "operator /sslrl/estop" in (logs / "view.log").read_text(), 10, "the call in view.log")
+        assert client.call("/sslrl/resume")["success"] is False  # no learner in this stack: it says so
+    finally:
+        client.close()
+        probe.close()
+
+
+def test_dry_run_driver_sends_no_motion_to_the_arm(tmp_path):
+    from sim_twin import TwinConfig, UArmTwin
+    from sim_twin.serial_emulator import UArmSerialEmulator
+
+    link = tmp_path / "uarm"
+    emulator = UArmSerialEmulator(UArmTwin(TwinConfig(fast_render=True, firmware="4.x"), seed=0), dialect="4.x",
+                                  link=link)
+    received: list[str] = []
+    lock = threading.Lock()
+    original = emulator.firmware.receive_line
+
+    def counting(line, now):
+        with lock:
+            received.append(line.strip())
+        return original(line, now)
+
+    emulator.firmware.receive_line = counting
+    emulator.start()
+    driver = start("-m", "sslrl.bringup.dry_run", "--ros-args", "-p", f"port:={link}")
+    probe = Probe("dry_run_probe")
+    try:
+        results: list = []
+        probe.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, results.append,
+                                       contract.COMMAND_RESULT.qos_sub)
+        poses: list = []
+        probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
+        move_pub = probe.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
+        goal_pub = probe.node.create_publisher(contract.GOAL.type, contract.GOAL.name, contract.GOAL.qos_pub)
+        wait_for(lambda: poses and move_pub.get_subscription_count() and goal_pub.get_subscription_count(), 60,
+                 "the dry-run driver")
+        for i in range(3):
+            move = Vector3Stamped()
+            move.header.stamp = probe.node.get_clock().now().to_msg()
+            move.vector.x = 0.01
+            move_pub.publish(move)
+            wait_for(lambda n=i: len(results) > n, 20, "the move's result")
+        goal = PointStamped()
+        goal.header.stamp = probe.node.get_clock().now().to_msg()
+        goal.point.x, goal.point.y, goal.point.z = 0.22, 0.0, 0.10
+        goal_pub.publish(goal)
+        wait_for(lambda: len(results) > 3, 20, "the goal's result")
+        assert all(r.level == r.ERROR and "dry run" in r.message for r in results), [r.message for r in results]
+
+        def call(service, request):
+            client = probe.node.create_client(service.type, service.name)
+            assert client.wait_for_service(timeout_sec=20)
+            future = client.call_async(request)
+            return wait_for(lambda: future.result() if future.done() else None, 20, service.name)
+
+        assert call(contract.PUMP, contract.PUMP.type.Request(data=True)).success is False
+        reset = call(contract.RESET, contract.RESET.type.Request())
+        assert reset.success and "dry run" in reset.message
+        with lock:
+            seen = list(received)
+        assert any(line.startswith("#") and "P2203" in line for line in seen), seen[:10]  # the driver did talk
+        motion = [line for line in seen if line.split(" ")[1:2] and line.split(" ")[1] in MOTION_COMMANDS]
+        assert motion == [], motion
+        assert not any("M2231 V1" in line for line in seen)  # the pump was never switched on
+    finally:
+        probe.close()
+        stop(driver)
+        emulator.stop()
+
+
+@pytest.fixture
+def serial_twin(tmp_path):
+    """The twin's emulated firmware and the real driver (the tip switch is reported), with a floor below the table
+    so that touch-off can press the cup onto it."""
+    link = tmp_path / "uarm"
+    proc = start("-m", "sslrl", "up", "twin-serial", "--only", "twin,uarm_driver", "--quiet",
+                 "--log-dir", str(tmp_path / "logs"), "--set", f"twin.serial_link={link}",
+                 "--set", f"uarm_driver.port={link}", "--set", "uarm_driver.workspace_min=[0.10,-0.20,-0.01]",
+                 "--set", "uarm_driver.speed_mm_per_s=150.0")
+    yield proc
+    stop(proc)
+
+
+def test_jog_moves_by_millimetres_refuses_outside_the_workspace_and_touches_off(serial_twin, tmp_path):
+    probe = Probe("jog_probe")
+    poses: list = []
+    probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
+    try:
+        wait_for(lambda: poses, 120, "the driver's pose")
+        out = sslrl("jog", "z", "-40", timeout=120)
+        assert out.returncode == 0, out.stdout + out.stderr
+        z = float(re.search(r"z (-?[\d.]+) mm", out.stdout).group(1))
+        assert z == pytest.approx(90.0, abs=1.0)
+        far = sslrl("jog", "x", "90", timeout=120)  # x 200 -> 290 mm fits; 290 + 90 does not (max 320)
+        assert far.returncode == 0, far.stdout + far.stderr
+        outside = sslrl("jog", "x", "90", timeout=120)
+        assert outside.returncode == 2
+        assert "outside the workspace" in outside.stderr and "nothing was sent" in outside.stderr
+        time.sleep(0.5)
+        assert abs(poses[-1].point.x - 0.29) < 1e-3, "a refused jog moved the arm"
+        back = sslrl("jog", "x", "-60", timeout=120)
+        assert back.returncode == 0, back.stdout + back.stderr
+        down = sslrl("jog", "z", "-80", timeout=120)  # 90 -> 10 mm above the table
+        assert down.returncode == 0, down.stdout + down.stderr
+        site = tmp_path / "safety.site.yaml"
+        touch = sslrl("jog", "touch-off", "--safety-file", str(site), timeout=300)
+        measured = float(re.search(r"switch fired at z (-?[\d.]+) mm", touch.stdout).group(1))
+        assert measured == pytest.approx(0.0, abs=1.0)  # the twin's table top is z = 0
+        try:
+            import uarm.safety  # noqa: F401  (issue 13's safety geometry)
+        except ImportError:
+            assert touch.returncode == 2 and "NOT stored" in touch.stderr
+        else:
+            assert touch.returncode == 0, touch.stdout + touch.stderr
+            from uarm.safety import load_safety_geometry
+
+            assert load_safety_geometry(site).table_z_m == pytest.approx(measured / 1000, abs=1e-5)
+        assert poses[-1].point.z > 0.005  # it retracted off the table
+    finally:
+        probe.close()
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-q"]))
