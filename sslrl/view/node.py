@@ -339,8 +339,11 @@ class ViewNode(Node):
                      "seconds": round(time.monotonic() - t0, 3), "time": time.time()}
             self.calls.append(entry)
             self._log(topics.OPERATOR_LOG, entry)
-            (self.get_logger().warning if ok else self.get_logger().error)(
-                f"operator {name} from Foxglove client {request.client_id}: {'OK' if ok else 'FAILED'}: {message}")
+            line = f"operator {name} from Foxglove client {request.client_id}: {'OK' if ok else 'FAILED'}: {message}"
+            if ok:
+                self.get_logger().warning(line)
+            else:
+                self.get_logger().error(line)
             return json.dumps({"success": ok, "message": message}).encode()
         return handle
 

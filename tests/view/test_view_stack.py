@@ -86,23 +86,23 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
 
         wait_for(scene_matches_pose, 60, "a scene update whose tip matches /uarm/pose")
 
-        # A slow goal (60 mm at 20 mm/s); the view's e-stop stops it on the way.
+        # A slow goal (100 mm at 20 mm/s); the view's e-stop stops it on the way.
         wait_for(lambda: goal_pub.get_subscription_count() > 0, 30, "the twin to subscribe to goals")
         start_z = poses[-1].point.z
         goal = PointStamped()
         goal.header.stamp = probe.node.get_clock().now().to_msg()
         goal.header.frame_id = contract.BASE_FRAME
-        goal.point.x, goal.point.y, goal.point.z = poses[-1].point.x, poses[-1].point.y, start_z - 0.06
+        goal.point.x, goal.point.y, goal.point.z = poses[-1].point.x, poses[-1].point.y, start_z - 0.10
         key = contract.stamp_to_str(goal.header.stamp)
         goal_pub.publish(goal)
-        wait_for(lambda: poses[-1].point.z < start_z - 0.003, 30, "the arm to start moving")
+        time.sleep(1.0)  # the scenario: one second into a five-second move (the driver publishes no pose mid-move)
         answer = client.call("/sslrl/estop", timeout=30)
         assert answer["success"], answer
         result = wait_for(lambda: next((r for r in results if any(kv.value == key for kv in r.values)), None), 30,
                           "the goal's result")
         assert result.message.startswith("stopped"), result.message
         stopped_z = float({kv.key: kv.value for kv in result.values}["z"])
-        assert stopped_z > start_z - 0.055, "the arm went (nearly) all the way: the stop came too late"
+        assert stopped_z > start_z - 0.08, "the arm went (nearly) all the way: the stop came too late"
         seen = len(poses)
         wait_for(lambda: len(poses) >= seen + 5, 10, "poses after the stop")
         assert abs(poses[-1].point.z - stopped_z) < 5e-4, "the arm kept moving after the e-stop"
