@@ -103,23 +103,28 @@ class ArmLink:
         from rcl_interfaces.msg import ParameterType
         from rcl_interfaces.srv import GetParameters
 
-        present = {name for name, _ in self.node.get_node_names_and_namespaces()}
-        for name in DRIVER_NODES:
-            if name not in present:
-                continue
-            client = self.node.create_client(GetParameters, f"/{name}/get_parameters")
-            if not client.wait_for_service(timeout_sec=5.0):
-                continue
-            future = client.call_async(GetParameters.Request(names=["workspace_min", "workspace_max"]))
-            done = threading.Event()
-            future.add_done_callback(lambda _f, d=done: d.set())
-            if done.wait(5.0) and future.result() is not None:
-                values = future.result().values
-                if all(v.type == ParameterType.PARAMETER_DOUBLE_ARRAY for v in values):
-                    return Limits(np.array(values[0].double_array_value), np.array(values[1].double_array_value),
-                                  name)
-        raise JogError(f"no arm driver ({' or '.join(DRIVER_NODES)}) answers: start the stack first "
-                       "(sslrl up twin|robot)")
+        deadline = time.monotonic() + self.timeout_s
+        while time.monotonic() < deadline:  # discovery of a fresh process takes a moment
+            present = {name for name, _ in self.node.get_node_names_and_namespaces()}
+            for name in (n for n in DRIVER_NODES if n in present):
+                client = self.node.create_client(GetParameters, f"/{name}/get_parameters")
+                try:
+                    if not client.wait_for_service(timeout_sec=2.0):
+                        continue
+                    future = client.call_async(GetParameters.Request(names=["workspace_min", "workspace_max"]))
+                    done = threading.Event()
+                    future.add_done_callback(lambda _f, d=done: d.set())
+                    if not done.wait(5.0) or future.result() is None:
+                        continue
+                    values = future.result().values
+                    if len(values) == 2 and all(v.type == ParameterType.PARAMETER_DOUBLE_ARRAY for v in values):
+                        return Limits(np.array(values[0].double_array_value, float),
+                                      np.array(values[1].double_array_value, float), name)
+                finally:
+                    self.node.destroy_client(client)
+            time.sleep(0.2)
+        raise JogError(f"no arm driver ({' or '.join(DRIVER_NODES)}) answered with its workspace in "
+                       f"{self.timeout_s:g} s: start the stack first (sslrl up twin|robot)")
 
     def goal(self, target_m: np.ndarray) -> tuple[bool, str, np.ndarray | None]:
         """Send one absolute goal; return (ok, driver's message, reached position in m)."""

@@ -211,13 +211,15 @@ def test_jog_moves_by_millimetres_refuses_outside_the_workspace_and_touches_off(
         assert "outside the workspace" in outside.stderr and "nothing was sent" in outside.stderr
         time.sleep(0.5)
         assert abs(poses[-1].point.x - 0.29) < 1e-3, "a refused jog moved the arm"
-        back = sslrl("jog", "x", "-60", timeout=120)
+        back = sslrl("jog", "x", "-90", timeout=120)  # back to x 200 mm, clear of the cube at x 230 mm
         assert back.returncode == 0, back.stdout + back.stderr
         down = sslrl("jog", "z", "-80", timeout=120)  # 90 -> 10 mm above the table
         assert down.returncode == 0, down.stdout + down.stderr
         site = tmp_path / "safety.site.yaml"
         touch = sslrl("jog", "touch-off", "--safety-file", str(site), timeout=300)
-        measured = float(re.search(r"switch fired at z (-?[\d.]+) mm", touch.stdout).group(1))
+        fired = re.search(r"switch fired at z (-?[\d.]+) mm", touch.stdout)
+        assert fired, touch.stdout + touch.stderr
+        measured = float(fired.group(1))
         assert measured == pytest.approx(0.0, abs=1.0)  # the twin's table top is z = 0
         try:
             import uarm.safety  # noqa: F401  (issue 13's safety geometry)
