@@ -21,8 +21,16 @@ from tests.view.foxglove_client import FoxgloveClient
 MOTION_COMMANDS = ("G0", "G1", "G2201", "G2202", "G2204", "G2205")
 
 
-def _port_from_log(log_dir) -> int:
+def _without_fast_physics() -> list[str]:
+    """FAST_STACK minus twin.real_time=false: moves take real time."""
+    pairs = zip(FAST_STACK[::2], FAST_STACK[1::2], strict=True)
+    return [a for flag, value in pairs if value != "twin.real_time=false" for a in (flag, value)]
+
+
+def _port_from_log(log_dir, proc) -> int:
     def port():
+        if proc.poll() is not None:
+            raise AssertionError(f"the stack exited ({proc.returncode}): {proc.communicate()[0][-3000:]}")
         path = log_dir / "view.log"
         match = re.search(r"listening on ws://127\.0\.0\.1:(\d+)", path.read_text()) if path.exists() else None
         return int(match.group(1)) if match else None
@@ -34,12 +42,11 @@ def _port_from_log(log_dir) -> int:
 def viewed_stack(tmp_path):
     """Twin (real time, slow moves), target, calibration (saved twin map) and reset nodes, with the view."""
     logs = tmp_path / "logs"
-    pairs = zip(FAST_STACK[::2], FAST_STACK[1::2], strict=True)
-    fast = [a for flag, value in pairs if value != "twin.real_time=false" for a in (flag, value)]
+    fast = _without_fast_physics()
     proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--view", "--view-port",
                  "0", "--quiet", "--log-dir", str(logs), *fast, "--set", "twin.speed_mm_per_s=20.0")
     try:
-        yield proc, logs, _port_from_log(logs)
+        yield proc, logs, _port_from_log(logs, proc)
     finally:
         out = stop(proc)
         for log in logs.glob("*.log"):
@@ -179,6 +186,48 @@ def test_dry_run_driver_sends_no_motion_to_the_arm(tmp_path):
         probe.close()
         stop(driver)
         emulator.stop()
+
+
+def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_path):
+    """`sslrl up twin-serial --dry-run --view`: the learner runs on the live cameras and reward, every move is
+    refused by the read-only driver, and the view still draws each action."""
+    logs = tmp_path / "logs"
+    link = tmp_path / "uarm"
+    proc = start("-m", "sslrl", "up", "twin-serial", "--dry-run", "--view", "--view-port", "0", "--quiet",
+                 "--log-dir", str(logs), "--set", f"twin.serial_link={link}", "--set", f"uarm_driver.port={link}",
+                 "--set", f"learner.out={tmp_path / 'run'}", "--set", "learner.steps=100000",
+                 *_without_fast_physics())
+    probe = Probe("dry_stack_probe")
+    poses: list = []
+    probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
+    client = None
+    try:
+        client = FoxgloveClient(f"ws://127.0.0.1:{_port_from_log(logs, proc)}")
+        for topic in (topics.ACTION, topics.SCENE, topics.DRIVER):
+            client.subscribe(topic)
+        actions = client.wait_messages(topics.ACTION, 5, 240)
+        assert all(len(client.decode(topics.ACTION, p)["data"]) == 3 for _, p in actions)
+
+        def scene_with_action():
+            for _, payload in client.messages[topics.SCENE][-5:]:
+                if any(e.id == "action" for e in client.decode(topics.SCENE, payload).entities):
+                    return True
+            return False
+
+        client.wait(scene_with_action, 30, "a scene update with the learner's action drawn")
+        driver = client.decode(topics.DRIVER, client.wait_messages(topics.DRIVER, 1, 30)[-1][1])
+        assert driver["values"]["dry_run"] == "true" and int(driver["values"]["dry_run_refused"]) >= 1
+        wait_for(lambda: len(poses) > 10, 30, "poses")
+        z = [p.point.z for p in poses]
+        x = [p.point.x for p in poses]
+        assert max(z) - min(z) < 5e-4 and max(x) - min(x) < 5e-4, "the arm moved during a dry run"
+    finally:
+        if client is not None:
+            client.close()
+        probe.close()
+        stop(proc)
+    driver_log = (logs / "uarm_driver.log").read_text()
+    assert "DRY RUN" in driver_log and "Traceback" not in driver_log
 
 
 @pytest.fixture
