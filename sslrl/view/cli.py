@@ -16,6 +16,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                       help="address to bind (default 127.0.0.1; 0.0.0.0 exposes the control services to the network)")
     view.add_argument("--image-rate", type=float, default=5.0, help="most JPEG frames per second per image stream")
     view.add_argument("--jpeg-quality", type=int, default=80, help="JPEG quality 1..100")
+    view.add_argument("--camera-stream", choices=["small", "raw"], default="small",
+                      help="camera views from the learner's small frames (default; what a recording holds) or the "
+                           "native 640x480 frames (more CPU and bandwidth)")
     view.add_argument("--max-step-m", type=float, default=0.015, help="the learner's max_step_m (to draw actions)")
     view.set_defaults(func=cmd_view)
 
@@ -45,7 +48,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
     main(["sslrl-view", "--ros-args", "-p", f"port:={args.port}", "-p", f"host:={args.host}",
           "-p", f"image_rate_hz:={float(args.image_rate)}", "-p", f"jpeg_quality:={args.jpeg_quality}",
-          "-p", f"max_step_m:={float(args.max_step_m)}"])
+          "-p", f"max_step_m:={float(args.max_step_m)}", "-p", f"camera_stream:={args.camera_stream}"])
     return 0
 
 

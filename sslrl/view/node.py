@@ -5,13 +5,15 @@ It subscribes to the stack's topics (names from ``ros_nodes.contract``) and logs
 services. JPEG encoding happens here, rate-limited and dropping frames (``sslrl.view.frames``), so a viewer costs
 the control loop nothing but this process's share of the CPU.
 
-Parameters: host (127.0.0.1), port (8765; 0 picks a free one), image_rate_hz, jpeg_quality, scene_rate_hz,
-home_m, cube_size_m, max_step_m, call_timeout_s, reset_timeout_s.
+Parameters: host (127.0.0.1), port (8765; 0 picks a free one), image_rate_hz, jpeg_quality, camera_stream
+(small: the learner's frames, as a recording holds them; raw: 640x480), niceness, scene_rate_hz, home_m,
+cube_size_m, max_step_m, call_timeout_s, reset_timeout_s.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import threading
 import time
@@ -69,6 +71,10 @@ class ViewNode(Node):
         self.host = declare("host", "127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)")
         self.port = declare("port", 8765, "WebSocket port (0: any free port, printed at start)")
         image_rate_hz = declare("image_rate_hz", 5.0, "most JPEG frames per second per image stream")
+        camera_stream = declare("camera_stream", "small", "camera views from the learner's small frames (small: "
+                                "what a recording holds, cheap) or the native frames (raw: 640x480)")
+        niceness = declare("niceness", 10, "CPU priority below the stack's nodes (0: same), so viewing yields "
+                           "the CPU to the control loop")
         quality = declare("jpeg_quality", 80, "JPEG quality, 1..100")
         scene_rate_hz = declare("scene_rate_hz", 10.0, "3-D scene updates per second")
         self.home_m = np.array(declare("home_m", [0.20, 0.0, 0.13], "home pose of the home service, m"), float)
@@ -78,6 +84,11 @@ class ViewNode(Node):
         self.reset_timeout_s = declare("reset_timeout_s", 180.0, "how long the reset service may take")
         if not 0 <= self.port <= 65535 or scene_rate_hz <= 0 or self.home_m.shape != (3,):
             raise ValueError("view: port must be 0..65535, scene_rate_hz > 0, home_m [x, y, z]")
+        if camera_stream not in ("small", "raw"):
+            raise ValueError(f"view: camera_stream must be small or raw, got {camera_stream!r}")
+        if niceness > 0:
+            os.nice(min(int(niceness), 19))
+        camera_topic = contract.image_small if camera_stream == "small" else contract.image_raw
 
         group = ReentrantCallbackGroup()
         self._lock = threading.Lock()
@@ -105,10 +116,10 @@ class ViewNode(Node):
         # Image streams: the callback hands the message over; decoding and JPEG run on the encoder thread. A ROS
         # image topic is subscribed only while a viewer subscribes to a channel it feeds (no image transport, and
         # no debug drawing in the target node, while nobody watches).
-        self._image_topics = {contract.image_raw(c).name: contract.image_raw(c) for c in contract.CAMERAS}
+        self._image_topics = {t.name: t for c in contract.CAMERAS for t in (camera_topic(c), contract.image_raw(c))}
         self._image_topics.update({t.name: t for t in (contract.TARGET_DEBUG, contract.CALIBRATION_DEBUG)})
         target_camera = contract.image_raw(contract.CAMERAS[0]).name
-        self._feeds = {topics.camera_image(c): contract.image_raw(c).name for c in contract.CAMERAS}
+        self._feeds = {topics.camera_image(c): camera_topic(c).name for c in contract.CAMERAS}
         self._feeds.update({topics.TARGET_DEBUG: contract.TARGET_DEBUG.name,
                             topics.CALIBRATION_DEBUG: contract.CALIBRATION_DEBUG.name,
                             topics.TARGET_MASK: target_camera})

@@ -10,7 +10,8 @@ CAMERAS = ("top", "front")
 
 
 def camera_image(camera: str) -> str:
-    """JPEG of the camera's raw stream live; the bag's observation frame (rgb8) in a recording."""
+    """The learner's view of the camera: its small frames as JPEG live (or the raw stream, camera_stream=raw),
+    the observation frame (rgb8) in a recording."""
     return bag.image_topic(camera)
 
 

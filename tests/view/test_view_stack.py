@@ -66,17 +66,20 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
     try:
         assert client.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
         camera = topics.camera_image("top")
-        for topic in (camera, topics.TARGET_DEBUG, topics.SCENE, topics.OPERATOR_LOG):
+        for topic in (camera, topics.TARGET_DEBUG, topics.TARGET_MASK, topics.SCENE, topics.OPERATOR_LOG):
             client.subscribe(topic)
 
-        # Camera frames: decodable JPEG at the camera's native size.
+        # Camera frames: decodable JPEG of the learner's small frames (FAST_STACK: 48x48).
         stamp, payload = client.wait_messages(camera, 2, 120)[-1]
         image = client.decode(camera, payload)
         assert image.format == "jpeg"
         frame = cv2.imdecode(np.frombuffer(image.data, np.uint8), cv2.IMREAD_COLOR)
-        assert frame is not None and frame.shape == (480, 640, 3) and frame.std() > 5
+        assert frame is not None and frame.shape == (48, 48, 3) and frame.std() > 5
         debug = client.decode(topics.TARGET_DEBUG, client.wait_messages(topics.TARGET_DEBUG, 1, 120)[-1][1])
         assert cv2.imdecode(np.frombuffer(debug.data, np.uint8), cv2.IMREAD_COLOR).shape == (480, 640, 3)
+        mask = client.decode(topics.TARGET_MASK, client.wait_messages(topics.TARGET_MASK, 1, 60)[-1][1])
+        mask = cv2.imdecode(np.frombuffer(mask.data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        assert mask.shape == (480, 640) and 0 < (mask > 128).mean() < 0.2  # the cube's pixels, not the scene
 
         # The scene's tip is where /uarm/pose says the arm is (idle arm: the newest pose).
         wait_for(lambda: poses, 60, "poses")
