@@ -16,7 +16,7 @@ from geometry_msgs.msg import PointStamped, Vector3Stamped
 from ros_nodes import contract
 from sslrl.view import topics
 from tests.ros.helpers import FAST_STACK, Probe, sslrl, start, stop, wait_for
-from tests.view.foxglove_client import FoxgloveClient
+from sslrl.view.client import FoxgloveClient
 
 MOTION_COMMANDS = ("G0", "G1", "G2201", "G2202", "G2204", "G2205")
 

@@ -1,4 +1,5 @@
-"""A minimal client of the Foxglove WebSocket protocol (what the Foxglove app speaks), for tests and the benchmark:
+"""A minimal client of the Foxglove WebSocket protocol (what the Foxglove app speaks), for tests, the benchmark and
+the README's composed screenshot:
 channel advertisements, subscriptions, binary message data (protobuf decoded with the advertised schema) and
 service calls."""
 
