@@ -37,7 +37,10 @@ from sslrl.view.frames import FrameEncoder
 from sslrl.view.scene import Box, SceneState, scene_update
 from sslrl.view.steps import StepTracker
 
-DRIVER_NODES = ("uarm_driver", "twin")  # the node that serves the arm (robot driver, or the twin)
+DRIVER_NODES = ("uarm_driver", "twin")
+# The arm's latched e-stop and its release (issue 13's contract); a contract without them has the plain stop.
+ARM_ESTOP = getattr(contract, "ARM_ESTOP", contract.STOP)
+ARM_RELEASE = getattr(contract, "ARM_RELEASE", None)  # the node that serves the arm (robot driver, or the twin)
 _VALUE_SCHEMA = {"type": "object", "properties": {"data": {"type": "number"}}}
 _POINT_SCHEMA = {"type": "object", "properties": {
     "header": {"type": "object", "properties": {"stamp": {"type": "object", "properties": {
@@ -98,6 +101,7 @@ class ViewNode(Node):
         self.estopped = False
         self.driver_values: dict[str, str] = {}
         self.pump_status: int | None = None
+        self.latch: dict | None = None
         self.counts: dict[str, int] = {}
         self.calls: list[dict] = []
 
@@ -143,7 +147,10 @@ class ViewNode(Node):
 
         self.arm = RosArm(self, timeout_s=self.call_timeout_s)
         self.service_clients = {s.name: self.create_client(s.type, s.name, callback_group=group) for s in (
-            contract.ESTOP, contract.STOP, contract.LEARNER_PAUSE, contract.PUMP, contract.RESET)}
+            ARM_ESTOP, contract.LEARNER_PAUSE, contract.PUMP, contract.RESET, *([ARM_RELEASE] if ARM_RELEASE else []))}
+        latch = getattr(contract, "LATCH", None)  # the driver's stop latch (issue 13), where the contract has it
+        if latch is not None:
+            self._subscribe(latch, self._on_latch, group)
         self._geometry_from = None
         self.create_timer(1.0, self._publish_health, callback_group=group)
         self.create_timer(1.0 / scene_rate_hz, self._publish_scene, callback_group=group)
@@ -268,19 +275,27 @@ class ViewNode(Node):
             self._log(topics.REWARD, {"data": step.reward}, stamp)
             self._log(topics.SUCCESS, {"data": step.success}, stamp)
 
+    def _on_latch(self, msg) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        with self._lock:
+            self.latch = {"engaged": values.get("engaged") == "true", "source": values.get("source", ""),
+                          "reason": values.get("reason", ""), "message": msg.message}
+            self.state.stopped = self.latch["engaged"]
+
     def _on_driver_status(self, msg) -> None:
         if not msg.status:
             return
         status = msg.status[0]
         values = {kv.key: kv.value for kv in status.values}
-        stopped = any(v.lower() in ("true", "latched", "stopped") for k, v in values.items() if "stop" in k
-                      and not k.endswith(("_stops", "failures")))
         with self._lock:
             self.driver_values = values
-            self.state.stopped = stopped or self.estopped
+            latched = values.get("latch") == "engaged" or bool(self.latch and self.latch["engaged"])
+            # Without a latch in the driver, "stopped" is the view's own e-stop until its resume.
+            self.state.stopped = latched or (self.estopped and ARM_RELEASE is None)
         self._log(topics.DRIVER, {"level": int.from_bytes(status.level, "little") if isinstance(status.level, bytes)
                                   else int(status.level), "message": status.message, "values": values,
-                                  "stopped": self.state.stopped, "estop_from_view": self.estopped,
+                                  "stopped": self.state.stopped, "latch": self.latch,
+                                  "estop_from_view": self.estopped,
                                   "pump_status": self.pump_status},
                   _ns(msg.header.stamp))
 
@@ -358,9 +373,9 @@ class ViewNode(Node):
             return json.dumps({"success": ok, "message": message}).encode()
         return handle
 
-    def _call(self, service, request, timeout_s: float | None = None) -> tuple[bool, str]:
+    def _call(self, service, request, timeout_s: float | None = None, wait_s: float = 2.0) -> tuple[bool, str]:
         client = self.service_clients[service.name]
-        if not client.wait_for_service(timeout_sec=2.0):
+        if not client.wait_for_service(timeout_sec=wait_s):
             return False, f"{service.name} is not available"
         done = threading.Event()
         future = client.call_async(request)
@@ -371,29 +386,31 @@ class ViewNode(Node):
         response = future.result()
         return bool(response.success), f"{service.name}: {response.message}"
 
-    def _set_paused(self, paused: bool) -> tuple[bool, str]:
-        ok, message = self._call(contract.LEARNER_PAUSE, contract.LEARNER_PAUSE.type.Request(data=paused))
+    def _set_paused(self, paused: bool, wait_s: float = 2.0) -> tuple[bool, str]:
+        ok, message = self._call(contract.LEARNER_PAUSE, contract.LEARNER_PAUSE.type.Request(data=paused),
+                                 wait_s=wait_s)
         if ok:
             self.paused = paused
         return ok, message
 
     def _operate(self, name: str) -> tuple[bool, str]:
         trigger = contract.STOP.type.Request
-        if name == "/sslrl/estop":
+        if name == "/sslrl/estop":  # as `sslrl estop`: the arm's latched stop, then the learner's pause
             self.estopped = True
-            if self.service_clients[contract.ESTOP.name].service_is_ready():
-                ok, message = self._call(contract.ESTOP, trigger())
-            else:  # a stack without the launcher's /estop: stop the arm and pause the learner here
-                ok, message = self._call(contract.STOP, trigger())
-                learner = self._set_paused(True)
-                message = f"{message}; {learner[1]}"
-            if ok:
-                self.paused = True
-            return ok, message
-        if name == "/sslrl/resume":
-            ok, message = self._set_paused(False)
+            ok, message = self._call(ARM_ESTOP, trigger())
+            learner = self._set_paused(True, wait_s=2.0)
+            return ok, f"{message}; learner: {learner[1]}"
+        if name == "/sslrl/resume":  # as `sslrl resume`: release the latch, then resume the learner
+            learner_first = None
+            if ARM_RELEASE is None:  # no latch in this driver: resuming is the learner's
+                learner_first = self._set_paused(False, wait_s=2.0)
+                ok, message = learner_first
+            else:
+                ok, message = self._call(ARM_RELEASE, trigger())
             if ok:
                 self.estopped = False
+            if learner_first is None:
+                message = f"{message}; learner: {self._set_paused(False, wait_s=2.0)[1]}"
             return ok, message
         if name == "/sslrl/pause_learner":
             return self._set_paused(True)
@@ -404,13 +421,23 @@ class ViewNode(Node):
         if name == "/sslrl/reset":
             return self._call(contract.RESET, trigger(), self.reset_timeout_s)
         if name == "/sslrl/home":
-            self.arm.move_to(self.home_m * 1000.0)
-            return True, f"arm at home {self.home_m.round(3).tolist()} m"
+            home = _home_m(self.home_m)
+            self.arm.move_to(home * 1000.0)
+            return True, f"arm at home {home.round(3).tolist()} m"
         raise ValueError(f"unknown view service {name}")
 
     def shutdown(self) -> None:
         self.encoder.stop()
         self.server.stop()
+
+
+def _home_m(default: np.ndarray) -> np.ndarray:
+    """The home pose of the safety geometry (``uarm.safety``, issue 13) when this tree has it, else the parameter."""
+    try:
+        from uarm.safety import load_safety_geometry
+    except ImportError:
+        return default
+    return load_safety_geometry().home_m()
 
 
 def _keep_out_boxes() -> list[Box]:

@@ -15,8 +15,8 @@ from geometry_msgs.msg import PointStamped, Vector3Stamped
 
 from ros_nodes import contract
 from sslrl.view import topics
-from tests.ros.helpers import FAST_STACK, Probe, sslrl, start, stop, wait_for
 from sslrl.view.client import FoxgloveClient
+from tests.ros.helpers import FAST_STACK, Probe, sslrl, start, stop, wait_for
 
 MOTION_COMMANDS = ("G0", "G1", "G2201", "G2202", "G2204", "G2205")
 
@@ -110,7 +110,7 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
         assert answer["success"], answer
         result = wait_for(lambda: next((r for r in results if any(kv.value == key for kv in r.values)), None), 30,
                           "the goal's result")
-        assert result.message.startswith("stopped"), result.message
+        assert result.message.startswith(("stopped", "interrupted")), result.message  # without / with the latch
         stopped_z = float({kv.key: kv.value for kv in result.values}["z"])
         assert stopped_z > start_z - 0.08, "the arm went (nearly) all the way: the stop came too late"
         seen = len(poses)
@@ -121,7 +121,8 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
         entry = client.decode(topics.OPERATOR_LOG, client.wait_messages(topics.OPERATOR_LOG, 1, 10)[-1][1])
         assert entry["service"] == "/sslrl/estop" and entry["success"]
         wait_for(lambda: "operator /sslrl/estop" in (logs / "view.log").read_text(), 10, "the call in view.log")
-        assert client.call("/sslrl/resume")["success"] is False  # no learner in this stack: it says so
+        resumed = client.call("/sslrl/resume")
+        assert "learner" in resumed["message"], resumed  # says what it did for the learner (none runs here)
     finally:
         client.close()
         probe.close()
@@ -218,8 +219,14 @@ def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_pa
             return False
 
         client.wait(scene_with_action, 30, "a scene update with the learner's action drawn")
-        driver = client.decode(topics.DRIVER, client.wait_messages(topics.DRIVER, 1, 30)[-1][1])
-        assert driver["values"]["dry_run"] == "true" and int(driver["values"]["dry_run_refused"]) >= 1
+        def refusals():
+            for _, payload in client.messages[topics.DRIVER][-3:]:
+                values = client.decode(topics.DRIVER, payload)["values"]
+                if values.get("dry_run") == "true" and int(values.get("dry_run_refused", 0)) >= 1:
+                    return True
+            return False
+
+        client.wait(refusals, 30, "the driver's status counting dry-run refusals")
         wait_for(lambda: len(poses) > 10, 30, "poses")
         z = [p.point.z for p in poses]
         x = [p.point.x for p in poses]
