@@ -31,8 +31,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from ros_nodes import contract  # noqa: E402
-from tests.ros.helpers import Probe  # noqa: E402
 from sslrl.view.client import FoxgloveClient  # noqa: E402
+from tests.ros.helpers import Probe  # noqa: E402
 
 
 def _summary(intervals: list[float]) -> dict:

@@ -13,33 +13,16 @@ from __future__ import annotations
 import os
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from ros_nodes.launcher import stack_environment
 
 AXES = {"x": 0, "y": 1, "z": 2}
-DRIVER_NODES = ("uarm_driver", "twin")
 
 
 class JogError(ValueError):
     """A jog that is refused or cannot be done; the message says why (exit 2)."""
-
-
-@dataclass
-class Limits:
-    workspace_min: np.ndarray
-    workspace_max: np.ndarray
-    driver: str
-
-    def check(self, target_m: np.ndarray) -> None:
-        low, high = self.workspace_min, self.workspace_max
-        if np.any(target_m < low - 1e-9) or np.any(target_m > high + 1e-9):
-            axes = [a for a, i in AXES.items() if not low[i] - 1e-9 <= target_m[i] <= high[i] + 1e-9]
-            raise JogError(f"refused: target {np.round(target_m * 1000, 1).tolist()} mm is outside the workspace "
-                           f"{np.round(low * 1000, 1).tolist()}..{np.round(high * 1000, 1).tolist()} mm of "
-                           f"/{self.driver} (axis {', '.join(axes)}); nothing was sent")
 
 
 class ArmLink:
@@ -98,33 +81,15 @@ class ArmLink:
                               f"a pose on {self.contract.POSE.name} (is the stack running: sslrl up twin|robot?)")
         return np.array([pose.point.x, pose.point.y, pose.point.z])
 
-    def limits(self) -> Limits:
-        """The workspace box as the running driver enforces it (its own parameters)."""
-        from rcl_interfaces.msg import ParameterType
-        from rcl_interfaces.srv import GetParameters
+    def limits(self):
+        """The workspace, floor and keep-out volumes as the running driver enforces them."""
+        from sslrl.view.geometry import DRIVER_NODES, query_driver_geometry
 
-        deadline = time.monotonic() + self.timeout_s
-        while time.monotonic() < deadline:  # discovery of a fresh process takes a moment
-            present = {name for name, _ in self.node.get_node_names_and_namespaces()}
-            for name in (n for n in DRIVER_NODES if n in present):
-                client = self.node.create_client(GetParameters, f"/{name}/get_parameters")
-                try:
-                    if not client.wait_for_service(timeout_sec=2.0):
-                        continue
-                    future = client.call_async(GetParameters.Request(names=["workspace_min", "workspace_max"]))
-                    done = threading.Event()
-                    future.add_done_callback(lambda _f, d=done: d.set())
-                    if not done.wait(5.0) or future.result() is None:
-                        continue
-                    values = future.result().values
-                    if len(values) == 2 and all(v.type == ParameterType.PARAMETER_DOUBLE_ARRAY for v in values):
-                        return Limits(np.array(values[0].double_array_value, float),
-                                      np.array(values[1].double_array_value, float), name)
-                finally:
-                    self.node.destroy_client(client)
-            time.sleep(0.2)
-        raise JogError(f"no arm driver ({' or '.join(DRIVER_NODES)}) answered with its workspace in "
-                       f"{self.timeout_s:g} s: start the stack first (sslrl up twin|robot)")
+        geometry = query_driver_geometry(self.node, self.timeout_s)
+        if geometry is None:
+            raise JogError(f"no arm driver ({' or '.join(DRIVER_NODES)}) answered with its workspace in "
+                           f"{self.timeout_s:g} s: start the stack first (sslrl up twin|robot)")
+        return geometry
 
     def goal(self, target_m: np.ndarray) -> tuple[bool, str, np.ndarray | None]:
         """Send one absolute goal; return (ok, driver's message, reached position in m)."""
@@ -169,7 +134,11 @@ def jog(link: ArmLink, axis: str, millimetres: float) -> np.ndarray:
     start = link.position_m()
     target = start.copy()
     target[AXES[axis]] += millimetres / 1000.0
-    link.limits().check(target)
+    geometry = link.limits()
+    why = geometry.refusal(target)
+    if why is not None:
+        raise JogError(f"refused: target {np.round(target * 1000, 1).tolist()} mm is {why} of /{geometry.driver}; "
+                       "nothing was sent")
     ok, message, reached = link.goal(target)
     if not ok:
         raise JogError(f"the driver refused the jog to {_mm(target)}: {message}")
@@ -190,21 +159,22 @@ def find_table(link: ArmLink, step_mm: float = 1.0, max_travel_mm: float = 60.0,
         raise JogError("the suction-cup switch is already pressed: jog up (sslrl jog z 10) and try again")
     limits = link.limits()
     position = link.position_m()
-    floor = max(limits.workspace_min[2], position[2] - max_travel_mm / 1000.0)
+    floor = max(limits.workspace_low[2], limits.floor_z, position[2] - max_travel_mm / 1000.0)
     z = position[2]
     while True:
         z = z - step_mm / 1000.0
         if z < floor - 1e-9:
-            raise JogError(f"the switch did not fire down to z {floor * 1000:.1f} mm (the workspace floor of "
-                           f"/{limits.driver} or {max_travel_mm:g} mm of travel): is the table lower than the "
-                           "workspace allows, or the switch unplugged?")
+            raise JogError(f"the switch did not fire down to z {floor * 1000:.1f} mm (the floor of /{limits.driver}'s "
+                           f"geometry, {limits.source}, or {max_travel_mm:g} mm of travel): is the table lower than "
+                           "the safety geometry allows (lower table_z_m in the site file first), or the switch "
+                           "unplugged?")
         ok, message, reached = link.goal(np.array([position[0], position[1], z]))
         if not ok:
             raise JogError(f"the driver refused the touch-off step to z {z * 1000:.1f} mm: {message}")
         if link.fresh_status().get("tip_switch") == "pressed":
             table = float(link.position_m()[2] if reached is None else reached[2])
             break
-    up = np.array([position[0], position[1], min(table + retract_mm / 1000.0, limits.workspace_max[2])])
+    up = np.array([position[0], position[1], min(table + retract_mm / 1000.0, limits.workspace_high[2])])
     link.goal(up)
     return table
 

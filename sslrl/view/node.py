@@ -23,8 +23,7 @@ import numpy as np
 from foxglove.channels import CompressedImageChannel, SceneUpdateChannel
 from foxglove.messages import CompressedImage, Timestamp
 from foxglove.websocket import Capability
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -34,6 +33,7 @@ from ros_nodes.images import from_msg
 from ros_nodes.node_main import run_node
 from sslrl.view import topics
 from sslrl.view.frames import FrameEncoder
+from sslrl.view.geometry import query_driver_geometry
 from sslrl.view.scene import Box, SceneState, scene_update
 from sslrl.view.steps import StepTracker
 
@@ -323,35 +323,23 @@ class ViewNode(Node):
                                   "viewer_services": list(topics.SERVICES)})
 
     def _fetch_geometry(self) -> None:
-        """The move box and workspace as the running driver enforces them (its parameters)."""
+        """The move box, workspace and keep-out volumes as the running driver enforces them (once)."""
         if self._geometry_from is not None:
             return
-        present = {n for n, _ in self.get_node_names_and_namespaces()}
-        for name in DRIVER_NODES:
-            if name not in present:
-                continue
-            client = self.create_client(GetParameters, f"/{name}/get_parameters")
-            if not client.wait_for_service(timeout_sec=1.0):
-                continue
-            wanted = ["move_min", "move_max", "workspace_min", "workspace_max"]
-            done = threading.Event()
-            future = client.call_async(GetParameters.Request(names=wanted))
-            future.add_done_callback(lambda _f, d=done: d.set())
-            if not done.wait(3.0) or future.result() is None:
-                continue
-            found = {}
-            for key, value in zip(wanted, future.result().values, strict=True):
-                if value.type == ParameterType.PARAMETER_DOUBLE_ARRAY:
-                    found[key] = np.array(value.double_array_value, float)
-            if len(found) == 4:
-                with self._lock:
-                    self.state.move_box = Box("move_box", found["move_min"], found["move_max"])
-                    self.state.workspace = Box("workspace", found["workspace_min"], found["workspace_max"])
-                    self.state.keep_out = _keep_out_boxes()
-                self._geometry_from = name
-                self.get_logger().info(f"workspace and move box from /{name}'s parameters")
-            self.destroy_client(client)
+        try:
+            geometry = query_driver_geometry(self, timeout_s=1.0)
+        except Exception as exc:  # a bad safety file or an odd driver must not end the view: say it, try again
+            self.get_logger().error(f"cannot read the driver's geometry: {type(exc).__name__}: {exc}",
+                                    throttle_duration_sec=30.0)
             return
+        if geometry is None:
+            return
+        with self._lock:
+            self.state.move_box = Box("move_box", geometry.move_low, geometry.move_high)
+            self.state.workspace = Box("workspace", geometry.workspace_low, geometry.workspace_high)
+            self.state.keep_out = [Box(name, low, high) for name, low, high in geometry.keep_out]
+        self._geometry_from = geometry.driver
+        self.get_logger().info(f"workspace, move box and keep-out volumes of /{geometry.driver} ({geometry.source})")
 
     # --- operator services ----------------------------------------------------------------------------
     def _handler(self, name: str):
@@ -438,16 +426,6 @@ def _home_m(default: np.ndarray) -> np.ndarray:
     except ImportError:
         return default
     return load_safety_geometry().home_m()
-
-
-def _keep_out_boxes() -> list[Box]:
-    """Keep-out volumes of the safety geometry (``uarm.safety``, issue 13), when this tree has it."""
-    try:
-        from uarm.safety import load_safety_geometry
-    except ImportError:
-        return []
-    return [Box(name, np.asarray(box.low, float), np.asarray(box.high, float))
-            for name, box in load_safety_geometry().keep_out_boxes()]
 
 
 def main(args: list[str] | None = None) -> None:

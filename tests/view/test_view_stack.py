@@ -19,6 +19,23 @@ from sslrl.view.client import FoxgloveClient
 from tests.ros.helpers import FAST_STACK, Probe, sslrl, start, stop, wait_for
 
 MOTION_COMMANDS = ("G0", "G1", "G2201", "G2202", "G2204", "G2205")
+try:
+    import uarm.safety as safety  # issue 13's one safety geometry, where this tree has it
+except ImportError:
+    safety = None
+
+
+def _twin_serial_safety(tmp_path, floor_below_table: bool = False) -> tuple[list[str], object]:
+    """--set arguments for twin-serial: the twin's table at the default height; with ``floor_below_table`` the
+    driver may press the cup onto it (touch-off). Returns (arguments, the driver's site safety file or None)."""
+    if safety is None:  # the driver's own workspace parameters
+        return (["--set", "uarm_driver.workspace_min=[0.10,-0.20,-0.01]"] if floor_below_table else []), None
+    args = ["--set", f"twin.safety_file={safety.DEFAULT_PATH}"]
+    if not floor_below_table:
+        return args, None
+    site = tmp_path / "driver_safety.yaml"
+    site.write_text("table_z_m: -0.01\nmin_tool_height_m: 0.0\n")  # a rough guess below the real table (z 0)
+    return [*args, "--set", f"uarm_driver.safety_file={site}"], site
 
 
 def _without_fast_physics() -> list[str]:
@@ -200,7 +217,7 @@ def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_pa
     proc = start("-m", "sslrl", "up", "twin-serial", "--dry-run", "--view", "--view-port", "0", "--quiet",
                  "--log-dir", str(logs), "--set", f"twin.serial_link={link}", "--set", f"uarm_driver.port={link}",
                  "--set", f"learner.out={tmp_path / 'run'}", "--set", "learner.steps=100000",
-                 *_without_fast_physics())
+                 *_without_fast_physics(), *_twin_serial_safety(tmp_path)[0])
     probe = Probe("dry_stack_probe")
     poses: list = []
     probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
@@ -243,13 +260,13 @@ def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_pa
 @pytest.fixture
 def serial_twin(tmp_path):
     """The twin's emulated firmware and the real driver (the tip switch is reported), with a floor below the table
-    so that touch-off can press the cup onto it."""
+    so that touch-off can press the cup onto it. Yields the driver's site safety file (None without uarm.safety)."""
     link = tmp_path / "uarm"
+    args, site = _twin_serial_safety(tmp_path, floor_below_table=True)
     proc = start("-m", "sslrl", "up", "twin-serial", "--only", "twin,uarm_driver", "--quiet",
                  "--log-dir", str(tmp_path / "logs"), "--set", f"twin.serial_link={link}",
-                 "--set", f"uarm_driver.port={link}", "--set", "uarm_driver.workspace_min=[0.10,-0.20,-0.01]",
-                 "--set", "uarm_driver.speed_mm_per_s=150.0")
-    yield proc
+                 "--set", f"uarm_driver.port={link}", "--set", "uarm_driver.speed_mm_per_s=150.0", *args)
+    yield site
     stop(proc)
 
 
@@ -257,38 +274,36 @@ def test_jog_moves_by_millimetres_refuses_outside_the_workspace_and_touches_off(
     probe = Probe("jog_probe")
     poses: list = []
     probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
+
+    def jog(*args, code=0):
+        out = sslrl("jog", *args, timeout=300)
+        assert out.returncode == code, out.stdout + out.stderr
+        return out
+
     try:
         wait_for(lambda: poses, 120, "the driver's pose")
-        out = sslrl("jog", "z", "-40", timeout=120)
-        assert out.returncode == 0, out.stdout + out.stderr
-        z = float(re.search(r"z (-?[\d.]+) mm", out.stdout).group(1))
-        assert z == pytest.approx(90.0, abs=1.0)
-        far = sslrl("jog", "x", "90", timeout=120)  # x 200 -> 290 mm fits; 290 + 90 does not (max 320)
-        assert far.returncode == 0, far.stdout + far.stderr
-        outside = sslrl("jog", "x", "90", timeout=120)
-        assert outside.returncode == 2
+        start_x, start_z = poses[-1].point.x * 1000, poses[-1].point.z * 1000
+        out = jog("z", "-40")
+        assert float(re.search(r"z (-?[\d.]+) mm", out.stdout).group(1)) == pytest.approx(start_z - 40, abs=1.0)
+        jog("x", f"{290 - start_x:.1f}")  # to x 290 mm: inside the workspace (x up to 320 mm)
+        outside = jog("x", "90", code=2)  # 380 mm: outside
         assert "outside the workspace" in outside.stderr and "nothing was sent" in outside.stderr
         time.sleep(0.5)
         assert abs(poses[-1].point.x - 0.29) < 1e-3, "a refused jog moved the arm"
-        back = sslrl("jog", "x", "-90", timeout=120)  # back to x 200 mm, clear of the cube at x 230 mm
-        assert back.returncode == 0, back.stdout + back.stderr
-        down = sslrl("jog", "z", "-80", timeout=120)  # 90 -> 10 mm above the table
-        assert down.returncode == 0, down.stdout + down.stderr
-        site = tmp_path / "safety.site.yaml"
+        jog("x", "-90")  # back to x 200 mm, clear of the cube at x 230 mm
+        jog("z", f"{10 - poses[-1].point.z * 1000:.1f}")  # 10 mm above the table
+
+        site = serial_twin or tmp_path / "safety.site.yaml"
         touch = sslrl("jog", "touch-off", "--safety-file", str(site), timeout=300)
         fired = re.search(r"switch fired at z (-?[\d.]+) mm", touch.stdout)
         assert fired, touch.stdout + touch.stderr
         measured = float(fired.group(1))
         assert measured == pytest.approx(0.0, abs=1.0)  # the twin's table top is z = 0
-        try:
-            import uarm.safety  # noqa: F401  (issue 13's safety geometry)
-        except ImportError:
+        if safety is None:
             assert touch.returncode == 2 and "NOT stored" in touch.stderr
         else:
             assert touch.returncode == 0, touch.stdout + touch.stderr
-            from uarm.safety import load_safety_geometry
-
-            assert load_safety_geometry(site).table_z_m == pytest.approx(measured / 1000, abs=1e-5)
+            assert safety.load_safety_geometry(site).table_z_m == pytest.approx(measured / 1000, abs=1e-5)
         assert poses[-1].point.z > 0.005  # it retracted off the table
     finally:
         probe.close()
