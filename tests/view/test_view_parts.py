@@ -164,3 +164,17 @@ def test_read_only_backend_refuses_motion_and_pump_on():
     backend.set_pump(False)
     assert calls == [("pump", False)] and backend.health()["dry_run_refused"] == "2"
     assert backend.position_mm().tolist() == [0, 0, 0]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["view", "--port", "70000"], "--port must be 0..65535"),
+    (["jog", "z"], "needs a distance in mm"),
+    (["jog", "touch-off", "5"], "touch-off takes no distance"),
+    (["up", "twin", "--dry-run"], "--dry-run needs a stack with a separate arm driver node"),
+])
+def test_bad_command_lines_are_one_line_errors(args, message):
+    from tests.ros.helpers import sslrl
+
+    out = sslrl(*args, timeout=120)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert message in out.stderr and "Traceback" not in out.stderr
