@@ -20,6 +20,7 @@ import torch
 import torch.multiprocessing as mp
 
 from sslrl_core.config import AgentConfig
+from sslrl_core.metrics import to_floats
 from sslrl_core.replay import FrameReplayBuffer
 from sslrl_core.sac import SACAgent
 
@@ -98,7 +99,7 @@ def _update_loop(cfg: AgentConfig, obs_shape, action_dim: int, num_frames: int, 
                 added += 1
             drained += 1
         if learning and len(buffer) > 0 and updates < max_updates_per_step * added:
-            for key, value in agent.train_step(buffer, rng).items():
+            for key, value in to_floats(agent.train_step(buffer, rng)).items():
                 sums[key] += value
             count += 1
             updates += 1

@@ -33,8 +33,9 @@ def crop_at(x: torch.Tensor, top: torch.Tensor, left: torch.Tensor, size: int) -
             out[i] = arr[i, :, tops[i]:tops[i] + size, lefts[i]:lefts[i] + size]
         return torch.from_numpy(out)
     ar = torch.arange(size, device=x.device)
-    rows = (top.to(x.device)[:, None] + ar)[:, :, None]
-    cols = (left.to(x.device)[:, None] + ar)[:, None, :]
+    # non_blocking: the offsets are fresh host tensors, so the copy need not wait for the queued update.
+    rows = (top.to(x.device, non_blocking=True)[:, None] + ar)[:, :, None]
+    cols = (left.to(x.device, non_blocking=True)[:, None] + ar)[:, None, :]
     bidx = torch.arange(batch, device=x.device)[:, None, None]
     return x.permute(0, 2, 3, 1)[bidx, rows, cols].permute(0, 3, 1, 2).contiguous()
 

@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from sslrl_core.config import CONFIG_ROOT, AgentConfig, ConfigError, deep_merge, from_dict
 from sslrl_core.losses.base import SSLContext, soft_update
+from sslrl_core.metrics import to_floats
 from sslrl_core.replay import Batch, FrameReplayBuffer
 from sslrl_core.sac import SACAgent
 
@@ -132,7 +133,7 @@ def ssl_update(agent: SACAgent, batch: Batch, update: int) -> dict[str, float]:
     # Losses that read the (untrained) actor or Q heads left gradients there; nothing else steps on them.
     agent.actor.zero_grad(set_to_none=True)
     agent.critic.zero_grad(set_to_none=True)
-    return {f"pretrain/{k}": v for k, v in metrics.items()}
+    return {f"pretrain/{k}": v for k, v in to_floats(metrics).items()}
 
 
 def pretrain_encoder(agent_cfg: AgentConfig, replay: FrameReplayBuffer, updates: int, *, seed: int = 0,

@@ -5,13 +5,18 @@ Only the newest frame of each observation is written; the stacks of s_t and s_{t
 frame ring at sample time (k + 1 frame reads per sample), clamped at the episode's first frame exactly as
 the environment pads a fresh episode. Frames and transitions live in two rings; a transition whose oldest
 frame has been overwritten is no longer sampled.
+
+Where the frames live is behind three small hooks (``_store_frames``, ``_read_frames``, ``_gather_frames``):
+this class keeps them in host memory, ``sslrl_core.device_replay`` on an accelerator or gathers them into
+pinned memory. ``before_write``, when set, runs before every write (a prefetcher waits there for its gather).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -19,13 +24,16 @@ _FORMAT_VERSION = 1
 
 
 class Batch(NamedTuple):
-    """A sampled batch (numpy). ``not_done`` is 0 only for true terminations: time limits bootstrap."""
+    """A sampled batch: numpy arrays here, device tensors from ``sslrl_core.device_replay``.
 
-    obs: np.ndarray
-    action: np.ndarray
-    reward: np.ndarray
-    next_obs: np.ndarray
-    not_done: np.ndarray
+    ``not_done`` is 0 only for true terminations: time limits bootstrap.
+    """
+
+    obs: Any
+    action: Any
+    reward: Any
+    next_obs: Any
+    not_done: Any
 
 
 class FrameReplayBuffer:
@@ -41,10 +49,9 @@ class FrameReplayBuffer:
         self.frame_stack = frame_stack
         self.frame_channels = channels // frame_stack
         self.action_shape = tuple(action_shape)
-        # Each episode needs one extra frame (its first) and the stack reaches k - 1 frames back: a 2 %
-        # margin keeps `capacity` transitions of episodes of 50+ steps.
-        self.frame_capacity = frame_capacity or capacity + capacity // 50 + frame_stack + 1
-        self._frames = np.zeros((self.frame_capacity, self.frame_channels, height, width), dtype=np.uint8)
+        self.frame_capacity = frame_capacity or self.default_frame_capacity(capacity, frame_stack)
+        self.frame_shape = (self.frame_channels, height, width)
+        self._frames = self._allocate_frames()
         self._obs_frame = np.zeros(capacity, dtype=np.int64)
         self._ep_start = np.zeros(capacity, dtype=np.int64)
         self._action = np.zeros((capacity, *action_shape), dtype=np.float32)
@@ -54,6 +61,31 @@ class FrameReplayBuffer:
         self._transitions_written = 0
         self._first_valid = 0
         self._episode_start: int | None = None
+        self.before_write: Callable[[], None] | None = None
+
+    @staticmethod
+    def default_frame_capacity(capacity: int, frame_stack: int) -> int:
+        # Each episode needs one extra frame (its first) and the stack reaches k - 1 frames back: a 2 %
+        # margin keeps `capacity` transitions of episodes of 50+ steps.
+        return capacity + capacity // 50 + frame_stack + 1
+
+    # --- frame storage (overridden where the frames live elsewhere) ---------------------------------------
+    def _allocate_frames(self) -> Any:
+        return np.zeros((self.frame_capacity, *self.frame_shape), dtype=np.uint8)
+
+    def _store_frames(self, slots: Any, frames: np.ndarray) -> None:
+        self._frames[slots] = frames
+
+    def _read_frames(self, slots: np.ndarray) -> np.ndarray:
+        """Host copy of the frames at ``slots`` (for saving)."""
+        return self._frames[slots]
+
+    def _gather_frames(self, frame_slots: np.ndarray) -> Any:
+        """(B, k + 1) ring slots -> (B, k + 1, C, H, W) frames."""
+        return self._frames[frame_slots]
+
+    def _frames_nbytes(self) -> int:
+        return self._frames.nbytes
 
     # --- writing -------------------------------------------------------------------------------------
     def _check_obs(self, obs: np.ndarray) -> np.ndarray:
@@ -63,8 +95,10 @@ class FrameReplayBuffer:
         return obs
 
     def _write_frame(self, obs: np.ndarray) -> int:
+        if self.before_write is not None:
+            self.before_write()
         index = self._frames_written
-        self._frames[index % self.frame_capacity] = obs[-self.frame_channels:]
+        self._store_frames(index % self.frame_capacity, obs[-self.frame_channels:])
         self._frames_written += 1
         return index
 
@@ -113,22 +147,28 @@ class FrameReplayBuffer:
         return self._transitions_written
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self._frames, self._obs_frame, self._ep_start, self._action,
-                                      self._reward, self._not_done))
+        return self._frames_nbytes() + sum(a.nbytes for a in (self._obs_frame, self._ep_start, self._action,
+                                                              self._reward, self._not_done))
 
     def sample_indices(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
         if len(self) == 0:
             raise RuntimeError("cannot sample from an empty replay buffer")
         return rng.integers(self._first_valid, self._transitions_written, size=batch_size)
 
-    def gather(self, indices: np.ndarray) -> Batch:
-        """Batch for global transition indices (as drawn by ``sample_indices``)."""
+    def stack_slots(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Transition slots (B,) and frame-ring slots (B, k + 1) of s_t's and s_{t+1}'s stacks."""
         slots = indices % self.capacity
         k = self.frame_stack
         offsets = np.arange(-k + 1, 2)
         frame_idx = self._obs_frame[slots][:, None] + offsets[None, :]
         frame_idx = np.maximum(frame_idx, self._ep_start[slots][:, None])
-        frames = self._frames[frame_idx % self.frame_capacity]  # (B, k + 1, C, H, W)
+        return slots, frame_idx % self.frame_capacity
+
+    def gather(self, indices: np.ndarray) -> Batch:
+        """Batch for global transition indices (as drawn by ``sample_indices``)."""
+        slots, frame_slots = self.stack_slots(indices)
+        frames = self._gather_frames(frame_slots)  # (B, k + 1, C, H, W)
+        k = self.frame_stack
         b, _, c, h, w = frames.shape
         obs = frames[:, :k].reshape(b, k * c, h, w)
         next_obs = frames[:, 1:].reshape(b, k * c, h, w)
@@ -153,7 +193,7 @@ class FrameReplayBuffer:
                 frame_capacity=self.frame_capacity, frames_written=self._frames_written,
                 transitions_written=self._transitions_written, first_valid=self._first_valid,
                 episode_start=-1 if self._episode_start is None else self._episode_start,
-                frames=self._frames[frame_slots], obs_frame=self._obs_frame[t_slots],
+                frames=self._read_frames(frame_slots), obs_frame=self._obs_frame[t_slots],
                 ep_start=self._ep_start[t_slots], action=self._action[t_slots], reward=self._reward[t_slots],
                 not_done=self._not_done[t_slots],
             )
@@ -176,7 +216,7 @@ class FrameReplayBuffer:
             start = int(data["episode_start"])
             buf._episode_start = None if start < 0 else start
             first_frame = max(0, buf._frames_written - buf.frame_capacity)
-            buf._frames[np.arange(first_frame, buf._frames_written) % buf.frame_capacity] = data["frames"]
+            buf._store_frames(np.arange(first_frame, buf._frames_written) % buf.frame_capacity, data["frames"])
             first_t = max(0, buf._transitions_written - buf.capacity)
             t_slots = np.arange(first_t, buf._transitions_written) % buf.capacity
             for name in ("obs_frame", "ep_start", "action", "reward", "not_done"):

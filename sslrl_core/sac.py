@@ -4,6 +4,11 @@
 (every ``actor_update_freq``, conv trunk detached); EMA of the target critic (Q heads with ``critic_tau``,
 encoder with ``encoder_tau``) and of the SSL momentum heads; one SSL optimiser step on the online encoder
 and the SSL heads.
+
+On an accelerator the update makes no host round trip: metrics are returned as 0-dim tensors by
+``train_step`` (read them with ``sslrl_core.metrics``; ``update`` converts them, one transfer), the replay
+keeps its frames on the device or gathers them into pinned memory (``sslrl_core.device_replay``), and the
+next batch is sampled while the update runs where the gathers are on the host (``sslrl_core.prefetch``).
 """
 
 from __future__ import annotations
@@ -16,22 +21,33 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from sslrl_core.accelerator import compile_modules, configure_device
 from sslrl_core.augment import build_augmentation
 from sslrl_core.config import AgentConfig
+from sslrl_core.device_replay import PinnedFrameReplay, make_frame_replay, to_device_replay
 from sslrl_core.encoder import PixelEncoder
 from sslrl_core.losses import LOSSES
 from sslrl_core.losses.base import LossSpec, SSLContext, soft_update
 from sslrl_core.losses.combination import SSLCombination
+from sslrl_core.metrics import Metric, to_floats
 from sslrl_core.networks import Actor, Critic
+from sslrl_core.prefetch import PrefetchSampler
 from sslrl_core.replay import Batch, FrameReplayBuffer
 
 
 class SACAgent:
     def __init__(self, cfg: AgentConfig, obs_shape: tuple[int, int, int], action_dim: int,
                  device: str | torch.device = "cpu", num_frames: int = 3, seed: int = 0,
-                 channels_last: bool = True) -> None:
+                 channels_last: bool = True, prefetch: bool | None = None, compile_mode: str | None = None,
+                 tf32: bool = True) -> None:
+        """``prefetch``: sample the next batch during the update (None: only on CUDA with a host-side replay,
+        see sslrl_core.prefetch); ``compile_mode``: torch.compile mode of the conv trunks (None: eager);
+        ``tf32``: allow TF32 on CUDA (sslrl_core.accelerator)."""
         self.cfg = cfg
         self.device = torch.device(device)
+        configure_device(self.device, tf32)
+        self.prefetch = prefetch
+        self._sampler: PrefetchSampler | None = None
         self.obs_shape = tuple(obs_shape)
         self.action_dim = action_dim
         self.channels_last = channels_last
@@ -70,6 +86,7 @@ class SACAgent:
         if channels_last:
             for module in (self.critic, self.critic_target, self.actor, self.ssl_encoder, self.ssl_momentum_encoder):
                 module.to(memory_format=torch.channels_last)
+        compile_modules([self.critic.encoder.trunk, self.critic_target.encoder.trunk], compile_mode)
         self.num_updates = 0
 
     def _build_ssl_encoders(self, input_shape: tuple[int, int, int]) -> tuple[PixelEncoder, PixelEncoder]:
@@ -111,13 +128,42 @@ class SACAgent:
 
     # --- learning ------------------------------------------------------------------------------------
     def make_replay(self, capacity: int) -> FrameReplayBuffer:
-        return FrameReplayBuffer(capacity, self.obs_shape, self.num_frames, (self.action_dim,))
+        """A host buffer on CPU; on an accelerator, the frames on the device where they fit."""
+        return make_frame_replay(capacity, self.obs_shape, self.num_frames, (self.action_dim,), self.device)
 
-    def train_step(self, replay: FrameReplayBuffer, rng: np.random.Generator, step: int = 0) -> dict[str, float]:
-        """Sample one batch and run one update (one update per agent step, as the paper)."""
-        return self.update(replay.sample(self.cfg.batch_size, rng), step)
+    def load_replay(self, path) -> FrameReplayBuffer:
+        return to_device_replay(FrameReplayBuffer.load(path), self.device)
+
+    def train_step(self, replay: FrameReplayBuffer, rng: np.random.Generator, step: int = 0) -> dict[str, Metric]:
+        """Sample one batch and run one update (one update per agent step, as the paper).
+
+        The metrics are 0-dim tensors, so that nothing waits for the device here; ``sslrl_core.metrics``
+        reads them when they are logged.
+        """
+        if self._use_prefetch(replay):
+            if self._sampler is None or self._sampler.replay is not replay or self._sampler.rng is not rng:
+                self.close()
+                self._sampler = PrefetchSampler(replay, self.cfg.batch_size, rng, self.device)
+            batch = self._sampler.next()
+        else:
+            batch = replay.sample(self.cfg.batch_size, rng)
+        return self._update(batch, step)
+
+    def _use_prefetch(self, replay: FrameReplayBuffer) -> bool:
+        if self.prefetch is None:
+            return self.device.type == "cuda" and isinstance(replay, PinnedFrameReplay)
+        return self.prefetch
+
+    def close(self) -> None:
+        """Stop the prefetcher (its prepared batch is dropped and the sampling rng rewound)."""
+        if self._sampler is not None:
+            self._sampler.close()
+            self._sampler = None
 
     def update(self, batch: Batch, step: int = 0) -> dict[str, float]:
+        return to_floats(self._update(batch, step))
+
+    def _update(self, batch: Batch, step: int = 0) -> dict[str, Metric]:
         cfg = self.cfg
         obs = self._to_device(batch.obs)
         next_obs = self._to_device(batch.next_obs)
@@ -142,7 +188,7 @@ class SACAgent:
         self.num_updates += 1
         return metrics
 
-    def _update_critic(self, obs_views, next_views, action, reward, not_done) -> dict[str, float]:
+    def _update_critic(self, obs_views, next_views, action, reward, not_done) -> dict[str, Metric]:
         cfg = self.cfg
         batch = action.shape[0]
         with torch.no_grad():
@@ -160,10 +206,10 @@ class SACAgent:
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.critic_opt.step()
-        return {"train/critic_loss": float(loss.detach()), "train/q_mean": float(q1.detach().mean()),
-                "train/batch_reward": float(reward.mean())}
+        return {"train/critic_loss": loss.detach(), "train/q_mean": q1.detach().mean(),
+                "train/batch_reward": reward.mean()}
 
-    def _update_actor_and_alpha(self, obs_view: torch.Tensor) -> dict[str, float]:
+    def _update_actor_and_alpha(self, obs_view: torch.Tensor) -> dict[str, Metric]:
         # Actor and critic share the conv trunk: one detached trunk pass serves both heads.
         h = self.critic.encoder.trunk(self._prep(obs_view)).detach()
         action, log_prob, log_std = self.actor.from_trunk(h)
@@ -180,10 +226,10 @@ class SACAgent:
         alpha_loss.backward()
         self.alpha_opt.step()
         entropy = 0.5 * log_std.shape[1] * (1.0 + np.log(2 * np.pi)) + log_std.sum(-1)
-        return {"train/actor_loss": float(actor_loss.detach()), "train/alpha_loss": float(alpha_loss.detach()),
-                "train/alpha": float(self.alpha.detach()), "train/entropy": float(entropy.mean().detach())}
+        return {"train/actor_loss": actor_loss.detach(), "train/alpha_loss": alpha_loss.detach(),
+                "train/alpha": self.alpha.detach(), "train/entropy": entropy.mean().detach()}
 
-    def _update_ssl(self, obs, next_obs, obs_rl, next_obs_rl, action, reward, not_done) -> dict[str, float]:
+    def _update_ssl(self, obs, next_obs, obs_rl, next_obs_rl, action, reward, not_done) -> dict[str, Metric]:
         views = {
             "obs_rl": lambda: self._prep(obs_rl),
             "next_obs_rl": lambda: self._prep(next_obs_rl),
@@ -204,6 +250,8 @@ class SACAgent:
 
     # --- checkpoints ---------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
+        if self._sampler is not None:  # a checkpoint holds no half-drawn batch (see sslrl_core.prefetch)
+            self._sampler.cancel()
         state = {
             "critic": self.critic.state_dict(), "critic_target": self.critic_target.state_dict(),
             "actor": self.actor.state_dict(), "log_alpha": self.log_alpha.detach().cpu(),

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import time
-from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -24,6 +23,7 @@ from sslrl_core.agents import build_agent
 from sslrl_core.checkpoint import from_plain, load_checkpoint, save_checkpoint, to_plain
 from sslrl_core.config import AgentConfig, TrainConfig
 from sslrl_core.logger import RunLogger
+from sslrl_core.metrics import MetricMeans
 from sslrl_core.observers import TransitionObserver
 
 EnvFactory = Callable[[int], gym.Env]
@@ -119,7 +119,7 @@ class Workspace:
                    desc=f"{self.agent_cfg.name} {cfg.env} s{cfg.seed}", dynamic_ncols=True)
         obs = None
         episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
-        metrics: dict[str, list[float]] = defaultdict(list)
+        metrics = MetricMeans()  # read from the device once per episode, not once per update
         try:
             while self.env_steps < cfg.steps:
                 if obs is None:
@@ -133,8 +133,7 @@ class Workspace:
                     action = self.agent.random_action(self.rng)
                 else:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
-                    for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():
-                        metrics[key].append(value)
+                    metrics.add(self.agent.train_step(self.replay, self.rng, self.agent_steps))
                 next_obs, reward, terminated, truncated, info = self.env.step(action)
                 self.replay.add(action, reward, next_obs, terminated, truncated)
                 for observer in self.observers:
@@ -152,8 +151,7 @@ class Workspace:
                     record = {"step": self.env_steps, "episode": self.episode, "episode_return": episode_return,
                               "episode_length": episode_len, "duration_s": duration,
                               "fps": episode_len * self.action_repeat / max(duration, 1e-9)}
-                    record.update({k: float(np.mean(v)) for k, v in metrics.items()})
-                    metrics.clear()
+                    record.update(metrics.means())
                     self.logger.log("train", record)
                     bar.set_postfix(ret=f"{episode_return:.1f}", ep=self.episode)
                     if self.progress == "lines":

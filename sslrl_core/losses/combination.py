@@ -52,18 +52,19 @@ class SSLCombination(nn.Module):
     def __len__(self) -> int:
         return len(self.losses)
 
-    def forward(self, ctx: SSLContext) -> tuple[torch.Tensor, dict[str, float]]:
+    def forward(self, ctx: SSLContext) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The weighted total and the metrics as detached 0-dim tensors (read when logged: sslrl_core.metrics)."""
         total = None
-        metrics: dict[str, float] = {}
+        metrics: dict[str, torch.Tensor] = {}
         for name, weight, loss in zip(self.names, self.weights, self.losses, strict=True):
             out = loss(ctx)
             value = out["loss"]
             total = weight * value if total is None else total + weight * value
             for key, item in out.items():
-                metrics[f"ssl/{name}/{key}"] = float(item.detach())
+                metrics[f"ssl/{name}/{key}"] = item.detach()
         if total is None:
             raise RuntimeError("no active SSL loss: check len(combination) before calling it")
-        metrics["ssl/total_loss"] = float(total.detach())
+        metrics["ssl/total_loss"] = total.detach()
         return total, metrics
 
     def trainable_parameters(self) -> list[nn.Parameter]:

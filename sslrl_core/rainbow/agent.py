@@ -21,6 +21,7 @@ from sslrl_core.config import AgentConfig
 from sslrl_core.losses import LOSSES
 from sslrl_core.losses.base import LossSpec, SSLContext, momentum_copy, soft_update
 from sslrl_core.losses.combination import SSLCombination
+from sslrl_core.metrics import to_floats
 from sslrl_core.rainbow.augment import CropPadCrop
 from sslrl_core.rainbow.distributional import make_support, project_distribution
 from sslrl_core.rainbow.networks import RainbowNetwork
@@ -146,7 +147,7 @@ class RainbowAgent:
                              action=action, reward=returns[:, None], not_done=(1.0 - terminal)[:, None])
             ssl_loss, ssl_metrics = self.ssl(ctx)
             total = rb.ssl_coeff * ssl_loss
-            metrics.update({f"train/{k}": v for k, v in ssl_metrics.items()})
+            metrics.update({f"train/{k}": v for k, v in to_floats(ssl_metrics).items()})
 
         if rb.rl_augment:
             obs_views = [view("obs_rl")] + [self._prep(self.aug(obs)) for _ in range(cfg.drq_m - 1)]
