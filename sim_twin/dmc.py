@@ -7,7 +7,6 @@ terminates, so the learner bootstraps through the limit as the authors do).
 
 from __future__ import annotations
 
-import os
 from importlib import resources
 from typing import Any
 
@@ -16,8 +15,6 @@ import numpy as np
 import yaml
 
 from sim_twin.wrappers import ActionRepeat, CheckedAction, FrameStack
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def dmc_settings() -> dict[str, Any]:
