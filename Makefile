@@ -12,7 +12,7 @@ RUN_ARGS ?= --calibrate --set calibration.directory=runs/quickstart/calibration 
 	--set learner.seed_steps=200 --set learner.batch_size=64 --set learner.eval_every=0 \
 	--set learner.eval_episodes=2 --set twin.real_time=false
 
-.PHONY: venv run test bench lint clean
+.PHONY: venv run test bench bench-gpu lint clean
 
 $(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
@@ -33,6 +33,11 @@ test: venv
 bench: venv
 	for b in core twin calibration ros rainbow recording experiments; do \
 		MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_$$b.py || exit 1; done
+
+# The GPU benchmark (one JSON object, under 6 minutes; needs a CUDA build of torch: TORCH_SPEC="torch").
+# BENCH_GPU_ARGS="--quick" for about a minute, "--device cpu" to check it on a CPU host.
+bench-gpu: venv
+	$(PY) benchmarks/bench_gpu.py $(BENCH_GPU_ARGS)
 
 lint: venv
 	$(PY) -m ruff check .
