@@ -152,6 +152,8 @@ def bench_update(name: str, batch: int, device: torch.device, warmup: int, updat
         "min_ms": round(1000 * min(latency), 3), "pipelined_ms": round(1000 * pipelined, 3),
         "updates_timed": updates, "warmup_updates": warmup, "warmup_s": round(warmup_s, 2),
         "replay": type(replay).__name__, "prefetch": agent._use_prefetch(replay),
+        # What the replay's staging uploaded (None: a host replay on CPU); the augmentation's crop offsets,
+        # 16 bytes per sample and view, come on top.
         "h2d_bytes_per_update": (None if before is None else round((after - before) / (2 * updates))),
         "batch_bytes": batch_bytes(batch, replay),
         "finite": bool(all(np.isfinite(float(v)) for v in metrics.values())),

@@ -109,7 +109,7 @@ class DeviceFrameReplay(FrameReplayBuffer):
 
     def _store_frames(self, slots, frames: np.ndarray) -> None:
         if np.isscalar(slots) or np.ndim(slots) == 0:
-            self._frames[int(slots)].copy_(torch.from_numpy(np.ascontiguousarray(frames)))
+            self._frames[int(slots)].copy_(torch.from_numpy(np.ascontiguousarray(frames)), non_blocking=True)
             return
         slots = torch.as_tensor(np.asarray(slots), device=self.device)
         self._frames.index_copy_(0, slots, torch.as_tensor(np.ascontiguousarray(frames)).to(self.device))

@@ -56,6 +56,8 @@ class PrefetchSampler:
         self._rng_before = self.rng.bit_generator.state
         indices = self.replay.sample_indices(self.batch_size, self.rng)
         self._rng_after = self.rng.bit_generator.state
+        if self._stream is not None:  # frames written on the default stream must land before the side stream reads
+            self._stream.wait_stream(torch.cuda.current_stream(self.device))
         self._pending = self._executor.submit(self._gather, indices)
 
     def _gather(self, indices: np.ndarray) -> tuple[Batch, torch.cuda.Event | None]:
