@@ -3,6 +3,7 @@
 Every agent offers the same verbs to the workspace:
 ``make_replay(capacity)``, ``random_action(rng)``, ``act(obs, step, eval_mode)``,
 ``train_step(replay, rng, step) -> metrics``, ``state_dict()`` and ``load_state_dict(state)``.
+Metric values are floats or 0-dim tensors that are read only when logged (``sslrl_core.metrics``).
 """
 
 from __future__ import annotations
