@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from sslrl_core.accelerator import compile_modules, configure_device
 from sslrl_core.device_replay import (
     DeviceFrameReplay,
     PinnedFrameReplay,
@@ -204,3 +205,15 @@ def test_cpu_agents_do_not_prefetch_unless_asked():
     agent = SACAgent(tiny_agent_config("sac-aug-100"), (9, 40, 40), 2)
     buf = agent.make_replay(50)
     assert type(buf) is FrameReplayBuffer and not agent._use_prefetch(buf)
+
+
+def test_cpu_settings_stay_untouched_and_compile_modes_are_checked():
+    before = (torch.backends.cuda.matmul.allow_tf32, torch.backends.cudnn.allow_tf32, torch.backends.cudnn.benchmark)
+    configure_device(torch.device("cpu"))
+    assert (torch.backends.cuda.matmul.allow_tf32, torch.backends.cudnn.allow_tf32,
+            torch.backends.cudnn.benchmark) == before
+    module = torch.nn.Linear(2, 2)
+    compile_modules([module], None)  # off: the module stays eager
+    assert module._compiled_call_impl is None
+    with pytest.raises(ValueError, match="unknown torch.compile mode 'fast'"):
+        compile_modules([module], "fast")
