@@ -10,7 +10,8 @@ Measures, on the device the learner would use:
 - cheetah-run env steps/s (action repeat 4, one 100x100 render per step) with the GL renderer it got
   (``MUJOCO_GL=egl`` on the CUDA device is chosen automatically by ``sim_twin.gl``);
 - an acting step (batch 1 forward + copy back) and the projected wall time of a 100k-env-step cheetah-run
-  run: 25k agent steps, each one env step, one act and one update, summed without overlap (an upper bound).
+  run: 25k agent steps, each one env step, one act and one update, summed without overlap (an upper bound);
+- ``checks``: the device ring, the pinned gathers and the prefetcher give the host buffer's batches bit for bit.
 
 The replay holds synthetic frames (the update's cost does not depend on the pixels). ``--device cpu`` runs
 tiny settings (batch 8 and 16, two updates) so CI and a CPU host can check the script works; its numbers
@@ -176,6 +177,57 @@ def bench_act(agent: SACAgent, device: torch.device, reps: int = 20) -> float:
     return round(1000 * statistics.median(times), 3)
 
 
+def check_data_path(device: torch.device, transitions: int = 600, batch: int = 64, steps: int = 6) -> dict[str, Any]:
+    """The device path must give the host path's batches bit for bit: the device ring, pinned gathers, and
+    the prefetcher (side stream, events, the write barrier) while the replay keeps growing."""
+    from sslrl_core.device_replay import DeviceFrameReplay, PinnedFrameReplay, copy_contents
+    from sslrl_core.prefetch import PrefetchSampler
+    from sslrl_core.replay import FrameReplayBuffer
+
+    def host_copy(src):
+        dst = FrameReplayBuffer(src.capacity, src.obs_shape, src.frame_stack, src.action_shape, src.frame_capacity)
+        copy_contents(src, dst)
+        return dst
+
+    def same(a, b) -> bool:
+        return all(np.array_equal(np.asarray(x), y.cpu().numpy() if isinstance(y, torch.Tensor) else y)
+                   for x, y in zip(a, b, strict=True))
+
+    probe = SACAgent(load_agent_config("sac-aug-100"), OBS, ACTION_DIM, "cpu")
+    source = fill_replay(probe, transitions)
+    out: dict[str, Any] = {}
+    idx = np.random.default_rng(2).integers(0, transitions, batch)
+    for cls in (DeviceFrameReplay, PinnedFrameReplay):
+        buf = cls(source.capacity, source.obs_shape, source.frame_stack, source.action_shape, source.frame_capacity,
+                  device=device)
+        copy_contents(source, buf)
+        out[f"{cls.__name__}_equals_host"] = same(source.gather(idx), buf.gather(idx))
+    # The prefetcher over a pinned replay that grows between batches, against the host buffer drawn in step.
+    buf = PinnedFrameReplay(source.capacity, source.obs_shape, source.frame_stack, source.action_shape,
+                            source.frame_capacity, device=device)
+    copy_contents(source, buf)
+    ref = host_copy(source)
+    rng, ref_rng, data = np.random.default_rng(3), np.random.default_rng(3), np.random.default_rng(4)
+    sampler = PrefetchSampler(buf, batch, rng, device)
+    ok = True
+    try:
+        expected = ref.sample(batch, ref_rng)
+        for _ in range(steps):
+            got = sampler.next()
+            ok &= same(expected, got)
+            expected = ref.gather(ref.sample_indices(batch, ref_rng))  # drawn before the add, as the prefetcher
+            frame = data.integers(0, 256, OBS, dtype=np.uint8)
+            action = data.uniform(-1, 1, ACTION_DIM).astype(np.float32)
+            for replay in (buf, ref):
+                replay.add(action, 0.5, frame, False, False)
+        sync(device)
+    finally:
+        sampler.close()
+    out["prefetch_equals_host"] = bool(ok)
+    out["ok"] = all(v for v in out.values())
+    return out
+
+
 def gl_renderer(env) -> str | None:
     try:
         from OpenGL import GL
@@ -310,6 +362,13 @@ def main(argv: list[str] | None = None) -> int:
                 result["env"] = bench_env(args.env_steps)
         except Exception as exc:
             result["env"] = record_error("env", exc)
+        try:
+            with guard.step(15):
+                result["checks"] = check_data_path(device)
+            if not result["checks"]["ok"]:
+                result["errors"].append({"where": "checks", "error": "the device data path differs from the host's"})
+        except Exception as exc:
+            result["checks"] = record_error("checks", exc)
         per_update_guess = 0.05 if not cpu else 1.0
         for batch in args.batches:
             for name in args.agents:

@@ -28,8 +28,10 @@ def test_cpu_run_prints_every_figure(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout)
     assert json.loads(out.read_text()) == result
-    assert {"info", "settings", "update", "env", "projected_100k_run", "errors", "wall_s"} <= set(result)
+    assert {"info", "settings", "update", "env", "checks", "projected_100k_run", "errors", "wall_s"} <= set(result)
     assert result["errors"] == [] and result["info"]["device"] == "cpu"
+    assert result["checks"] == {"DeviceFrameReplay_equals_host": True, "PinnedFrameReplay_equals_host": True,
+                                "prefetch_equals_host": True, "ok": True}
     for name in ("sac-aug-100", "curl"):
         entry = result["update"][name]["2"]
         assert {"median_ms", "p90_ms", "pipelined_ms", "act_ms", "h2d_bytes_per_update", "batch_bytes",
