@@ -1,9 +1,13 @@
 """The learner: any preset of the learning library on the reacher over topics, in its own (torch) process.
 
 Parameters (``--ros-args -p name:=value`` or the launcher's YAML): agent, out, steps, seed, seed_steps,
-batch_size, eval_every, eval_episodes, checkpoint_every, image_size, max_step_m, step_period_s, mode
-(sync: one update per step, as the paper; async: updates in another process, see ``async_updates``),
-max_updates_per_step, device. A run directory that holds a checkpoint is resumed.
+batch_size, eval_every, eval_episodes, checkpoint_every, image_size, crop_size, crop_magnitude, max_step_m,
+step_period_s, mode (sync: one update per step, as the paper; async: updates in another process, see
+``async_updates``), max_updates_per_step, device. A run directory that holds a checkpoint is resumed.
+
+Render and crop come from the preset (``elo-sac-v3`` renders 116 and crops 88 / 89 -> 84); image_size, crop_size
+and crop_magnitude override them only when set (non-zero). A crop window larger than an explicitly smaller render
+(a smoke run at 48 px) is clamped to the frame, and the learner says so.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 
 from ros_nodes.ros_env import RosReacherEnv
-from sslrl_core.config import TrainConfig, load_agent_config
+from sslrl_core.config import AgentConfig, TrainConfig, load_agent_config
 from sslrl_core.workspace import CHECKPOINT, Workspace
 
 PARAMETERS = {
@@ -31,8 +35,9 @@ PARAMETERS = {
     "eval_every": (10_000, "env steps between evaluations (0: only at the end)"),
     "eval_episodes": (10, "episodes per evaluation"),
     "checkpoint_every": (1000, "env steps between checkpoints (at episode ends)"),
-    "image_size": (100, "side of the small camera frames"),
-    "crop_size": (84, "encoder input side after augmentation"),
+    "image_size": (0, "side of the small camera frames (0: the preset's render_size, else 100)"),
+    "crop_size": (0, "encoder input side after augmentation (0: the preset's)"),
+    "crop_magnitude": (0, "centre window of the random crop, both views (0: the preset's, e.g. 88 / 89)"),
     "episode_steps": (200, "steps per episode"),
     "max_step_m": (0.015, "largest relative move per axis"),
     "step_timeout_s": (5.0, "how long one step may wait for its messages"),
@@ -50,18 +55,53 @@ def read_parameters(node) -> dict:
         values[name] = node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
     if values["mode"] not in ("sync", "async"):
         raise ValueError(f"learner: mode must be sync or async, got {values['mode']!r}")
-    for name in ("steps", "batch_size", "episode_steps", "image_size", "crop_size"):
+    for name in ("steps", "batch_size", "episode_steps"):
         if values[name] < 1:
             raise ValueError(f"learner: {name} must be >= 1, got {values[name]}")
-    if values["crop_size"] > values["image_size"]:
+    for name in ("image_size", "crop_size", "crop_magnitude"):
+        if values[name] < 0:
+            raise ValueError(f"learner: {name} must be >= 0 (0: the preset's), got {values[name]}")
+    if values["image_size"] and values["crop_size"] > values["image_size"]:
         raise ValueError(f"learner: crop_size {values['crop_size']} exceeds image_size {values['image_size']}")
     return values
+
+
+TWIN_RENDER = 100
+"""The camera frame side when neither the preset nor the parameters set one (the twin's and robot's default)."""
+
+
+def learner_agent_config(p: dict) -> tuple[AgentConfig, int, list[str]]:
+    """The preset with the node's explicit overrides: (agent config, frame side, notes for the log).
+
+    Crop and render settings stay the preset's unless a parameter is set (non-zero)."""
+    preset = load_agent_config(p["agent"], {"batch_size": p["batch_size"], "hidden_dim": p["hidden_dim"]})
+    image_size = p["image_size"] or preset.render_size or TWIN_RENDER
+    overrides: dict = {"batch_size": p["batch_size"], "hidden_dim": p["hidden_dim"], "render_size": image_size}
+    notes = []
+    for name in ("rl_aug", "ssl_aug"):
+        view = getattr(preset, name)
+        view_override: dict = {}
+        if p["crop_size"]:
+            view_override["out_size"] = p["crop_size"]
+        if p["crop_magnitude"]:
+            view_override["magnitude"] = p["crop_magnitude"]
+        elif view.kind in ("crop", "translate") and view.magnitude is not None and view.magnitude > image_size:
+            view_override["magnitude"] = image_size
+            notes.append(f"{name}: the preset's crop window {view.magnitude} exceeds the {image_size} px frames; "
+                         f"clamped to {image_size}")
+        if view_override:
+            overrides[name] = view_override
+    return load_agent_config(p["agent"], overrides), image_size, notes
 
 
 def run(args: list[str] | None = None) -> dict:
     env = RosReacherEnv(node_name="learner", args=args)
     try:
         p = read_parameters(env.node)
+        agent_cfg, image_size, notes = learner_agent_config(p)
+        for note in notes:
+            env.node.get_logger().warning(note)
+        p["image_size"] = image_size
         env.image_size = p["image_size"]
         env.max_step_m = p["max_step_m"]
         env.episode_steps = p["episode_steps"]
@@ -69,9 +109,6 @@ def run(args: list[str] | None = None) -> dict:
         env.step_period_s = p["step_period_s"]
         env.observation_space = type(env.observation_space)(0, 255, (6, p["image_size"], p["image_size"]),
                                                             env.observation_space.dtype)
-        crop = {"out_size": p["crop_size"], "magnitude": p["image_size"]}
-        agent_cfg = load_agent_config(p["agent"], {"batch_size": p["batch_size"], "hidden_dim": p["hidden_dim"],
-                                                   "rl_aug": dict(crop), "ssl_aug": dict(crop)})
         train_cfg = TrainConfig(env="ros:reacher", seed=p["seed"], steps=p["steps"], seed_steps=p["seed_steps"],
                                 image_size=p["image_size"], frame_stack=1, action_repeat=1,
                                 eval_every=p["eval_every"], eval_episodes=p["eval_episodes"],

@@ -4,8 +4,10 @@
 game's minimal action set as ``Discrete``, and raw game rewards (clipping happens in the learning update).
 Each step repeats the action 4 times and max-pools the last two screens; episodes start with 0..29 random
 no-ops, never use sticky actions, and are truncated at 108k frames. ``terminal_on_life_loss`` ends an episode at
-each lost life (the authors' training setting); the next ``reset`` then continues the same game with one no-op.
-Settings come from ``config/envs/atari.yaml``.
+each lost life (the authors' training setting, on by default); the next ``reset`` then continues the same game with
+one no-op. An evaluation env plays whole games: the workspace calls ``for_evaluation()`` on its eval env, which turns
+life-loss terminals off, so scores are game scores as the paper reports them. Settings come from
+``config/envs/atari.yaml``.
 """
 
 from __future__ import annotations
@@ -59,6 +61,11 @@ class AtariGame(gym.Env):
         self.action_space = gym.spaces.Discrete(len(self._actions))
         self.observation_space = gym.spaces.Box(0, 255, (1, frame_size, frame_size), dtype=np.uint8)
         self._lives = self.ale.lives()
+        self._life_lost = False
+
+    def for_evaluation(self) -> None:
+        """Play whole games from now on (evaluation): a lost life no longer ends the episode."""
+        self.terminal_on_life_loss = False
         self._life_lost = False
 
     def _screen(self) -> np.ndarray:

@@ -21,9 +21,12 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="run directory (config, logs, checkpoint, replay)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--batch-size", type=int, help="override the preset's batch size")
-    p.add_argument("--seed-steps", type=int, help="agent steps of random actions before learning (default 1000)")
+    p.add_argument("--seed-steps", type=int,
+                   help="agent steps before learning (default: the preset's seed_steps, else 1000)")
     p.add_argument("--replay-capacity", type=int)
-    p.add_argument("--image-size", type=int, help="render size of stored frames (default 100)")
+    p.add_argument("--image-size", type=int,
+                   help="render size of stored frames (default: the preset's render_size, else the env's: 100 "
+                        "DMControl and twin, 84 Atari)")
     p.add_argument("--frame-stack", type=int)
     p.add_argument("--action-repeat", type=int)
     p.add_argument("--fast-render", action="store_true", help="cheap shadows, no MSAA: ~3x faster CPU renders")
@@ -63,6 +66,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         if value is not None:
             train_kwargs[field_name] = value
     train_kwargs["init_encoder"] = args.init_encoder
+    if "image_size" not in train_kwargs:  # the preset's render size (116 for ELo-SACv3, 84 for DrQ), else the env's
+        train_kwargs["image_size"] = agent_cfg.render_size
+    if "seed_steps" not in train_kwargs and agent_cfg.seed_steps is not None:  # eff-rainbow: 1600
+        train_kwargs["seed_steps"] = agent_cfg.seed_steps
     train_cfg = TrainConfig(**train_kwargs)
     workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), args.out, resume=args.resume,
                           progress=not args.quiet)

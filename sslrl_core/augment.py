@@ -1,8 +1,10 @@
 """Batched image augmentations on uint8 (B, C, H, W) tensors, on whatever device the batch is on.
 
-Offsets are drawn per sample from a CPU ``torch.Generator`` (so runs are reproducible and resumable on any
-device) and then applied: on CPU by numpy slicing (a memcpy, 10-50x faster than torch advanced indexing
-there), on an accelerator by one gather kernel. Every view converts to float only after cropping.
+Offsets are drawn per sample (or, with ``per_batch``, one offset for the whole batch, as torchvision's
+``RandomCrop`` does on a batch tensor and the authors' ELo-SAC code crops) from a CPU ``torch.Generator`` (so
+runs are reproducible and resumable on any device) and then applied: on CPU by numpy slicing (a memcpy,
+10-50x faster than torch advanced indexing there), on an accelerator by one gather kernel. Every view converts
+to float only after cropping.
 """
 
 from __future__ import annotations
@@ -49,6 +51,8 @@ class ImageAugmentation(nn.Module, abc.ABC):
     def __init__(self, generator: torch.Generator | None = None) -> None:
         super().__init__()
         self.generator = generator if generator is not None else torch.Generator().manual_seed(0)
+        self.per_batch = False
+        """One offset shared by every sample of a batch (set by build_augmentation from AugmentConfig.per_batch)."""
 
     @abc.abstractmethod
     def output_size(self, in_size: int) -> int:
@@ -75,6 +79,8 @@ class ImageAugmentation(nn.Module, abc.ABC):
         return (out, (top, left)) if return_offsets else out
 
     def _randint(self, low: int, high_inclusive: int, batch: int) -> torch.Tensor:
+        if self.per_batch:
+            return torch.randint(low, high_inclusive + 1, (1,), generator=self.generator).expand(batch).clone()
         return torch.randint(low, high_inclusive + 1, (batch,), generator=self.generator)
 
 
@@ -223,12 +229,16 @@ def _need(condition: bool, message: str) -> None:
 
 def build_augmentation(cfg: AugmentConfig, generator: torch.Generator) -> ImageAugmentation:
     """The one place where an AugmentConfig becomes a module."""
+    aug: ImageAugmentation
     if cfg.kind == "none":
-        return CenterCrop(cfg.out_size, generator)
-    if cfg.kind == "crop":
-        return RandomCrop(cfg.out_size, cfg.magnitude, generator)
-    if cfg.kind == "shift":
-        return RandomShift(cfg.out_size, cfg.pad, generator)
-    if cfg.kind == "translate":
-        return RandomTranslate(cfg.out_size, cfg.magnitude, generator)
-    raise ValueError(f"unknown augmentation kind {cfg.kind!r}; use none, crop, shift or translate")
+        aug = CenterCrop(cfg.out_size, generator)
+    elif cfg.kind == "crop":
+        aug = RandomCrop(cfg.out_size, cfg.magnitude, generator)
+    elif cfg.kind == "shift":
+        aug = RandomShift(cfg.out_size, cfg.pad, generator)
+    elif cfg.kind == "translate":
+        aug = RandomTranslate(cfg.out_size, cfg.magnitude, generator)
+    else:
+        raise ValueError(f"unknown augmentation kind {cfg.kind!r}; use none, crop, shift or translate")
+    aug.per_batch = cfg.per_batch
+    return aug

@@ -39,6 +39,9 @@ class AugmentConfig:
     """Encoder input size (crop, none, shift) or canvas size (translate)."""
     pad: int = 4
     """Padding of the random shift (DrQ)."""
+    per_batch: bool = False
+    """One random offset for the whole batch (torchvision's RandomCrop on a (B, C, H, W) tensor, as the authors'
+    ELo-SAC code crops, and m1/m2 were searched under it); false: one offset per sample (CURL, DrQ, RAD)."""
 
 
 @dataclass
@@ -55,6 +58,9 @@ class EncoderConfig:
     extra_layers: int = 0
     """Extra Linear+ReLU layers appended after the encoder (encoder-architecture ablation)."""
     extra_dim: int = 128
+    conv_init: str = "delta-orthogonal"
+    """delta-orthogonal: zero kernels with an orthogonal centre tap (CURL, SAC+AE, the ELo code); orthogonal: the
+    whole kernel orthogonal with ReLU gain (the official DrQ's weight_init)."""
 
 
 @dataclass
@@ -120,6 +126,9 @@ class RainbowConfig:
     """Scale of the weighted SSL sum in the loss (the authors' code uses 0.01 on pong, boxing, private_eye, freeway)."""
     eval_epsilon: float = 0.001
     """epsilon-greedy exploration of the evaluation policy (noise off), as curl_rainbow's test."""
+    uniform_seed_actions: bool = False
+    """false: the noisy network acts from the first step, learning starts after the seed steps (data-efficient
+    Rainbow, Kaixhin's and the authors' loop); true: uniform random actions during the seed steps (the SAC way)."""
 
 
 @dataclass
@@ -154,11 +163,25 @@ class AgentConfig:
     """DrQ: number of augmented next observations averaged in the target."""
     drq_m: int = 1
     """DrQ: number of augmented observations averaged in the Q loss."""
+    drq_q_loss: str = "mean"
+    """How the Q loss combines its M views: mean (the MSE over all M copies) or sum (the official DrQ adds one
+    MSE per view, so M = 2 doubles the critic's gradient)."""
+    seed_steps: int | None = None
+    """Agent steps before the first update this preset was run with (eff-rainbow: the paper's learn start 1600);
+    the train option seed_steps overrides it; None: the train default (1000, the authors' init_steps)."""
+    render_size: int | None = None
+    """Side of the stored frames this preset was run with (116 for the authors' ELo-SAC scripts, 84 for the
+    official DrQ); the train option image_size overrides it; None: the env family's own (100 DMControl and twin,
+    84 Atari)."""
     ssl: list[SSLLossConfig] = field(default_factory=list)
     ssl_weight_scale: str = "linear"
     """linear: weights as given (>= 0); log10: weight = 10**x, and x <= -4 switches the loss off."""
     ssl_lr: float = 1e-3
     ssl_beta: float = 0.9
+    ssl_encoder_steps: int = 1
+    """Adam steps the online encoder takes on the SSL loss per update. 1: the encoder is in one SSL optimiser
+    (the authors' ELo code, which every SSL preset follows). 2: the original CURL code, whose encoder sits in both
+    its encoder_optimizer and its cpc_optimizer, both stepped on the same CURL gradient (CURL issues #20, #28)."""
     separation: str = "A"
     """A: SSL heads read the encoder output; B: the SSL branch splits after the conv layers."""
     rainbow: RainbowConfig = field(default_factory=RainbowConfig)
@@ -319,6 +342,17 @@ def validate_agent_config(cfg: AgentConfig) -> None:
         raise ConfigError("agent.drq_k and agent.drq_m must be >= 1")
     if cfg.batch_size < 2:
         raise ConfigError("agent.batch_size must be >= 2")
+    if cfg.encoder.conv_init not in ("delta-orthogonal", "orthogonal"):
+        raise ConfigError("agent.encoder.conv_init must be delta-orthogonal or orthogonal, "
+                          f"got {cfg.encoder.conv_init!r}")
+    if cfg.drq_q_loss not in ("mean", "sum"):
+        raise ConfigError(f"agent.drq_q_loss must be mean or sum, got {cfg.drq_q_loss!r}")
+    if cfg.ssl_encoder_steps not in (1, 2):
+        raise ConfigError(f"agent.ssl_encoder_steps must be 1 or 2, got {cfg.ssl_encoder_steps}")
+    if cfg.seed_steps is not None and cfg.seed_steps < 0:
+        raise ConfigError(f"agent.seed_steps must be >= 0 or null, got {cfg.seed_steps}")
+    if cfg.render_size is not None and cfg.render_size < 1:
+        raise ConfigError(f"agent.render_size must be >= 1 or null, got {cfg.render_size}")
     _validate_rainbow(cfg.rainbow)
 
 

@@ -27,6 +27,19 @@ def weight_init(module: nn.Module) -> None:
         nn.init.orthogonal_(module.weight.data[:, :, mid, mid], nn.init.calculate_gain("relu"))
 
 
+def orthogonal_conv_init(module: nn.Module) -> None:
+    """The official DrQ's init: orthogonal Linear; the whole conv kernel orthogonal with ReLU gain; zero bias."""
+    if isinstance(module, nn.Conv2d | nn.ConvTranspose2d):
+        nn.init.orthogonal_(module.weight.data, nn.init.calculate_gain("relu"))
+        if module.bias is not None:
+            module.bias.data.fill_(0.0)
+    else:
+        weight_init(module)
+
+
+CONV_INITS = {"delta-orthogonal": weight_init, "orthogonal": orthogonal_conv_init}
+
+
 class ResidualBlock(nn.Module):
     """Two 3x3 convs of the same width with an identity skip (padding keeps the spatial size)."""
 
@@ -95,7 +108,7 @@ class PixelEncoder(nn.Module):
         self.repr_dim = self.head.out_dim
         self.head.apply(weight_init)
         if trunk is None:
-            self.trunk.apply(weight_init)
+            self.trunk.apply(CONV_INITS[cfg.conv_init])
 
     def forward(self, obs: torch.Tensor, detach_trunk: bool = False) -> torch.Tensor:
         h = self.trunk(obs)

@@ -67,6 +67,11 @@ class SACAgent:
         if len(self.ssl):
             params = _unique(list(self.ssl_encoder.parameters()) + self.ssl.trainable_parameters())
             self.ssl_opt = torch.optim.Adam(params, lr=cfg.ssl_lr, betas=(cfg.ssl_beta, 0.999))
+        # The original CURL code: the encoder also sits in a second Adam, stepped on the same SSL gradient.
+        self.ssl_encoder_opt = None
+        if self.ssl_opt is not None and cfg.ssl_encoder_steps == 2:
+            self.ssl_encoder_opt = torch.optim.Adam(_unique(list(self.ssl_encoder.parameters())), lr=cfg.ssl_lr,
+                                                    betas=(cfg.ssl_beta, 0.999))
         if channels_last:
             for module in (self.critic, self.critic_target, self.actor, self.ssl_encoder, self.ssl_momentum_encoder):
                 module.to(memory_format=torch.channels_last)
@@ -155,8 +160,11 @@ class SACAgent:
         x = self._prep(torch.cat(obs_views))
         q1, q2 = self.critic(x, action.repeat(cfg.drq_m, 1))
         target_rep = target_q.repeat(cfg.drq_m, 1)
-        # Mean over the M views of each head's MSE (DrQ's Q averaging).
+        # Mean over the M views of each head's MSE (DrQ's Q averaging); "sum" adds one MSE per view, as the
+        # official DrQ code writes its loss.
         loss = F.mse_loss(q1, target_rep) + F.mse_loss(q2, target_rep)
+        if cfg.drq_q_loss == "sum":
+            loss = loss * cfg.drq_m
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.critic_opt.step()
@@ -197,6 +205,8 @@ class SACAgent:
         self.ssl_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.ssl_opt.step()
+        if self.ssl_encoder_opt is not None:
+            self.ssl_encoder_opt.step()
         # Heads outside the SSL optimiser (actor, critic Q) may have received gradients: clear them.
         self.actor_opt.zero_grad(set_to_none=True)
         self.critic_opt.zero_grad(set_to_none=True)
@@ -215,6 +225,8 @@ class SACAgent:
         }
         if self.ssl_opt is not None:
             state["ssl_opt"] = self.ssl_opt.state_dict()
+        if self.ssl_encoder_opt is not None:
+            state["ssl_encoder_opt"] = self.ssl_encoder_opt.state_dict()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -231,6 +243,8 @@ class SACAgent:
         self.ssl_momentum_encoder.load_state_dict(state["ssl_momentum_encoder"])
         if self.ssl_opt is not None:
             self.ssl_opt.load_state_dict(state["ssl_opt"])
+        if self.ssl_encoder_opt is not None:
+            self.ssl_encoder_opt.load_state_dict(state["ssl_encoder_opt"])
         self.num_updates = int(state["num_updates"])
         self.aug_generator.set_state(state["aug_generator"])
 

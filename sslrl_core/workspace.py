@@ -74,6 +74,9 @@ class Workspace:
 
         self.env = env_factory(train_cfg.seed)
         self.eval_env = env_factory(train_cfg.seed + EVAL_SEED_OFFSET)
+        for_evaluation = getattr(self.eval_env.unwrapped, "for_evaluation", None)
+        if for_evaluation is not None:  # e.g. Atari: training ends episodes at a lost life, evaluation plays games
+            for_evaluation()
         obs_space = self.env.observation_space
         if obs_space.dtype != np.uint8 or len(obs_space.shape) != 3:
             raise ValueError(f"pixel SAC needs uint8 (C, H, W) observations, env gives {obs_space}")
@@ -129,8 +132,10 @@ class Workspace:
                     for observer in self.observers:
                         observer.on_reset(obs, reset_info)
                     episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
-                if self.agent_steps < cfg.seed_steps:
+                if self.agent_steps < cfg.seed_steps and getattr(self.agent, "uniform_seed_actions", True):
                     action = self.agent.random_action(self.rng)
+                elif self.agent_steps < cfg.seed_steps:  # e.g. data-efficient Rainbow: its noisy net acts, no updates
+                    action = self.agent.act(obs, self.agent_steps, eval_mode=False)
                 else:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
                     for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():

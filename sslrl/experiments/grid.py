@@ -31,8 +31,10 @@ def agent_label(agent: str) -> str:
     return path.stem if path.suffix in (".yaml", ".yml") else agent
 
 
-def check_magnitudes(agent_cfg: AgentConfig, image_size: int, label: str) -> None:
+def check_magnitudes(agent_cfg: AgentConfig, image_size: int | None, label: str) -> None:
     """Crop windows larger than the stored frames fail inside every run: say so once, before starting."""
+    if image_size is None:  # the env family's own size: the run itself checks it
+        return
     for view_name in ("rl_aug", "ssl_aug"):
         view = getattr(agent_cfg, view_name)
         if view.kind in ("crop", "translate") and view.magnitude is not None and view.magnitude > image_size:
@@ -57,9 +59,15 @@ def plan_grid(suite: Suite, agents: list[str], seeds: list[int], out: str | Path
     for seed in seeds:
         for env in suite.envs:
             # One torch thread per run by default: the pool runs one run per core.
-            train = asdict(from_dict(TrainConfig, {"num_threads": 1, **suite.train, **(train_overrides or {}),
-                                                   "env": env, "seed": seed}, "train"))
+            shared = {"num_threads": 1, **suite.train, **(train_overrides or {}), "env": env, "seed": seed}
             for agent, label in zip(agents, labels, strict=True):
+                # A preset owns its render size (ELo-SACv3 116, DrQ 84) unless the suite or --set-train sets one.
+                own = {}
+                if shared.get("image_size") is None:
+                    own["image_size"] = agent_cfgs[label]["render_size"]
+                if "seed_steps" not in shared and agent_cfgs[label]["seed_steps"] is not None:  # eff-rainbow: 1600
+                    own["seed_steps"] = agent_cfgs[label]["seed_steps"]
+                train = asdict(from_dict(TrainConfig, {**shared, **own}, "train"))
                 check_magnitudes(from_dict(AgentConfig, agent_cfgs[label]), train["image_size"], label)
                 specs.append(RunSpec(env=env, agent=agent, label=label, seed=seed,
                                      out_dir=str(run_dir(Path(out), label, env, seed)), train=train,

@@ -91,6 +91,11 @@ class RainbowAgent:
         finally:
             self.online.train()
 
+    @property
+    def uniform_seed_actions(self) -> bool:
+        """False: the workspace lets the noisy network act during the seed steps (data-efficient Rainbow)."""
+        return self.cfg.rainbow.uniform_seed_actions
+
     def random_action(self, rng: np.random.Generator) -> int:
         return int(rng.integers(self.num_actions))
 
