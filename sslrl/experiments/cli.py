@@ -91,14 +91,20 @@ def add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="where to write the report (default <grid>/report)")
     p.add_argument("--caption", default="", help="LaTeX table caption")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--against", metavar="paper|TABLE",
+                   help="also compare with the paper's published scores: 'paper' picks the table covering the "
+                        "grid's tasks (config/paper/: dmc6, dmc-hard, atari7), or name one; the difference is "
+                        "given in units of the paper's standard deviation")
     p.set_defaults(func=cmd_report)
 
 
 def cmd_report(args: argparse.Namespace) -> int:
     from sslrl.experiments.report import write_report
 
-    paths = write_report(args.grid, args.out, plots=not args.no_plots, caption=args.caption)
+    paths = write_report(args.grid, args.out, plots=not args.no_plots, caption=args.caption, against=args.against)
     print(paths["markdown"].read_text())
+    if "paper_markdown" in paths:
+        print(paths["paper_markdown"].read_text())
     for kind, path in paths.items():
         print(f"{kind}: {path}")
     return 0

@@ -11,9 +11,12 @@ from sslrl.experiments.tables import latex_table, markdown_table, score_table
 
 
 def write_report(grid_dir: str | Path, out_dir: str | Path | None = None, plots: bool = True,
-                 caption: str = "") -> dict[str, Path]:
+                 caption: str = "", against: str | None = None) -> dict[str, Path]:
     """Write ``results.md``, ``results.tex``, ``scores.json`` and (with plots) ``curves.png`` and
-    ``relative_scores.png`` into ``out_dir`` (default ``<grid>/report``); returns the paths by kind."""
+    ``relative_scores.png`` into ``out_dir`` (default ``<grid>/report``); returns the paths by kind.
+
+    ``against``: "paper" (the paper table covering the grid's tasks) or a config/paper table name: also write
+    ``paper_comparison.md`` and ``paper_comparison.json`` (ours next to the paper's, difference in paper stds)."""
     results = load_grid(grid_dir)
     out = Path(out_dir) if out_dir is not None else Path(grid_dir) / "report"
     out.mkdir(parents=True, exist_ok=True)
@@ -27,6 +30,17 @@ def write_report(grid_dir: str | Path, out_dir: str | Path | None = None, plots:
         "seed_scores": {a: {e: {str(s): v for s, v in cell.items()} for e, cell in envs.items()}
                         for a, envs in results.scores.items()},
     }, indent=1))
+    if against is not None:
+        from sslrl.experiments.paper import best_paper_table, compare, comparison_markdown, load_paper_table
+
+        paper = best_paper_table(table.envs) if against == "paper" else load_paper_table(against)
+        comparison = compare(table, paper)
+        paths["paper_markdown"] = out / "paper_comparison.md"
+        paths["paper_markdown"].write_text(comparison_markdown(comparison))
+        paths["paper_json"] = out / "paper_comparison.json"
+        paths["paper_json"].write_text(json.dumps({"paper_table": paper.label, "paper_file": paper.name,
+                                                   "rows": comparison.rows,
+                                                   "not_in_paper": comparison.missing_agents}, indent=1))
     if plots:
         paths["curves"] = plot_curves(results, out / "curves.png")
         paths["relative_scores"] = plot_relative_scores(table.relative, out / "relative_scores.png")

@@ -1,0 +1,84 @@
+"""`sslrl report --against paper`: ours next to the paper's published scores, the gap in the paper's stds."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from sslrl.experiments.cli import main
+from sslrl.experiments.paper import best_paper_table, compare, comparison_markdown, load_paper_table
+from sslrl.experiments.results import load_grid
+from sslrl.experiments.tables import score_table
+from tests.experiments.helpers import write_fake_manifest, write_fake_run
+
+# Hand-checked: drq on cheetah-run, seeds 300, 360, 400, 500 -> IQM = mean(360, 400) = 380 (trim one of four at
+# each end), seed std sqrt(21200 / 3) = 84.1; elo-sac-v3 on walker-walk, four seeds at 697.4 -> IQM 697.4, the
+# paper's value exactly.
+SCORES = {
+    "drq": {"dmc:cheetah-run": [300.0, 360.0, 400.0, 500.0]},
+    "elo-sac-v3": {"dmc:walker-walk": [697.4] * 4},
+    "my-agent": {"dmc:cheetah-run": [1.0] * 4},
+}
+
+
+@pytest.fixture()
+def grid(tmp_path):
+    out = tmp_path / "grid"
+    for agent, envs in SCORES.items():
+        for env, scores in envs.items():
+            for seed, score in enumerate(scores):
+                write_fake_run(out, agent, env, seed, score)
+    write_fake_manifest(out, list(SCORES), ["dmc:cheetah-run", "dmc:walker-walk"])
+    return out
+
+
+def test_against_the_papers_dmc_table(grid):
+    table = score_table(load_grid(grid))
+    paper = best_paper_table(table.envs)
+    assert paper.label == "tab:DMC" and paper.seeds == 10
+    comp = compare(table, paper)
+    rows = {(r["agent"], r["env"]): r for r in comp.rows}
+    drq = rows[("drq", "dmc:cheetah-run")]
+    # tab:DMC prints DrQ on cheetah, run as 360.4 ± 67.7: z = (380 - 360.4) / 67.7 = 0.2895.
+    assert drq["ours_iqm"] == pytest.approx(380.0)
+    assert (drq["paper_iqm"], drq["paper_std"]) == (360.4, 67.7)
+    assert drq["z"] == pytest.approx(19.6 / 67.7)
+    elo = rows[("elo-sac-v3", "dmc:walker-walk")]
+    assert (elo["paper_iqm"], elo["paper_std"]) == (697.4, 238.1) and elo["z"] == pytest.approx(0.0)
+    assert len(comp.rows) == 2 and comp.missing_agents == ["my-agent"]
+    text = comparison_markdown(comp)
+    assert "| drq | cheetah, run | 380.0 ± 84.1 (4) | 360.4 ± 67.7 | +19.6 | +0.29 |" in text
+    assert "Not in tab:DMC: my-agent." in text
+
+
+def test_a_named_fixture_table(tmp_path, grid):
+    fixture = tmp_path / "fixture.yaml"
+    fixture.write_text(yaml.safe_dump({"table": "tab:fixture", "seeds": 3, "envs": ["dmc:cheetah-run"],
+                                       "agents": {"drq": {"paper_name": "DrQ", "scores": {
+                                           "dmc:cheetah-run": {"iqm": 400.0, "std": 40.0}}}}}))
+    comp = compare(score_table(load_grid(grid)), load_paper_table(str(fixture)))
+    (row,) = comp.rows
+    assert row["z"] == pytest.approx(-0.5)  # (380 - 400) / 40
+    assert comp.missing_agents == ["elo-sac-v3", "my-agent"]
+
+
+def test_cli_writes_and_prints_the_comparison(grid, capsys):
+    assert main(["report", "--grid", str(grid), "--no-plots", "--against", "paper"]) == 0
+    printed = capsys.readouterr().out
+    assert "Ours against the paper's tab:DMC" in printed and "+0.29" in printed
+    saved = json.loads((grid / "report" / "paper_comparison.json").read_text())
+    assert saved["paper_table"] == "tab:DMC" and len(saved["rows"]) == 2
+
+
+def test_unknown_table_is_a_clear_error(grid, capsys):
+    assert main(["report", "--grid", str(grid), "--no-plots", "--against", "tab-x"]) == 2
+    assert "no paper table 'tab-x'; known: dmc6, dmc-hard, atari7" in capsys.readouterr().err
+
+
+def test_paper_tables_are_complete():
+    for name, agents, envs in (("dmc6", 29, 6), ("dmc-hard", 13, 2), ("atari7", 13, 7)):
+        table = load_paper_table(name)
+        assert len(table.iqm) == agents and len(table.envs) == envs
+        assert all(set(table.iqm[a]) == set(table.envs) for a in table.iqm)
