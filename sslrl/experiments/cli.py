@@ -156,7 +156,9 @@ def cmd_search(args: argparse.Namespace) -> int:
     cfg = SearchConfig(variant=variant.name, losses=list(variant.losses), weight_scale=variant.weight_scale,
                        init=variant.init, envs=envs, seeds=_seeds(args), popsize=args.popsize or variant.popsize,
                        generations=args.generations or variant.generations, seed=args.seed, base=variant.base,
-                       train=train, agent=agent, reference_scores=reference, magnitudes=magnitudes, top=args.top)
+                       train=train, agent=agent, reference_scores=reference, magnitudes=magnitudes, top=args.top,
+                       pooling=variant.pooling,
+                       loss_params={name: dict(params) for name, params in variant.loss_params})
     out = Path(args.out)
     try:
         with _backend(args) as backend:

@@ -4,7 +4,12 @@ Each generation asks the swarm for ``popsize`` particles, writes each as an agen
 particle on every env and seed through the grid runner (so the backend spreads the runs and finished runs
 are never redone), and tells the swarm each particle's fitness::
 
-    fitness = mean over envs of IQM over seeds (final evaluation return [/ reference score])
+    fitness = mean over envs of POOL(final evaluation returns of all seeds x episodes) [/ reference score]
+
+with POOL the authors' own: trim_mean(0.25) (IQM) for ELo-SAC and v2, the plain mean for v3 (its server's
+trim_mean line is commented out). Agent overrides (a suite's ``agent:`` block, ``--set``) may not touch the
+fields the particles set (crop magnitudes and kinds, the SSL losses and their scale): they would silently replace
+every particle's searched values.
 
 ``state.json`` gets a record per finished generation. A resumed search rebuilds the optimiser by replaying
 those records (same seed, same asks, the recorded fitness told back; nothing is re-evaluated) and then
@@ -31,7 +36,7 @@ from tqdm import tqdm
 from sslrl.experiments.backends import Backend
 from sslrl.experiments.grid import plan_grid, run_grid
 from sslrl.experiments.runs import DEFAULT_RUNNER, write_json_atomic
-from sslrl.experiments.search_space import SearchSpace, initial_positions, preset, write_preset
+from sslrl.experiments.search_space import SearchSpace, initial_positions, preset, searched_overrides, write_preset
 from sslrl.experiments.stats import iqm
 from sslrl.experiments.suites import Suite
 
@@ -95,15 +100,32 @@ class SearchConfig:
     """Per-env divisors of the score; empty for the single-task searches."""
     magnitudes: list[int] = field(default_factory=lambda: [84, 116])
     top: int = 10
+    pooling: str = "iqm"
+    """iqm or mean over every seed's evaluation episodes pooled (SearchVariant.pooling)."""
+    loss_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per-loss head settings written into every particle's preset (SearchVariant.loss_params)."""
 
     @property
     def space(self) -> SearchSpace:
         return SearchSpace(tuple(self.losses), self.weight_scale, tuple(self.magnitudes))
 
 
-def fitness(scores: dict[str, list[float]], reference: dict[str, float]) -> float:
-    """Mean over envs of the IQM over seeds, each divided by its reference score (1 when none)."""
-    return float(np.mean([float(iqm(v)) / float(reference.get(env, 1.0)) for env, v in scores.items()]))
+POOLINGS = ("iqm", "mean")
+
+
+def fitness(returns: dict[str, list[float]], reference: dict[str, float], pooling: str = "iqm") -> float:
+    """Mean over envs of the pooled returns' IQM (or mean), each divided by its reference score (1 when none)."""
+    if pooling not in POOLINGS:
+        raise ValueError(f"pooling must be one of {POOLINGS}, got {pooling!r}")
+    pool = iqm if pooling == "iqm" else np.mean
+    return float(np.mean([float(pool(v)) / float(reference.get(env, 1.0)) for env, v in returns.items()]))
+
+
+def check_overrides(cfg: SearchConfig) -> None:
+    hits = searched_overrides(cfg.agent)
+    if hits:
+        raise ValueError(f"the search sets {', '.join(hits)} for every particle; remove them from the agent "
+                         "overrides (--set or the suite's agent block), which would replace the searched values")
 
 
 def _load_or_save_config(out: Path, cfg: SearchConfig) -> None:
@@ -143,7 +165,8 @@ def _generation_specs(cfg: SearchConfig, out: Path, g: int, positions: np.ndarra
     for i, x in enumerate(positions):
         particle = space.decode(x)
         path = write_preset(gen_dir / f"p{i:02d}.yaml",
-                            preset(space, particle, cfg.base, f"{cfg.variant} generation {g} particle {i}"),
+                            preset(space, particle, cfg.base, f"{cfg.variant} generation {g} particle {i}",
+                                   cfg.loss_params, cfg.train.get("image_size")),
                             comment=f"position: {[round(float(v), 6) for v in x]}")
         agents.append(str(path))
     suite = Suite(name=f"{cfg.variant}-gen{g:03d}", envs=list(cfg.envs), train=dict(cfg.train), agent=dict(cfg.agent))
@@ -154,6 +177,7 @@ def run_search(cfg: SearchConfig, out: str | Path, backend: Backend, runner: str
                retries: int = 2, progress: bool = True, keep_replay: bool = False) -> list[dict[str, Any]]:
     """Run (or resume) the search up to ``cfg.generations``; returns every generation's record."""
     out = Path(out)
+    check_overrides(cfg)
     _load_or_save_config(out, cfg)
     space = cfg.space
     swarm = Swarm(space.dim, cfg.popsize, cfg.seed, initial_positions(space, cfg.init)[:cfg.popsize])
@@ -174,7 +198,9 @@ def run_search(cfg: SearchConfig, out: str | Path, backend: Backend, runner: str
         results = report.results()
         scores = [{env: [results[(f"p{i:02d}", env, s)]["score"] for s in cfg.seeds] for env in cfg.envs}
                   for i in range(cfg.popsize)]
-        values = [fitness(s, cfg.reference_scores) for s in scores]
+        pooled = [{env: [float(r) for s in cfg.seeds for r in results[(f"p{i:02d}", env, s)]["returns"]]
+                   for env in cfg.envs} for i in range(cfg.popsize)]
+        values = [fitness(p, cfg.reference_scores, cfg.pooling) for p in pooled]
         swarm.tell(candidates, values)
         generations.append({"positions": positions.tolist(), "fitness": values, "scores": scores})
         write_json_atomic(out / STATE, {"generations": generations})
@@ -204,9 +230,11 @@ def write_presets(cfg: SearchConfig, out: Path, generations: list[dict[str, Any]
         particle = space.decode(np.array(row["position"]))
         comment = (f"Written by `sslrl search` ({cfg.variant}): rank {rank}, generation {row['generation']}, "
                    f"particle {row['particle']}, fitness {row['fitness']:.6g}.\n"
-                   f"The search rendered frames at {render} px: evaluate with --set-train image_size={render} "
-                   "to match it.")
-        data = preset(space, particle, cfg.base, f"{cfg.variant} search rank {rank} (fitness {row['fitness']:.4g})")
+                   + (f"The search rendered frames at {render} px: render_size {render} makes `sslrl train` and "
+                      "`sslrl bench` do the same (their --image-size / --set-train image_size=N override it)."
+                      if render else "The search rendered frames at the env's own size."))
+        data = preset(space, particle, cfg.base, f"{cfg.variant} search rank {rank} (fitness {row['fitness']:.4g})",
+                      cfg.loss_params, render)
         write_preset(out / PRESETS / f"top{rank:02d}.yaml", data, comment)
         if rank == 1:
             write_preset(out / PRESETS / "best.yaml", data, comment)

@@ -43,20 +43,31 @@ class SearchVariant:
     base: str = "sac-aug-100"
     popsize: int = 50
     description: str = ""
+    pooling: str = "iqm"
+    """How one env's returns become its score: iqm (trim_mean 0.25) or mean, over all seeds x evaluation episodes
+    pooled, as the authors' servers compute it (v2: trim_mean; v3: np.mean, its trim_mean line commented out)."""
+    loss_params: tuple[tuple[str, tuple[tuple[str, int], ...]], ...] = ()
+    """Per-loss head settings every particle's preset carries (the authors' ELo code: RotationCLS hidden 50,
+    Predict-FR action embedding 256)."""
 
 
 DMC6 = ("dmc:ball_in_cup-catch", "dmc:cartpole-swingup", "dmc:cheetah-run", "dmc:finger-spin",
         "dmc:reacher-easy", "dmc:walker-walk")
 V2_LOSSES = ("curl", "dino", "predict-fr-balanced", "extract-ar-balanced", "ae", "rotation-cls")
+ELO_CODE_HEADS = (("rotation-cls", (("hidden_dim", 50),)), ("predict-fr-balanced", (("embed_dim", 256),)))
+ELO_CODE_BASE = "_elo-sac-code"
+"""The authors' ELo-SAC code as a preset base: 116 px render and per-batch crops (config/agents/)."""
 VARIANTS: dict[str, SearchVariant] = {
     "elo-sac": SearchVariant("elo-sac", ("curl", "byol", "predict-fr", "extract-ar", "ae", "rotation-cls"),
                              "linear", "one-hot", ("dmc:cheetah-run",), seeds=5, batch_size=128, generations=15,
                              normalise=False, description="ELo-SAC: linear weights in [0, 10], cheetah-run"),
     "elo-sac-v2": SearchVariant("elo-sac-v2", V2_LOSSES, "log10", "product", ("dmc:cheetah-run",), seeds=5,
-                                batch_size=128, generations=45, normalise=False,
+                                batch_size=128, generations=45, normalise=False, base=ELO_CODE_BASE,
+                                pooling="iqm", loss_params=ELO_CODE_HEADS,
                                 description="ELo-SACv2: log10 weights in [-4, 4], cheetah-run"),
     "elo-sac-v3": SearchVariant("elo-sac-v3", V2_LOSSES, "log10", "product", DMC6, seeds=3, batch_size=64,
-                                generations=25, normalise=True,
+                                generations=25, normalise=True, base=ELO_CODE_BASE, pooling="mean",
+                                loss_params=ELO_CODE_HEADS,
                                 description="ELo-SACv3: log10 weights, six tasks normalised by DrQ"),
 }
 
@@ -124,13 +135,37 @@ def initial_positions(space: SearchSpace, init: str) -> np.ndarray:
     return np.array(rows)
 
 
-def preset(space: SearchSpace, particle: Particle, base: str, description: str) -> dict[str, Any]:
-    """The agent preset of a particle, in the layout of config/agents/elo-sac*.yaml."""
-    return {"inherit": base, "description": description,
-            "rl_aug": {"kind": "crop", "magnitude": particle.m1},
-            "ssl_aug": {"kind": "crop", "magnitude": particle.m2},
-            "ssl_weight_scale": space.weight_scale,
-            "ssl": [{"name": name, "weight": w} for name, w in zip(space.losses, particle.weights, strict=True)]}
+SEARCHED_FIELDS = ("rl_aug.magnitude", "ssl_aug.magnitude", "rl_aug.kind", "ssl_aug.kind", "ssl",
+                   "ssl_weight_scale")
+"""Agent fields every particle sets itself: an override of them would silently replace the searched values."""
+
+
+def searched_overrides(agent_overrides: dict[str, Any]) -> list[str]:
+    """The SEARCHED_FIELDS that an agent override mapping (a suite's agent block, --set) would replace."""
+    hits = []
+    for name in SEARCHED_FIELDS:
+        head, _, leaf = name.partition(".")
+        value = agent_overrides.get(head)
+        if (leaf and isinstance(value, dict) and leaf in value) or (not leaf and head in agent_overrides):
+            hits.append(name)
+    return hits
+
+
+def preset(space: SearchSpace, particle: Particle, base: str, description: str,
+           loss_params: dict[str, dict[str, Any]] | None = None, render_size: int | None = None) -> dict[str, Any]:
+    """The agent preset of a particle, in the layout of config/agents/elo-sac*.yaml; ``render_size`` is the frame
+    size the search trained it at, so `sslrl train --agent` on the preset renders the same."""
+    loss_params = loss_params or {}
+    data: dict[str, Any] = {"inherit": base, "description": description}
+    if render_size is not None:
+        data["render_size"] = render_size
+    data.update({
+        "rl_aug": {"kind": "crop", "magnitude": particle.m1},
+        "ssl_aug": {"kind": "crop", "magnitude": particle.m2},
+        "ssl_weight_scale": space.weight_scale,
+        "ssl": [{"name": name, "weight": w, **({"params": dict(loss_params[name])} if name in loss_params else {})}
+                for name, w in zip(space.losses, particle.weights, strict=True)]})
+    return data
 
 
 def write_preset(path: str | Path, data: dict[str, Any], comment: str = "") -> Path:
