@@ -11,8 +11,8 @@ Budgets (``--budget``):
   cartpole-swingup: 24k env steps (3,000 agent steps at action repeat 8), batch 128, 1,000 seed steps, an
   evaluation of 5 episodes every 4k env steps; twin reacher: 6k env steps (action repeat 1), batch 64, 1,000 seed
   steps, 5 episodes every 1k steps. hidden 1024, 100 px render and the rest as the presets.
-- ``reduced``: cartpole-swingup only, SAC-Aug(100), 16k env steps (8k of them seed steps), batch 128, 5 evaluation
-  episodes every 2k env steps (about 10-15 min on one free core).
+- ``reduced``: cartpole-swingup only, SAC-Aug(100), 12k env steps (1,500 agent steps, the first 500 seed steps, so
+  1,000 updates), batch 32, 5 evaluation episodes every 2k env steps (what a shared machine could afford).
 - ``tiny``: a few hundred steps of each run at 40 px (checks that the script works, shows nothing).
 
 ``--diagnose-twin`` also measures, without learning, how often the twin reacher pays its reward: uniform random
@@ -50,7 +50,7 @@ BUDGETS: dict[str, dict[str, dict[str, Any]]] = {
                          "eval_episodes": 5},
     },
     "reduced": {
-        "dmc:cartpole-swingup": {"steps": 16_000, "batch_size": 128, "seed_steps": 1000, "eval_every": 2000,
+        "dmc:cartpole-swingup": {"steps": 12_000, "batch_size": 32, "seed_steps": 500, "eval_every": 2000,
                                  "eval_episodes": 5},
         "twin:reacher": {"steps": 2000, "batch_size": 32, "seed_steps": 1000, "eval_every": 500,
                          "eval_episodes": 3},

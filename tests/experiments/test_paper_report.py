@@ -82,3 +82,16 @@ def test_paper_tables_are_complete():
         table = load_paper_table(name)
         assert len(table.iqm) == agents and len(table.envs) == envs
         assert all(set(table.iqm[a]) == set(table.envs) for a in table.iqm)
+
+
+def test_paper_dmc6_suite_is_the_papers_grid(tmp_path):
+    from sslrl.experiments.grid import plan_grid
+    from sslrl.experiments.suites import load_suite
+
+    suite = load_suite("paper-dmc6")
+    assert suite.envs == load_paper_table("dmc6").envs
+    specs = plan_grid(suite, ["sac-aug-100", "drq", "elo-sac-v3"], list(range(10)), tmp_path)
+    assert len(specs) == 3 * 6 * 10
+    assert {s.train["steps"] for s in specs} == {100_000} and {s.agent_config["batch_size"] for s in specs} == {512}
+    renders = {s.label: s.train["image_size"] for s in specs}
+    assert renders == {"sac-aug-100": None, "drq": 84, "elo-sac-v3": 116}  # None: the env's 100 px
