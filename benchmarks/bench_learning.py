@@ -131,6 +131,27 @@ def diagnose_twin(episodes: int, seed: int = 0) -> dict[str, Any]:
         successes.append(hits)
         min_dist.append(best)
         first_hit.append(first)
+    random_wall = time.time() - t0
+    # A fresh SAC-Aug(100) actor on the first observations: how much it explores once the seed steps end.
+    import torch
+
+    from sslrl_core.sac import SACAgent
+
+    probe_env = make_env("reacher", seed=seed, image_size=100, fast_render=True)
+    obs, _ = probe_env.reset(seed=seed)
+    frames = [obs] + [probe_env.step(rng.uniform(-1, 1, 3).astype(np.float32))[0] for _ in range(15)]
+    probe_env.close()
+    agent_cfg = load_agent_config("sac-aug-100")
+    torch.manual_seed(seed)
+    agent = SACAgent(agent_cfg, frames[0].shape, 3, seed=seed)
+    with torch.no_grad():
+        x = agent.rl_aug.eval_view(torch.as_tensor(np.stack(frames))).float().div(255.0)
+        mu, log_std = agent.actor.policy(agent.actor.encoder(x)).chunk(2, dim=-1)
+        log_std = agent_cfg.actor_log_std_min + 0.5 * (agent_cfg.actor_log_std_max
+                                                       - agent_cfg.actor_log_std_min) * (torch.tanh(log_std) + 1)
+    initial_policy = {"abs_tanh_mu_mean": float(torch.tanh(mu).abs().mean()),
+                      "std_median": float(log_std.exp().median()), "std_max": float(log_std.exp().max()),
+                      "log_std_bounds": [agent_cfg.actor_log_std_min, agent_cfg.actor_log_std_max]}
     floor = twin.table_height_mm + twin.cube_size_mm + cfg.floor_clearance_mm
     cube_centre_z = twin.table_height_mm + twin.cube_size_mm / 2
     start_z = task.start_mm(twin)[2]
@@ -138,7 +159,7 @@ def diagnose_twin(episodes: int, seed: int = 0) -> dict[str, Any]:
     radius_at_floor = float(np.sqrt(max(cfg.distance_threshold_mm**2 - vertical_gap**2, 0.0)))
     area_ratio = np.pi * radius_at_floor**2 / float(np.prod(np.subtract(cfg.action_xy.high, cfg.action_xy.low)))
     return {
-        "episodes": episodes, "steps_per_episode": cfg.episode_steps, "wall_s": time.time() - t0,
+        "episodes": episodes, "steps_per_episode": cfg.episode_steps, "wall_s": random_wall,
         "random_policy": {
             "success_steps_per_episode_mean": float(np.mean(successes)),
             "episodes_with_any_success": int(sum(s > 0 for s in successes)),
@@ -146,6 +167,7 @@ def diagnose_twin(episodes: int, seed: int = 0) -> dict[str, Any]:
             "min_distance_mm_median": float(np.median(min_dist)),
             "min_distance_mm_per_episode": [round(float(d), 1) for d in min_dist],
         },
+        "initial_sac_policy": initial_policy,
         "geometry": {
             "threshold_mm": cfg.distance_threshold_mm, "max_step_mm": cfg.max_step_mm,
             "start_height_above_floor_mm": float(start_z - floor),
@@ -197,11 +219,15 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--diagnose-twin", type=int, nargs="?", const=20, default=0, metavar="EPISODES",
                         help="also measure the twin reacher's reward under random actions (default 20 episodes)")
+    parser.add_argument("--diagnose-only", action="store_true", help="only the twin diagnosis, no training runs")
     args = parser.parse_args()
     out = Path(args.out)
     if out.exists() and any(out.iterdir()):
         raise SystemExit(f"bench_learning: {out} is not empty; choose another --out")
-    if args.runs:
+    if args.diagnose_only:
+        runs = []
+        args.diagnose_twin = args.diagnose_twin or 20
+    elif args.runs:
         runs = [tuple(r.split("@", 1)) for r in args.runs.split(",")]
     elif args.budget == "reduced":
         runs = [tuple(r.split("@", 1)) for r in REDUCED_RUNS]
