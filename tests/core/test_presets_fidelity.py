@@ -181,3 +181,17 @@ def test_two_encoder_steps_move_the_encoder_further_and_resume():
             torch.manual_seed(9)
             assert ma == twin.update(random_batch(np.random.default_rng(1)))
     assert moved[2] > moved[1] * 1.2 and math.isfinite(moved[2])
+
+
+@pytest.mark.parametrize("preset, extra, render", [("drq", [], 84), ("drq", ["--image-size", "96"], 96)])
+def test_sslrl_train_renders_at_the_presets_size_unless_told(tmp_path, preset, extra, render):
+    from sslrl.cli import build_parser
+
+    out = tmp_path / "run"
+    args = build_parser().parse_args(["train", "--env", "dmc:cartpole-swingup", "--agent", preset, "--steps", "16",
+                                      "--seed-steps", "8", "--eval-episodes", "1", "--env-arg", "time_limit=1",
+                                      "--fast-render", "--set", "hidden_dim=16", "--batch-size", "4", "--quiet",
+                                      "--no-buffer", "--out", str(out), *extra])
+    assert args.func(args) == 0
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert saved["train"]["image_size"] == render and saved["train"]["seed_steps"] == 8
