@@ -4,7 +4,9 @@ A particle is a point of the unit cube ``[0, 1]^(2 + N)``, laid out as the autho
 ``[m1, m2, w_1 .. w_N]``. Decoding clips to [0, 1], maps each magnitude to an integer in [84, 116] with
 ``int()`` (as the authors' code does, so the v2 initial magnitudes 1/16 .. 1 decode to exactly 86, 88, 92,
 100, 116) and each weight linearly to [0, 10] (ELo-SAC) or to log10 w in [-4, 4] (v2, v3; -4 is "off").
-m1 is the online (RL) crop, ``rl_aug.magnitude``; m2 the target (SSL) crop, ``ssl_aug.magnitude``.
+m1 is the online (RL) crop, ``rl_aug.magnitude``; m2 the target (SSL) crop, ``ssl_aug.magnitude``, as the
+paper labels them. (The authors' servers store the SSL crop first, ``[aug, rl_aug, ...]``; the initial particles
+set both to the same value and PSO treats every coordinate alike, so only the labels differ.)
 """
 
 from __future__ import annotations
