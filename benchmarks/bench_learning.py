@@ -18,6 +18,17 @@ Budgets (``--budget``):
 ``--diagnose-twin`` also measures, without learning, how often the twin reacher pays its reward: uniform random
 actions (the seed-step policy), and the geometry the reward needs (start pose, floor, threshold).
 
+Measured here (2026-12-15, the 2-core machine shared with other jobs at load 8-17, one torch thread, seed 0):
+
+- ``reduced`` SAC-Aug(100) on cartpole-swingup, 25 min: evaluation (5 episodes) 4.0 at 2k env steps, 4.9 at 4k
+  (seed steps end at 4k), 131.0 at 6k, 180.6 at 8k, 159.3 at 10k, 37.8 at 12k; training episodes up to 207.
+  It learns (DrQ's published 10-seed curve: 182 +- 48 at 16k), then collapses at batch 32 on this one seed.
+- ``--diagnose-twin 30``: uniform random actions earn the reward on 0.87 % of steps (8 of 30 episodes, 1.7
+  steps per episode); the success region is a 24.4 mm disk (7 % of the action area) in the lowest 12.5 mm of a
+  110 mm height range, 100 mm (>= 6 full steps) below the start pose; a fresh SAC actor moves with
+  |tanh mu| ~ 0.09 and sigma ~ 0.014 (15 mm x 0.09 = 1.3 mm per step), so exploration all but stops once the seed
+  steps end.
+
 Usage: python benchmarks/bench_learning.py --out runs/bench-learning [--budget full|reduced|tiny]
        [--runs sac-aug-100@dmc:cartpole-swingup,...] [--threads 2] [--diagnose-twin]
 """
