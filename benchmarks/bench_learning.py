@@ -7,7 +7,8 @@ reference), and prints the JSON summary.
 
 Budgets (``--budget``):
 
-- ``full`` (about 45 min on 2 free cores, the four runs one after another with 2 torch threads):
+- ``full`` (estimated 45-50 min on 2 free cores, the four runs one after another with 2 torch threads; not yet
+  measured, the machine was shared):
   cartpole-swingup: 24k env steps (3,000 agent steps at action repeat 8), batch 128, 1,000 seed steps, an
   evaluation of 5 episodes every 4k env steps; twin reacher: 6k env steps (action repeat 1), batch 64, 1,000 seed
   steps, 5 episodes every 1k steps. hidden 1024, 100 px render and the rest as the presets.
