@@ -117,11 +117,12 @@ def _run_one(agent: str, env: str, budget: dict[str, Any], out: Path, threads: i
                                       "last5_mean": float(np.mean(episode_returns[-5:])) if episode_returns else None}}
 
 
-def diagnose_twin(episodes: int, seed: int = 0) -> dict[str, Any]:
-    """How often uniform random actions earn the twin reacher's reward, and what the reward needs geometrically."""
+def diagnose_twin(episodes: int, seed: int = 0, **task_kwargs: Any) -> dict[str, Any]:
+    """How often uniform random actions earn the twin reacher's reward, and what the reward needs geometrically;
+    ``task_kwargs`` are ReacherConfig fields (e.g. distance_threshold_mm=40, start_mm=(200, 0, 45))."""
     from sim_twin.reacher_env import make_env
 
-    env = make_env("reacher", seed=seed, image_size=8, fast_render=True)
+    env = make_env("reacher", seed=seed, image_size=8, fast_render=True, **task_kwargs)
     task = env.unwrapped.task
     twin = env.unwrapped.twin
     cfg = task.config
