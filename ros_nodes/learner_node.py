@@ -76,7 +76,7 @@ def learner_agent_config(p: dict) -> tuple[AgentConfig, int, list[str]]:
     Crop and render settings stay the preset's unless a parameter is set (non-zero)."""
     preset = load_agent_config(p["agent"], {"batch_size": p["batch_size"], "hidden_dim": p["hidden_dim"]})
     image_size = p["image_size"] or preset.render_size or TWIN_RENDER
-    overrides: dict = {"batch_size": p["batch_size"], "hidden_dim": p["hidden_dim"], "render_size": image_size}
+    overrides: dict = {"batch_size": p["batch_size"], "hidden_dim": p["hidden_dim"]}
     notes = []
     for name in ("rl_aug", "ssl_aug"):
         view = getattr(preset, name)
