@@ -25,7 +25,7 @@ Measured here (2026-12-15, the 2-core machine shared with other jobs at load 8-1
   (seed steps end at 4k), 131.0 at 6k, 180.6 at 8k, 159.3 at 10k, 37.8 at 12k; training episodes up to 207.
   It learns (DrQ's published 10-seed curve: 182 +- 48 at 16k), then collapses at batch 32 on this one seed.
 - ``reduced`` SAC-Aug(100) on the twin reacher (2k steps, 1,000 updates at batch 32, 8.5 min): every evaluation
-  -0.2 (never in reach); the 1,000 seed steps held one rewarded step, the 5 learning episodes one more.
+  -0.2 (never in reach); the 1,000 seed steps held no rewarded step at all, the 5 learning episodes one.
 - ``--diagnose-twin 30``: uniform random actions earn the reward on 0.87 % of steps (8 of 30 episodes, 1.7
   steps per episode); the success region is a 24.4 mm disk (7 % of the action area) in the lowest 12.5 mm of a
   110 mm height range, 100 mm (>= 6 full steps) below the start pose; a fresh SAC actor moves with
