@@ -7,8 +7,19 @@ import importlib
 import json
 import os
 import sys
+from pathlib import Path
 
-from sslrl_core.config import ConfigError, TrainConfig, available_agents, load_agent_config, parse_overrides
+import yaml
+
+from sslrl_core.config import (
+    AgentConfig,
+    ConfigError,
+    TrainConfig,
+    available_agents,
+    load_agent_config,
+    parse_overrides,
+    validate_agent_bounds,
+)
 
 
 def _add_train(sub: argparse._SubParsersAction) -> None:
@@ -51,7 +62,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.set)
     if args.batch_size is not None:
         overrides["batch_size"] = args.batch_size
-    agent_cfg = load_agent_config(args.agent, overrides)
+    agent_cfg = load_agent(args.agent, overrides)
     train_kwargs = {"env": args.env, "seed": args.seed, "steps": args.steps, "device": args.device,
                     "num_threads": args.threads, "fast_render": args.fast_render, "save_buffer": not args.no_buffer,
                     "env_kwargs": parse_overrides(args.env_arg)}
@@ -64,6 +75,11 @@ def cmd_train(args: argparse.Namespace) -> int:
             train_kwargs[field_name] = value
     train_kwargs["init_encoder"] = args.init_encoder
     train_cfg = TrainConfig(**train_kwargs)
+    if args.init_encoder and not os.path.isfile(args.init_encoder):
+        raise FileNotFoundError(f"--init-encoder {args.init_encoder}: no such file")
+    if args.bag_split_mb < 0:
+        raise ConfigError(f"--bag-split-mb must be >= 0, got {args.bag_split_mb:g}")
+    check_env_args(train_cfg)
     workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), args.out, resume=args.resume,
                           progress=not args.quiet)
     if args.record_bag:
@@ -73,6 +89,47 @@ def cmd_train(args: argparse.Namespace) -> int:
     result = workspace.train()
     print(json.dumps({"out": args.out, **result}))
     return 0
+
+
+def load_agent(spec: str, overrides: dict) -> AgentConfig:
+    """``--agent`` (a preset or a YAML file) with ``--set`` overrides, every problem a one-line ConfigError."""
+    path = Path(spec)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise FileNotFoundError(f"--agent {spec}: no such file")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except UnicodeDecodeError:
+            raise ConfigError(f"--agent {spec}: not a text file") from None
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            problem = getattr(exc, "problem", None) or "syntax error"
+            raise ConfigError(f"--agent {spec}: not valid YAML ({problem}{where})") from None
+        if data is not None and not isinstance(data, dict):
+            raise ConfigError(f"--agent {spec}: expected a mapping of agent fields, got a {type(data).__name__}")
+    cfg = load_agent_config(spec, overrides)
+    validate_agent_bounds(cfg)
+    return cfg
+
+
+def check_env_args(cfg: TrainConfig) -> None:
+    """An ``--env-arg`` the env family's make_env does not take is a one-line error before anything starts."""
+    import inspect
+
+    from sslrl.envs import family_factory, split_env_name
+
+    make = family_factory(split_env_name(cfg.env)[0])
+    params = inspect.signature(make).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    known = [n for n, p in params.items() if p.kind is not inspect.Parameter.VAR_POSITIONAL and n != "task"]
+    taken = {"seed", "fast_render", "image_size", "frame_stack", "action_repeat"}
+    for key in cfg.env_kwargs:
+        if key not in params or key in taken:
+            options = ", ".join(n for n in known if n not in taken) or "none"
+            raise ConfigError(f"--env-arg {key}: not an option of {cfg.env.split(':')[0]} environments "
+                              f"(known: {options})")
 
 
 def _add_agents(sub: argparse._SubParsersAction) -> None:
@@ -149,14 +206,19 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    """Run a parsed subcommand: bad input is a one-line error (exit 2), Ctrl-C exits 130 with the command's hint."""
+    """Run a parsed subcommand under the error policy (``sslrl.errors``): expected failures are one line and
+    exit 2, bugs keep their traceback; Ctrl-C exits 130 with the command's hint."""
+    from sslrl.errors import EXIT_EXPECTED, EXIT_INTERRUPTED, expected_message
+
     try:
         return args.func(args)
-    except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
-        print(f"sslrl {args.command}: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         hint = getattr(args, "interrupt_hint", "")
         print(f"sslrl {args.command}: interrupted{'; ' + hint if hint else ''}", file=sys.stderr)
-        return 130
-
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        message = expected_message(exc)
+        if message is None:
+            raise
+        print(f"sslrl {args.command}: error: {message}", file=sys.stderr)
+        return EXIT_EXPECTED

@@ -193,6 +193,66 @@ class TrainConfig:
     init_encoder: str | None = None
     """Pre-trained encoder file (``sslrl pretrain encoder``) loaded into a fresh run's encoders (Pretrain-X)."""
 
+    def __post_init__(self) -> None:
+        validate_train_config(self)
+
+
+# Bounds of every numeric TrainConfig field: (lowest allowed, whether None is allowed). Checked on construction.
+TRAIN_BOUNDS: dict[str, tuple[int, bool]] = {
+    "seed": (0, False), "steps": (1, False), "seed_steps": (0, False), "replay_capacity": (1, False),
+    "image_size": (1, True), "frame_stack": (1, True), "action_repeat": (1, True), "eval_every": (0, False),
+    "eval_episodes": (1, False), "checkpoint_every": (1, False), "log_every": (1, False), "num_threads": (0, False),
+}
+
+
+def validate_train_config(cfg: TrainConfig) -> None:
+    """One-line ConfigError naming the field (and its flag) for any value a run cannot use."""
+    for name, (lowest, optional) in TRAIN_BOUNDS.items():
+        value = getattr(cfg, name)
+        flag = f"--{name.replace('_', '-')}".replace("--num-threads", "--threads")
+        if value is None and optional:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"train option {name} ({flag}) must be an integer, got {value!r}")
+        if value < lowest:
+            raise ConfigError(f"train option {name} ({flag}) must be >= {lowest}, got {value}")
+    for name in ("env", "device"):
+        value = getattr(cfg, name)
+        if not isinstance(value, str) or not value.strip():
+            raise ConfigError(f"train option {name} (--{name}) must be a non-empty string, got {value!r}")
+    for name in ("fast_render", "save_buffer"):
+        if not isinstance(getattr(cfg, name), bool):
+            raise ConfigError(f"train option {name} must be true or false, got {getattr(cfg, name)!r}")
+    if not isinstance(cfg.env_kwargs, dict):
+        raise ConfigError(f"train option env_kwargs (--env-arg) must be a mapping, got {cfg.env_kwargs!r}")
+    if cfg.init_encoder is not None and (not isinstance(cfg.init_encoder, str) or not cfg.init_encoder):
+        raise ConfigError(f"train option init_encoder (--init-encoder) must be a file path, got {cfg.init_encoder!r}")
+
+
+# Bounds of AgentConfig fields that validate_agent_config leaves open: (lowest, highest, lowest excluded).
+AGENT_BOUNDS: dict[str, tuple[float, float, bool]] = {
+    **{name: (0, float("inf"), True) for name in (
+        "hidden_dim", "actor_update_freq", "critic_target_update_freq", "encoder.num_layers", "encoder.num_filters",
+        "encoder.feature_dim", "encoder.extra_dim", "rl_aug.out_size", "ssl_aug.out_size", "init_temperature",
+        "alpha_lr", "actor_lr", "critic_lr", "ssl_lr")},
+    **{name: (0, float("inf"), False) for name in ("encoder.extra_layers", "rl_aug.pad", "ssl_aug.pad")},
+    **{name: (0, 1, True) for name in ("critic_tau", "encoder_tau")},
+    **{name: (0, 1, False) for name in ("discount", "alpha_beta", "actor_beta", "critic_beta", "ssl_beta")},
+}
+
+
+def validate_agent_bounds(cfg: Any) -> None:
+    """One-line ConfigError for an AgentConfig size, rate or coefficient out of its range (e.g. hidden_dim=-3)."""
+    for name, (lowest, highest, open_low) in AGENT_BOUNDS.items():
+        value: Any = cfg
+        for part in name.split("."):
+            value = getattr(value, part)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"agent.{name} must be a number, got {value!r}")
+        if (value <= lowest if open_low else value < lowest) or value > highest:
+            low = "(" if open_low else "["
+            raise ConfigError(f"agent.{name} must be in {low}{lowest:g}, {highest:g}], got {value}")
+
 
 def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
     """Build dataclass ``cls`` from a mapping, recursively; unknown keys raise ConfigError."""

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
+import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -175,9 +177,12 @@ def save_encoder(agent: SACAgent, path: str | Path, info: dict[str, Any] | None 
 def load_encoder(path: str | Path) -> dict[str, Any]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except (OSError, RuntimeError, EOFError) as exc:
-        raise ValueError(f"cannot read pre-trained encoder {path}: {exc}") from exc
-    if not isinstance(state, dict) or state.get("format") != ENCODER_FORMAT:
+    except FileNotFoundError:
+        raise ValueError(f"pre-trained encoder {path}: no such file") from None
+    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, KeyError, IndexError) as exc:
+        detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ValueError(f"cannot read pre-trained encoder {path}: {detail}") from None
+    if not isinstance(state, dict) or state.get("format") != ENCODER_FORMAT or "encoder_cfg" not in state:
         raise ValueError(f"{path} is not a pre-trained encoder file (format {ENCODER_FORMAT})")
     return state
 

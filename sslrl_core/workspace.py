@@ -1,12 +1,17 @@
 """One training run: collect, update, evaluate, log, checkpoint, resume.
 
 Checkpoints are written at episode boundaries (agent, optimisers, replay buffer, every RNG, both envs'
-RNG states and the counters), so ``resume`` replays exactly the run that was killed.
+RNG states, the counters and the byte offsets of the logs), as one atomic unit (``sslrl_core.checkpoint``), so
+``resume`` replays exactly the run that was killed, whenever it was killed.
+
+A run saved without its replay buffer (``--no-buffer``) resumes with an empty buffer: the agent acts with its
+policy and makes no updates until the buffer again holds ``seed_steps`` transitions. Such a resume is not exact.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -21,8 +26,22 @@ import yaml
 from tqdm import tqdm
 
 from sslrl_core.agents import build_agent
-from sslrl_core.checkpoint import from_plain, load_checkpoint, save_checkpoint, to_plain
-from sslrl_core.config import AgentConfig, TrainConfig
+from sslrl_core.checkpoint import (
+    REPLAY,
+    STATE,
+    CheckpointError,
+    clean_checkpoints,
+    from_plain,
+    has_checkpoint,
+    latest_checkpoint,
+    legacy_checkpoint,
+    read_state,
+    state_writer,
+    to_plain,
+    verify_checkpoint,
+    write_checkpoint,
+)
+from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, validate_agent_bounds, validate_train_config
 from sslrl_core.logger import RunLogger
 from sslrl_core.observers import TransitionObserver
 
@@ -30,14 +49,30 @@ EnvFactory = Callable[[int], gym.Env]
 """Builds an env for a seed (the train env gets ``seed``, the eval env ``seed + EVAL_SEED_OFFSET``)."""
 
 EVAL_SEED_OFFSET = 100_000
-CHECKPOINT = "checkpoint.pt"
-REPLAY = "replay.npz"
+CHECKPOINT = STATE
+"""The latest checkpoint's state file, as the run directory shows it (a symlink into ``ckpt/latest``)."""
+LOGS = ("train.jsonl", "eval.jsonl")
+FRESH_START_LEFTOVERS = (*LOGS, "tb", "ckpt", "config.yaml")
+"""What a run killed before its first checkpoint leaves; a fresh start removes it instead of appending to it."""
 
 
 def resolve_device(name: str) -> torch.device:
+    """The torch device for ``--device``; a device this machine or this torch build lacks is a ConfigError."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+    try:
+        device = torch.device(name)
+    except RuntimeError:
+        raise ConfigError(f"--device {name!r}: not a device name (auto, cpu, cuda, cuda:1, ...)") from None
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            build = "this torch build has no CUDA" if torch.version.cuda is None else "no CUDA GPU is visible"
+            raise ConfigError(f"--device {name}: {build} (torch {torch.__version__}); use --device cpu or auto")
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise ConfigError(f"--device {name}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+    elif device.type == "mps" and not torch.backends.mps.is_available():
+        raise ConfigError(f"--device {name}: MPS is not available here; use --device cpu or auto")
+    return device
 
 
 def _env_state(env: gym.Env) -> dict[str, Any]:
@@ -61,12 +96,14 @@ class Workspace:
         self.agent_cfg = agent_cfg
         self.out_dir = Path(out_dir)
         self.progress = progress
-        ckpt_path = self.out_dir / CHECKPOINT
-        if ckpt_path.exists() and not resume:
+        validate_train_config(train_cfg)
+        validate_agent_bounds(agent_cfg)
+        if has_checkpoint(self.out_dir) and not resume:
             raise FileExistsError(f"{self.out_dir} already holds a run; pass --resume to continue it "
                                   "or choose another --out")
-        if resume and not ckpt_path.exists():
-            raise FileNotFoundError(f"nothing to resume: {ckpt_path} does not exist")
+        if resume and not has_checkpoint(self.out_dir):
+            raise FileNotFoundError(f"nothing to resume: {self.out_dir} holds no checkpoint")
+        clean_checkpoints(self.out_dir)  # what a kill inside a checkpoint write left behind
         if train_cfg.num_threads > 0:
             torch.set_num_threads(train_cfg.num_threads)
         torch.manual_seed(train_cfg.seed)
@@ -101,11 +138,16 @@ class Workspace:
         self.episode = 0
         self.next_eval = 0
         self.next_checkpoint = train_cfg.checkpoint_every
+        self.learn_from = 0
+        """No updates before this agent step (a resume without a replay buffer refills it first)."""
         self.eval_history: list[dict[str, Any]] = []
+        self._log_offsets: dict[str, int] | None = None
         if resume:
-            self._load(ckpt_path)
+            self._load()
+            self._truncate_logs()
         else:
             self.out_dir.mkdir(parents=True, exist_ok=True)
+            self._remove_leftovers()
             (self.out_dir / "config.yaml").write_text(yaml.safe_dump(
                 {"train": asdict(train_cfg), "agent": asdict(agent_cfg)}, sort_keys=False))
         self.logger = RunLogger(self.out_dir, resume_step=self.env_steps if resume else None)
@@ -133,8 +175,9 @@ class Workspace:
                     action = self.agent.random_action(self.rng)
                 else:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
-                    for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():
-                        metrics[key].append(value)
+                    if self.agent_steps >= self.learn_from:
+                        for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():
+                            metrics[key].append(value)
                 next_obs, reward, terminated, truncated, info = self.env.step(action)
                 self.replay.add(action, reward, next_obs, terminated, truncated)
                 for observer in self.observers:
@@ -161,6 +204,9 @@ class Workspace:
                               f"{record['fps']:.1f} steps/s, env step {self.env_steps}/{cfg.steps}", flush=True)
             self._evaluate()
             self._save()
+        except KeyboardInterrupt:
+            print(f"interrupted at env step {self.env_steps}; {self._resume_hint()}", file=sys.stderr, flush=True)
+            raise
         finally:
             bar.close()
             self.logger.close()
@@ -211,14 +257,50 @@ class Workspace:
             tqdm.write(f"eval @ {self.env_steps}: mean return {record['mean_return']:.1f} over {len(returns)} episodes")
 
     # --- checkpoints ---------------------------------------------------------------------------------
+    def _resume_hint(self) -> str:
+        ckpt = latest_checkpoint(self.out_dir)
+        if ckpt is None and legacy_checkpoint(self.out_dir) is None:
+            return "no checkpoint was written yet: the run starts over"
+        return f"the last checkpoint is {ckpt or legacy_checkpoint(self.out_dir)}; continue with --resume"
+
+    def _remove_leftovers(self) -> None:
+        import shutil
+
+        for name in FRESH_START_LEFTOVERS:
+            path = self.out_dir / name
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            elif path.exists() or path.is_symlink():
+                path.unlink()
+
+    def _truncate_logs(self) -> None:
+        """Cut the logs back to what they held at the checkpoint (old checkpoints: by step)."""
+        from sslrl_core.logger import truncate_jsonl
+
+        for name in LOGS:
+            path = self.out_dir / name
+            if not path.exists():
+                continue
+            offset = None if self._log_offsets is None else self._log_offsets.get(name, 0)
+            if offset is None:
+                truncate_jsonl(path, self.env_steps)
+            elif path.stat().st_size >= offset:
+                with open(path, "r+b") as fh:
+                    fh.truncate(offset)
+            else:
+                raise CheckpointError(f"{path}: {path.stat().st_size} bytes, shorter than the {offset} bytes it "
+                                      "held at the checkpoint; the log was replaced or truncated")
+
     def _save(self) -> None:
-        if self.cfg.save_buffer:
-            self.replay.save(self.out_dir / REPLAY)
+        self.logger.flush()
+        offsets = {name: (self.out_dir / name).stat().st_size if (self.out_dir / name).exists() else 0
+                   for name in LOGS}
         state = {
-            "format": 1, "agent": self.agent.state_dict(),
+            "format": 2, "agent": self.agent.state_dict(),
             "counters": {"env_steps": self.env_steps, "agent_steps": self.agent_steps, "episode": self.episode,
                          "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint,
-                         "replay_transitions": self.replay.transitions_written},
+                         "replay_transitions": self.replay.transitions_written, "learn_from": self.learn_from},
+            "log_offsets": offsets,
             "rng": to_plain(self.rng.bit_generator.state), "torch_rng": torch.get_rng_state(),
             "env": _env_state(self.env), "eval_env": _env_state(self.eval_env),
             "eval_history": json.dumps(self.eval_history),
@@ -226,11 +308,26 @@ class Workspace:
         }
         if torch.cuda.is_available():
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
-        save_checkpoint(self.out_dir / CHECKPOINT, state)
+        writers = {STATE: state_writer(state)}
+        if self.cfg.save_buffer:
+            writers[REPLAY] = self.replay.save
+        write_checkpoint(self.out_dir, self.env_steps, writers)
 
-    def _load(self, path: Path) -> None:
-        state = load_checkpoint(path)
-        saved = json.loads(state["config"])
+    def _load(self) -> None:
+        ckpt = latest_checkpoint(self.out_dir)
+        if ckpt is not None:
+            files = verify_checkpoint(ckpt)["files"]
+            state = read_state(ckpt / STATE)
+            replay_path = ckpt / REPLAY if REPLAY in files else None
+        else:  # an old-format run: checkpoint.pt and replay.npz side by side, no checksums
+            legacy = legacy_checkpoint(self.out_dir)
+            state = read_state(legacy)
+            replay_path = self.out_dir / REPLAY if (self.out_dir / REPLAY).is_file() else None
+        try:
+            saved = json.loads(state["config"])
+            counters = state["counters"]
+        except (KeyError, TypeError, ValueError):
+            raise CheckpointError(f"{self.out_dir}: the checkpoint is not a training run's checkpoint") from None
         mine = {"train": asdict(self.cfg), "agent": asdict(self.agent_cfg)}
         for section in ("agent",):
             if saved[section] != mine[section]:
@@ -241,18 +338,24 @@ class Workspace:
                 raise ValueError(f"cannot resume {self.out_dir}: train option {key} was {saved['train'][key]!r}, "
                                  f"now {mine['train'][key]!r}")
         self.agent.load_state_dict(state["agent"])
-        counters = state["counters"]
-        if self.cfg.save_buffer:
-            load_replay = getattr(self.agent, "load_replay", None) or type(self.replay).load
-            self.replay = load_replay(self.out_dir / REPLAY)
-            if self.replay.transitions_written != counters["replay_transitions"]:
-                raise ValueError(f"{self.out_dir / REPLAY} does not match the checkpoint "
-                                 f"({self.replay.transitions_written} vs {counters['replay_transitions']} transitions)")
         self.env_steps = counters["env_steps"]
         self.agent_steps = counters["agent_steps"]
         self.episode = counters["episode"]
         self.next_eval = counters["next_eval"]
         self.next_checkpoint = counters["next_checkpoint"]
+        self.learn_from = counters.get("learn_from", 0)
+        self._log_offsets = state.get("log_offsets")
+        if self.cfg.save_buffer and replay_path is not None:
+            self.replay = self._read_replay(replay_path)
+            if self.replay.transitions_written != counters["replay_transitions"]:
+                raise CheckpointError(f"{replay_path} does not match the checkpoint "
+                                      f"({self.replay.transitions_written} vs {counters['replay_transitions']} "
+                                      "transitions)")
+        else:  # saved without a buffer (or resumed with --no-buffer): refill it before learning again
+            self.learn_from = self.agent_steps + self.cfg.seed_steps
+            print(f"{self.out_dir}: resuming without a replay buffer (--no-buffer): the agent collects "
+                  f"{self.cfg.seed_steps} steps before it updates again; this resume is not exact",
+                  file=sys.stderr, flush=True)
         self.rng.bit_generator.state = from_plain(state["rng"])
         torch.set_rng_state(state["torch_rng"])
         if "cuda_rng" in state and torch.cuda.is_available():
@@ -260,3 +363,14 @@ class Workspace:
         _load_env_state(self.env, state["env"])
         _load_env_state(self.eval_env, state["eval_env"])
         self.eval_history = json.loads(state["eval_history"])
+
+    def _read_replay(self, path: Path):
+        import zipfile
+        import zlib
+
+        load_replay = getattr(self.agent, "load_replay", None) or type(self.replay).load
+        try:
+            return load_replay(path)
+        except (zipfile.BadZipFile, EOFError, zlib.error, KeyError, OSError, ValueError) as exc:
+            detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise CheckpointError(f"{path}: not a readable replay buffer ({detail})") from None

@@ -247,6 +247,9 @@ def check_calibration(directory: Path, prefix: str, camera: str, device: str | N
         calibration = load_calibration(path, camera=camera)
     except CalibrationFileError as exc:
         return CheckResult(name, False, str(exc), f"calibrate: {calibrate}")
+    except (UnicodeDecodeError, OSError) as exc:  # a binary or unreadable file: report it, keep the other checks
+        reason = "not a text file" if isinstance(exc, UnicodeDecodeError) else (exc.strerror or str(exc))
+        return CheckResult(name, False, f"{path}: {reason}, not a calibration file", f"calibrate: {calibrate}")
     detail = f"{path} ({calibration.image_size[0]}x{calibration.image_size[1]}, {calibration.created_utc})"
     if device is not None:
         changed = os.stat(device).st_mtime

@@ -29,7 +29,7 @@ DEFAULT_RUNNER = "sslrl.experiments.runs:train_run"
 # Train fields that change how a run executes but not what it computes: a resume may differ in them.
 EXECUTION_ONLY = ("device", "num_threads")
 # What the Workspace writes before its first checkpoint; removed when such a run starts over.
-_WORKSPACE_FILES = ("config.yaml", "train.jsonl", "eval.jsonl", "replay.npz", "tb")
+_WORKSPACE_FILES = ("config.yaml", "train.jsonl", "eval.jsonl", "replay.npz", "checkpoint.pt", "tb", "ckpt")
 
 
 @dataclass(frozen=True)
@@ -140,23 +140,24 @@ def _execute_locked(runner: str, spec: RunSpec, out: Path) -> dict[str, Any]:
               "score": float(np.mean(returns)), **outcome, "returns": returns, "wall_s": time.time() - t0}
     write_json_atomic(out / RESULT, result)
     if not spec.keep_replay:  # only a resume needs the buffer, and a grid of them fills a disk
-        from sslrl_core.workspace import REPLAY
+        from sslrl_core.checkpoint import REPLAY, drop_file
 
-        (out / REPLAY).unlink(missing_ok=True)
+        drop_file(out, REPLAY)
     return result
 
 
 def train_run(spec: RunSpec) -> dict[str, Any]:
     """The default runner: one Workspace training run, resumed from its checkpoint when there is one."""
     from sslrl.envs import env_factory
+    from sslrl_core.checkpoint import has_checkpoint
     from sslrl_core.config import AgentConfig, TrainConfig, from_dict, validate_agent_config
-    from sslrl_core.workspace import CHECKPOINT, Workspace
+    from sslrl_core.workspace import Workspace
 
     train_cfg = from_dict(TrainConfig, dict(spec.train), "train")
     agent_cfg = from_dict(AgentConfig, dict(spec.agent_config), "agent")
     validate_agent_config(agent_cfg)
     out = Path(spec.out_dir)
-    resume = (out / CHECKPOINT).exists()
+    resume = has_checkpoint(out)
     if not resume:
         clear_stale(out)
     summary = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), out, resume=resume, progress=False).train()
@@ -172,7 +173,7 @@ def clear_stale(out: Path) -> None:
     would append to its logs."""
     for name in _WORKSPACE_FILES:
         path = out / name
-        if path.is_dir():
+        if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path)
-        elif path.exists():
+        elif path.exists() or path.is_symlink():
             path.unlink()

@@ -1,0 +1,42 @@
+"""The error policy of every ``sslrl`` command.
+
+Expected failures (bad user input, a corrupt or foreign file, a missing device, a full disk) are one line on
+stderr naming the file or option, and exit status 2. Everything else is a bug and keeps its traceback.
+Modules raise the expected kinds with a message that already names the file or option:
+
+- ``ConfigError`` / ``ValueError``: an option or a file's content that cannot be used;
+- ``FileNotFoundError`` / ``FileExistsError`` / ``PermissionError`` / ``IsADirectoryError``: paths;
+- ``CheckpointError``: a missing, torn, corrupt or foreign checkpoint; ``DiskFullError`` or any ENOSPC.
+"""
+
+from __future__ import annotations
+
+import errno
+
+from sslrl_core.errors import DiskFullError
+
+EXIT_EXPECTED = 2
+EXIT_INTERRUPTED = 130
+
+EXPECTED = (ValueError, FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError, NotADirectoryError)
+"""Exception types whose message is the whole story (ConfigError and CheckpointError are ValueErrors)."""
+
+
+def expected_message(exc: BaseException) -> str | None:
+    """The one line to print for an expected failure, or None when ``exc`` is a bug (keep its traceback)."""
+    if isinstance(exc, DiskFullError):
+        return exc.strerror
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        where = f" writing {exc.filename}" if exc.filename else ""
+        return f"no space left on the device{where}; free space and run again"
+    if isinstance(exc, EXPECTED):
+        if isinstance(exc, OSError) and exc.filename and exc.strerror:
+            return f"{exc.filename}: {exc.strerror}"
+        return one_line(exc)
+    return None
+
+
+def one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type when it has none)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
