@@ -133,13 +133,14 @@ def write_checkpoint(run_dir: str | Path, step: int, writers: dict[str, FileWrit
     """
     root = Path(run_dir) / CKPT_DIR
     root.mkdir(parents=True, exist_ok=True)
-    previous = latest_checkpoint(run_dir)
-    # The previous checkpoint stays until the new one is complete: both must fit at once.
+    # The previous checkpoint stays until the new one is complete, so the new one needs room beside it. Sizes
+    # known up front (the state) are checked before writing; the rest fails with ENOSPC while writing.
     known = sum(getattr(w, "size", 0) for w in writers.values())
-    needed = max(known, _checkpoint_bytes(previous))
-    if shutil.disk_usage(root).free < needed:
-        raise _disk_full(root, needed)
+    estimate = max(known, _checkpoint_bytes(latest_checkpoint(run_dir)))
+    if shutil.disk_usage(root).free < known:
+        raise _disk_full(root, estimate)
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
+    os.chmod(tmp, 0o755)
     try:
         files = {}
         for name, write in writers.items():
@@ -166,9 +167,11 @@ def write_checkpoint(run_dir: str | Path, step: int, writers: dict[str, FileWrit
         os.replace(link_tmp, root / LATEST)  # the switch: one rename
         _fsync_dir(root)
     except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise _disk_full(root, max(needed, known + sum(1 for _ in writers))) from None
+            written = sum(p.stat().st_size for p in tmp.rglob("*") if p.is_file()) if tmp.exists() else 0
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise _disk_full(root, max(estimate, written)) from None
+        shutil.rmtree(tmp, ignore_errors=True)
         raise
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
