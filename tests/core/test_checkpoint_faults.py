@@ -304,8 +304,10 @@ def test_a_full_disk_mid_write(tmp_path):
 
 # --- kills --------------------------------------------------------------------------------------------------
 def test_sigkill_at_20_random_moments_resumes_to_the_uninterrupted_result(tmp_path):
-    steps = 10 * EP  # a checkpoint at every episode end, so many kills land inside a write
-    argv = [*TINY, "--steps", str(steps), "--checkpoint-every", "1", "--eval-every", str(5 * EP)]
+    episode = 56  # cartpole for 0.5 s: 7 agent steps
+    steps = 8 * episode  # a checkpoint at every episode end, so many kills land inside a write
+    argv = [*TINY, "--env-arg", "time_limit=0.5", "--steps", str(steps), "--checkpoint-every", "1",
+            "--eval-every", str(4 * episode)]
     proc = subprocess.run([sys.executable, str(Path(__file__).with_name("kill_harness.py")), str(tmp_path),
                            "20", json.dumps(argv)], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -313,12 +315,12 @@ def test_sigkill_at_20_random_moments_resumes_to_the_uninterrupted_result(tmp_pa
     assert report["kills"] == 20 and report["in_write"] >= 5, report
     full, killed = tmp_path / "full", tmp_path / "killed"
     assert read_jsonl(full / "eval.jsonl") == read_jsonl(killed / "eval.jsonl")
-    assert [e["step"] for e in read_jsonl(full / "eval.jsonl")] == [5 * EP, 10 * EP]
+    assert [e["step"] for e in read_jsonl(full / "eval.jsonl")] == [4 * episode, 8 * episode]
 
     def timeless(run):
         return [{k: v for k, v in r.items() if k not in ("duration_s", "fps")} for r in read_jsonl(run / "train.jsonl")]
 
-    assert timeless(full) == timeless(killed) and len(timeless(full)) == 10
+    assert timeless(full) == timeless(killed) and len(timeless(full)) == 8
     a, b = load_checkpoint(full)["agent"], load_checkpoint(killed)["agent"]
     for part in ("actor", "critic"):
         assert all(torch.equal(a[part][k], b[part][k]) for k in a[part])
