@@ -52,7 +52,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an agent field, e.g. --set encoder.tanh=true --set hidden_dim=256")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=cmd_train, interrupt_hint="continue with the same command and --resume")
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -81,7 +81,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise ConfigError(f"--bag-split-mb must be >= 0, got {args.bag_split_mb:g}")
     check_env_args(train_cfg)
     workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), args.out, resume=args.resume,
-                          progress=not args.quiet)
+                          progress=not args.quiet, graceful_stop=True)
     if args.record_bag:
         from sslrl.recording.cli import recorder_for_workspace
 

@@ -11,7 +11,9 @@ policy and makes no updates until the buffer again holds ``seed_steps`` transiti
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -27,6 +29,7 @@ from tqdm import tqdm
 
 from sslrl_core.agents import build_agent
 from sslrl_core.checkpoint import (
+    MANIFEST,
     REPLAY,
     STATE,
     CheckpointError,
@@ -56,6 +59,31 @@ FRESH_START_LEFTOVERS = (*LOGS, "tb", "ckpt", "config.yaml")
 """What a run killed before its first checkpoint leaves; a fresh start removes it instead of appending to it."""
 
 
+class _StopRequest:
+    """Ctrl-C (SIGINT) while a workspace trains with ``graceful_stop``: the first one asks the run to checkpoint at
+    the end of the current episode and stop (KeyboardInterrupt then); a second one stops at once. Shared by the
+    process, so a grid worker that was asked to stop starts no further run (``stop_requested``)."""
+
+    requested = False
+
+    @classmethod
+    def handler(cls, signum: int, frame: Any) -> None:
+        if cls.requested:
+            raise KeyboardInterrupt
+        cls.requested = True
+        print("Ctrl-C: checkpointing at the end of this episode, then stopping (Ctrl-C again to stop now)",
+              file=sys.stderr, flush=True)
+
+
+def stop_requested() -> bool:
+    return _StopRequest.requested
+
+
+def install_stop_handler() -> Any:
+    """Make SIGINT a graceful stop request in this process (main thread only); returns the previous handler."""
+    return signal.signal(signal.SIGINT, _StopRequest.handler)
+
+
 def resolve_device(name: str) -> torch.device:
     """The torch device for ``--device``; a device this machine or this torch build lacks is a ConfigError."""
     if name == "auto":
@@ -75,6 +103,18 @@ def resolve_device(name: str) -> torch.device:
     return device
 
 
+def latest_step(out_dir: Path) -> int | None:
+    """The env step of a run's latest checkpoint (None without one)."""
+    ckpt = latest_checkpoint(out_dir)
+    if ckpt is not None:
+        try:
+            return int(json.loads((ckpt / MANIFEST).read_text())["step"])
+        except (OSError, ValueError, KeyError):
+            return None
+    legacy = legacy_checkpoint(out_dir)
+    return None if legacy is None else int(read_state(legacy)["counters"]["env_steps"])
+
+
 def _env_state(env: gym.Env) -> dict[str, Any]:
     fn = getattr(env.unwrapped, "state_dict", None)
     return to_plain(fn()) if fn else {}
@@ -90,8 +130,10 @@ class Workspace:
     def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
                  out_dir: str | Path, resume: bool = False, progress: bool | str = True,
                  observers: list[TransitionObserver] | None = None, async_updates: bool = False,
-                 max_updates_per_step: float = 1.0) -> None:
+                 max_updates_per_step: float = 1.0, graceful_stop: bool = False) -> None:
         self.cfg = train_cfg
+        self.graceful_stop = graceful_stop
+        """Ctrl-C checkpoints at the end of the current episode before stopping (a second Ctrl-C stops at once)."""
         self.observers = list(observers or [])
         self.agent_cfg = agent_cfg
         self.out_dir = Path(out_dir)
@@ -162,8 +204,16 @@ class Workspace:
         obs = None
         episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
         metrics: dict[str, list[float]] = defaultdict(list)
+        previous_handler = None
+        if self.graceful_stop and threading.current_thread() is threading.main_thread():
+            previous_handler = install_stop_handler()
         try:
             while self.env_steps < cfg.steps:
+                if obs is None and stop_requested():
+                    # Between episodes the state is fully captured: this checkpoint resumes exactly.
+                    if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
+                        self._save()
+                    raise KeyboardInterrupt
                 if obs is None:
                     self._episode_boundary()
                     obs, reset_info = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
@@ -205,9 +255,12 @@ class Workspace:
             self._evaluate()
             self._save()
         except KeyboardInterrupt:
-            print(f"interrupted at env step {self.env_steps}; {self._resume_hint()}", file=sys.stderr, flush=True)
+            print(f"{self.out_dir}: stopped at env step {self.env_steps}; {self._resume_hint()}", file=sys.stderr,
+                  flush=True)
             raise
         finally:
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
             bar.close()
             self.logger.close()
             for observer in self.observers:
@@ -258,10 +311,10 @@ class Workspace:
 
     # --- checkpoints ---------------------------------------------------------------------------------
     def _resume_hint(self) -> str:
-        ckpt = latest_checkpoint(self.out_dir)
-        if ckpt is None and legacy_checkpoint(self.out_dir) is None:
+        step = latest_step(self.out_dir)
+        if step is None:
             return "no checkpoint was written yet: the run starts over"
-        return f"the last checkpoint is {ckpt or legacy_checkpoint(self.out_dir)}; continue with --resume"
+        return f"it resumes from its checkpoint at env step {step}"
 
     def _remove_leftovers(self) -> None:
         import shutil

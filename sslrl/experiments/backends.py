@@ -11,6 +11,7 @@ import abc
 import itertools
 import multiprocessing
 import os
+import signal
 import sys
 from collections import deque
 from collections.abc import Callable
@@ -41,11 +42,18 @@ class Backend(abc.ABC):
     def close(self, wait: bool = True) -> None:  # noqa: B027 - optional hook: the inline backend holds nothing
         """Release the workers; ``wait=False`` (on an error) does not wait for running jobs."""
 
+    def interrupt(self) -> None:
+        """Ctrl-C: start nothing new, let running trainings checkpoint and stop, release the workers."""
+        self.close(wait=False)
+
     def __enter__(self) -> Backend:
         return self
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
-        self.close(wait=exc_type is None)
+        if isinstance(exc_type, type) and issubclass(exc_type, KeyboardInterrupt):
+            self.interrupt()
+        else:
+            self.close(wait=exc_type is None)
 
 
 class InlineBackend(Backend):
@@ -85,7 +93,8 @@ class LocalBackend(Backend):
         self._ids = itertools.count()
 
     def _new_executor(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_init)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> int:
         job = next(self._ids)
@@ -112,6 +121,43 @@ class LocalBackend(Backend):
         # Running jobs that outlive an error finish on their own; the run lock keeps a second
         # invocation from working on the same run meanwhile.
         self._executor.shutdown(wait=wait, cancel_futures=True)
+
+    def interrupt(self) -> None:
+        """Forward one SIGINT to every worker (their own process group keeps the terminal's Ctrl-C away from
+        them): each running training checkpoints at the end of its episode and stops, queued runs are refused.
+        A second Ctrl-C here forwards a second SIGINT, which stops them at once."""
+        workers = [p for p in getattr(self._executor, "_processes", {}).values() if p.is_alive()]
+        self._executor.shutdown(wait=False, cancel_futures=True)
+        _signal(workers)
+        if workers:
+            print(f"stopping: {len(workers)} worker(s) checkpoint their runs at the end of the current episode "
+                  "(Ctrl-C again to stop now)", file=sys.stderr, flush=True)
+        try:
+            for worker in workers:
+                worker.join()
+        except KeyboardInterrupt:
+            _signal(workers)
+            for worker in workers:
+                worker.join(timeout=10)
+                if worker.is_alive():
+                    worker.kill()
+
+
+def _worker_init() -> None:
+    """Pool workers: their own process group (Ctrl-C reaches the parent only, which forwards it once) and
+    SIGINT as a graceful stop request (sslrl_core.workspace)."""
+    from sslrl_core.workspace import install_stop_handler
+
+    os.setpgrp()
+    install_stop_handler()
+
+
+def _signal(workers: list[Any]) -> None:
+    for worker in workers:
+        try:
+            os.kill(worker.pid, signal.SIGINT)
+        except (ProcessLookupError, TypeError):
+            pass
 
 
 def _localhost_only() -> None:

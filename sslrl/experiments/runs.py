@@ -123,6 +123,10 @@ def run_lock(out: Path) -> Iterator[None]:
 
 def execute(runner: str, spec: RunSpec) -> dict[str, Any]:
     """Worker entry point: run (or resume) one run and write its result.json; a finished run is not redone."""
+    from sslrl_core.workspace import stop_requested
+
+    if stop_requested():  # this worker was asked to stop: a queued run does not start
+        raise KeyboardInterrupt(f"{spec.describe()}: not started, the grid is stopping")
     out = Path(spec.out_dir)
     with run_lock(out):
         done = read_result(out)
@@ -160,7 +164,8 @@ def train_run(spec: RunSpec) -> dict[str, Any]:
     resume = has_checkpoint(out)
     if not resume:
         clear_stale(out)
-    summary = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), out, resume=resume, progress=False).train()
+    summary = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), out, resume=resume, progress=False,
+                        graceful_stop=True).train()
     final = summary["final_eval"]
     if final is None:
         raise RuntimeError(f"{spec.describe()}: training ended without an evaluation")

@@ -327,3 +327,31 @@ def test_sigkill_at_20_random_moments_resumes_to_the_uninterrupted_result(tmp_pa
     assert (latest_checkpoint(full) / REPLAY).read_bytes() == (latest_checkpoint(killed) / REPLAY).read_bytes()
     assert sorted(os.listdir(killed / CKPT_DIR)) == [LATEST, latest_checkpoint(killed).name]
     assert json.loads((latest_checkpoint(killed) / MANIFEST).read_text())["step"] == steps
+
+
+# --- Ctrl-C -------------------------------------------------------------------------------------------------
+def test_ctrl_c_checkpoints_at_the_episode_end_and_prints_the_resume_hint(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "sslrl", "train", *TINY, "--steps", str(40 * EP), "--checkpoint-every",
+           str(100 * EP), "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 240
+        while not ((out / "train.jsonl").exists() and read_jsonl(out / "train.jsonl")):
+            assert time.monotonic() < deadline and proc.poll() is None, "no episode finished"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        stopped = time.monotonic()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert time.monotonic() - stopped < 60
+    assert "sslrl train: interrupted; continue with the same command and --resume" in err
+    last = read_jsonl(out / "train.jsonl")[-1]["step"]
+    assert load_checkpoint(out)["counters"]["env_steps"] == last  # saved at the episode end, out of schedule
+    assert f"stopped at env step {last}; it resumes from its checkpoint at env step {last}" in err
+    assert train(out, last + EP, "--resume", "--checkpoint-every", str(100 * EP)) == 0
