@@ -86,6 +86,15 @@ class UArmSerialEmulator:
             self._thread.join(timeout=5.0)
             self._thread = None
         self._close_pty()
+        self._remove_link()
+
+    def _remove_link(self) -> None:
+        """Remove our symlink on every exit: left behind, it points at a pty number the next terminal reuses."""
+        if self.link is None:
+            return
+        with contextlib.suppress(OSError):
+            if self.link.is_symlink() and os.readlink(self.link) == self._device_path:
+                self.link.unlink()
 
     def __enter__(self) -> UArmSerialEmulator:
         return self.start()
@@ -274,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGHUP, on_signal)  # the terminal closed: stop and remove the link as well
     emulator = UArmSerialEmulator(
         dialect=args.dialect, faults=faults, seed=args.seed, boot_delay_s=args.boot_delay, link=args.link
     )
@@ -282,9 +292,9 @@ def main(argv: list[str] | None = None) -> int:
         print(path, flush=True)
 
     emulator.on_new_device = announce
-    emulator.start()
-    announce(emulator.device_path)
     try:
+        emulator.start()
+        announce(emulator.device_path)
         while not stop.wait(0.2):
             pass
     finally:
