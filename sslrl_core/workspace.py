@@ -69,7 +69,9 @@ class _StopRequest:
     @classmethod
     def handler(cls, signum: int, frame: Any) -> None:
         if cls.requested:
-            raise KeyboardInterrupt
+            if signum == signal.SIGINT:  # a second Ctrl-C: stop now (a repeated SIGUSR1 changes nothing)
+                raise KeyboardInterrupt
+            return
         cls.requested = True
         print("Ctrl-C: checkpointing at the end of this episode, then stopping (Ctrl-C again to stop now)",
               file=sys.stderr, flush=True)
@@ -80,7 +82,9 @@ def stop_requested() -> bool:
 
 
 def install_stop_handler() -> Any:
-    """Make SIGINT a graceful stop request in this process (main thread only); returns the previous handler."""
+    """Make SIGINT (and SIGUSR1, which a grid sends its workers) a graceful stop request in this process (main
+    thread only); returns the previous SIGINT handler."""
+    signal.signal(signal.SIGUSR1, _StopRequest.handler)
     return signal.signal(signal.SIGINT, _StopRequest.handler)
 
 

@@ -13,6 +13,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import time
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -123,12 +124,13 @@ class LocalBackend(Backend):
         self._executor.shutdown(wait=wait, cancel_futures=True)
 
     def interrupt(self) -> None:
-        """Forward one SIGINT to every worker (their own process group keeps the terminal's Ctrl-C away from
-        them): each running training checkpoints at the end of its episode and stops, queued runs are refused.
-        A second Ctrl-C here forwards a second SIGINT, which stops them at once."""
+        """Ctrl-C: ask every worker to stop (SIGUSR1, which never escalates: a terminal's Ctrl-C reached them too,
+        and a second signal must not turn it into "stop now"): each running training checkpoints at the end of its
+        episode and stops, queued runs are refused. A second Ctrl-C reaches the workers from the terminal and
+        stops them at once; here it waits 10 s for them, then kills what is left (checkpoints are atomic)."""
         workers = [p for p in getattr(self._executor, "_processes", {}).values() if p.is_alive()]
         self._executor.shutdown(wait=False, cancel_futures=True)
-        _signal(workers)
+        _signal(workers, signal.SIGUSR1)
         if workers:
             print(f"stopping: {len(workers)} worker(s) checkpoint their runs at the end of the current episode "
                   "(Ctrl-C again to stop now)", file=sys.stderr, flush=True)
@@ -136,26 +138,24 @@ class LocalBackend(Backend):
             for worker in workers:
                 worker.join()
         except KeyboardInterrupt:
-            _signal(workers)
+            deadline = time.monotonic() + 10
             for worker in workers:
-                worker.join(timeout=10)
+                worker.join(timeout=max(0.0, deadline - time.monotonic()))
                 if worker.is_alive():
                     worker.kill()
 
 
 def _worker_init() -> None:
-    """Pool workers: their own process group (Ctrl-C reaches the parent only, which forwards it once) and
-    SIGINT as a graceful stop request (sslrl_core.workspace)."""
+    """Pool workers take SIGINT (a terminal's Ctrl-C) and SIGUSR1 (the parent's) as a graceful stop request."""
     from sslrl_core.workspace import install_stop_handler
 
-    os.setpgrp()
     install_stop_handler()
 
 
-def _signal(workers: list[Any]) -> None:
+def _signal(workers: list[Any], signum: int) -> None:
     for worker in workers:
         try:
-            os.kill(worker.pid, signal.SIGINT)
+            os.kill(worker.pid, signum)
         except (ProcessLookupError, TypeError):
             pass
 

@@ -28,10 +28,14 @@ def cmd_bag_info(args: argparse.Namespace) -> int:
 
 
 def cmd_bag_recover(args: argparse.Namespace) -> int:
+    from sslrl.recording.info import summarize
     from sslrl.recording.recover import recover_bag
 
-    steps = recover_bag(args.path, args.out, args.split_mb)
-    print(f"recovered {steps} steps of {args.path} into {args.out}")
+    recover_bag(args.path, args.out, args.split_mb)
+    summary = summarize(args.out)  # counted as `sslrl bag info` counts them
+    complete = len(summary.returns)
+    print(f"recovered {summary.transitions} transitions in {len(summary.episodes)} episodes ({complete} complete) "
+          f"of {args.path} into {args.out}")
     return 0
 
 

@@ -63,7 +63,8 @@ def summarize(path: str | Path) -> BagSummary:
 
 def format_summary(summary: BagSummary) -> str:
     s = summary
-    state = "recovered (no metadata.yaml: read up to the last complete chunk)" if s.recovered else "closed"
+    state = ("killed recording (no metadata.yaml): read up to its last complete step; `sslrl bag recover "
+             f"{s.path} NEW_BAG` writes these steps into a closed bag" if s.recovered else "closed")
     width = max((len(t) for t, _, _ in s.topics), default=10)
     lines = [
         f"Bag:          {s.path} ({state})",

@@ -39,10 +39,17 @@ class BagSource:
     meta: T.RecordingMeta | None = None
     scanners: list[McapScanner] = field(default_factory=list)
 
+    lenient: bool = False
+    """Read a bag with metadata.yaml like a killed recording (``sslrl bag recover`` of a damaged closed bag)."""
+
     @property
     def recovered(self) -> bool:
         """True for a bag read without metadata.yaml (up to its last complete chunk)."""
-        return self.metadata is None
+        return self.metadata is None or self.lenient
+
+    @property
+    def strict(self) -> bool:
+        return not self.recovered
 
     topic_counts: dict[str, int] = field(default_factory=dict)
     topic_types: dict[str, str] = field(default_factory=dict)
@@ -53,8 +60,8 @@ class BagSource:
         """Every message of every file in write order; counts topics and times on the way."""
         self.scanners, self.topic_counts, self.topic_types = [], {}, {}
         self.first_stamp = self.last_stamp = None
-        for path in self.files:
-            scanner = McapScanner(path, strict=not self.recovered)
+        for i, path in enumerate(self.files):
+            scanner = McapScanner(path, strict=self.strict, last=i == len(self.files) - 1)
             self.scanners.append(scanner)
             for channel, t, data in scanner.messages():
                 self.topic_counts[channel.topic] = self.topic_counts.get(channel.topic, 0) + 1
@@ -83,8 +90,9 @@ def _read_metadata(path: Path) -> dict[str, Any]:
     return info
 
 
-def open_bag(path: str | Path) -> BagSource:
-    """Open a bag directory (or a single .mcap file) and read its self-description."""
+def open_bag(path: str | Path, lenient: bool = False) -> BagSource:
+    """Open a bag directory (or a single .mcap file) and read its self-description. ``lenient`` reads a closed
+    bag like a killed one: every file up to its last complete chunk (to recover a damaged bag)."""
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path} does not exist")
@@ -98,7 +106,7 @@ def open_bag(path: str | Path) -> BagSource:
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
             raise BagError(f"{path}: metadata.yaml lists files that are missing: {missing}")
-        source = BagSource(path, files, info)
+        source = BagSource(path, files, info, lenient=lenient)
         topics = {t["topic_metadata"]["name"] for t in info.get("topics_with_message_count") or []}
         if T.META not in topics:
             raise BagError(f"{path} is a rosbag2 bag but not an sslrl transition recording: it has no {T.META} "

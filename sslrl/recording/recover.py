@@ -1,7 +1,9 @@
 """``sslrl bag recover``: turn a killed recording into a closed bag that ``ros2 bag info/play`` accept.
 
-A killed writer leaves MCAP files without footer or index and no metadata.yaml. Everything up to the last
-complete step is copied, bytes unchanged, into a new bag written like any recording.
+A killed writer leaves MCAP files without footer or index (the last one maybe empty) and no metadata.yaml; a
+closed bag may have a file cut short later (a copy that stopped, a full disk). Everything up to the last
+complete step is copied, bytes unchanged, into a new bag written like any recording. ``sslrl bag info`` reads
+the same steps: both count the same transitions and episodes.
 """
 
 from __future__ import annotations
@@ -17,7 +19,13 @@ def recover_bag(src: str | Path, dst: str | Path, split_size_mb: float = 0.0) ->
     """Copy the readable steps of ``src`` into a new bag ``dst``; returns the number of steps copied."""
     source = open_bag(src)
     if not source.recovered:
-        raise BagError(f"{source.path} has its metadata.yaml: it was closed properly and needs no recovery")
+        try:  # a closed bag needs recovery only when one of its files is cut short or damaged
+            for _ in iter_steps(source, decode_images=False):
+                pass
+        except BagError:
+            source = open_bag(src, lenient=True)
+        else:
+            raise BagError(f"{source.path} was closed properly and reads whole: it needs no recovery")
     last_complete, steps = None, 0
     for step in iter_steps(source, decode_images=False):
         last_complete, steps = step.stamp, steps + 1

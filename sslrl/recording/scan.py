@@ -100,9 +100,11 @@ def _decompress(data: bytes, compression: str, size: int, crc: int, where: str) 
 class McapScanner:
     """Yields ``(channel, log_time, data)`` for every message of complete chunks, in write order."""
 
-    def __init__(self, path: str | Path, strict: bool) -> None:
+    def __init__(self, path: str | Path, strict: bool, last: bool = False) -> None:
         self.state = ScanState(Path(path))
         self.strict = strict
+        self.last = last
+        """The bag's last file: the only one a killed recording may leave empty."""
         self._schemas: dict[int, tuple[str, str]] = {}
 
     def _records(self, data: bytes) -> Iterator[tuple[int, bytes]]:
@@ -149,6 +151,9 @@ class McapScanner:
         with open(path, "rb") as f:
             head = f.read(8)
             if head != MAGIC:
+                if not self.strict and self.last and MAGIC.startswith(head):
+                    self._cut(0)  # the last file of a killed recording, killed before its first bytes
+                    return
                 raise BagError(f"{path}: not an MCAP file (bad magic {head[:8]!r})" if head else f"{path}: empty file")
             while True:
                 offset = f.tell()
@@ -185,7 +190,6 @@ class McapScanner:
     def _cut(self, offset: int) -> None:
         self.state.truncated_at = offset
         if self.strict:
-            raise BagError(f"{self.state.path} ends without its MCAP footer at byte {offset}: the file is truncated. "
-                           "If its recording was killed, remove metadata.yaml (or run `sslrl bag recover`) "
-                           "to read it up to its last complete chunk")
+            raise BagError(f"{self.state.path} ends without its MCAP footer at byte {offset}: the file is truncated; "
+                           "`sslrl bag recover BAG NEW_BAG` copies every complete step into a new bag")
 

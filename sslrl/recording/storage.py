@@ -4,8 +4,10 @@ rosbags' ``Writer`` writes one file per bag; rosbag2 splits a bag into ``NAME_0.
 listed in one ``metadata.yaml``. :class:`BagWriter` does that with rosbags' pieces: its MCAP storage writer
 (schemas and channels inside chunks, zstd chunk compression, chunk and message indexes, summary, footer), its
 Jazzy typestore (message definitions and RIHS01 hashes) and its v9 QoS dump. Two things are added for
-crash safety: chunks end at step boundaries and every closed chunk is flushed to the OS, so a process killed
-at any moment leaves every earlier chunk on disk, readable by :mod:`sslrl.recording.scan`.
+crash safety: chunks end at step boundaries only (rosbags' own close past 1 MiB, inside a write, is deferred
+to the step's end) and every closed chunk is flushed to the OS, so a process killed at any moment leaves every
+earlier complete step on disk, readable by :mod:`sslrl.recording.scan` and by any MCAP reader. The split size
+is the size on disk (compressed chunks), as rosbag2's ``max_bagfile_size``.
 """
 
 from __future__ import annotations
@@ -66,7 +68,21 @@ class McapFile(McapWriter):
         self.message_end_time = 0
         self.channel_stats = {}
 
+    _in_write = False
+    raw_bytes = 0
+    """Uncompressed bytes of the chunks closed so far (with ``bio.tell()``: this file's compression ratio)."""
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        self._in_write = True  # rosbags closes a chunk past 1 MiB inside write, in the middle of a step
+        try:
+            super().write(connection, timestamp, data)
+        finally:
+            self._in_write = False
+
     def close_chunk(self) -> None:
+        if self._in_write:
+            return  # chunks end at step boundaries only (BagWriter.end_step, close)
+        self.raw_bytes += self.chunk.bio.tell()
         super().close_chunk()
         self.bio.flush()  # a SIGKILL now loses nothing before this chunk
 
@@ -75,9 +91,32 @@ class McapFile(McapWriter):
         return self.chunk.bio.tell()
 
     @property
-    def size_bytes(self) -> int:
-        """Bytes on disk plus the pending chunk (uncompressed): what a split decision compares."""
-        return self.bio.tell() + self.pending_bytes
+    def disk_bytes(self) -> int:
+        """Bytes written to the file so far (every closed chunk, compressed)."""
+        return self.bio.tell()
+
+    declared_bytes = 0
+    """Schema and channel records: the summary that ``close`` writes repeats them."""
+    metadata_bytes = 0
+    """Expected size of the rosbag2 metadata record that ``close`` writes (set by BagWriter)."""
+
+    def add_msgtype(self, connection: Connection) -> None:
+        before = self.chunk.bio.tell()
+        super().add_msgtype(connection)
+        self.declared_bytes += self.chunk.bio.tell() - before
+
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        before = self.chunk.bio.tell()
+        super().add_connection(connection, offered_qos_profiles)
+        self.declared_bytes += self.chunk.bio.tell() - before
+
+    def estimated_bytes(self) -> int:
+        """The file's size on disk if it were closed after the pending chunk: its chunks so far, the pending
+        chunk compressed by this file's ratio so far, and the summary and footer that ``close`` adds."""
+        ratio = self.disk_bytes / self.raw_bytes if self.raw_bytes else 1.0
+        index = sum(9 + len(rec.getvalue()) for rec in self.chunks) + 100 + 10 * len(self.channels)
+        summary = self.declared_bytes + self.metadata_bytes + index + 256 + 10 * len(self.channels)
+        return self.disk_bytes + int(self.pending_bytes * min(1.0, ratio)) + summary
 
 
 @dataclass
@@ -165,6 +204,7 @@ class BagWriter:
         name = f"{self.path.name}_{len(self.files)}.mcap"
         self.file = McapFile(self.path / name, self.compress)
         self.files.append(_FileStats(name))
+        self.file.metadata_bytes = len(_yaml_dump(self.metadata([self.files[-1]])).strip()) + 64
         for connection in self.connections.values():
             self._declare(connection)
         if self.on_new_file is not None:
@@ -182,12 +222,16 @@ class BagWriter:
         self.files[-1].add(connection.id, timestamp)
 
     def end_step(self, flush: bool = False) -> None:
-        """A step boundary: close the chunk when it is full (or ``flush``), split the file when it is full."""
+        """A step boundary: close the chunk when it is full (or ``flush``), split the file when it is full.
+
+        ``split_bytes`` is the size on disk: the pending chunk is closed (compressed) when the file would reach
+        it, and the file is split once it holds that much on disk, summary included."""
         if self.file is None:
             return
-        if self.file.pending_bytes and (flush or self.file.pending_bytes >= self.chunk_bytes):
+        full = bool(self.split_bytes) and self.file.estimated_bytes() >= self.split_bytes
+        if self.file.pending_bytes and (flush or full or self.file.pending_bytes >= self.chunk_bytes):
             self.file.close_chunk()
-        if self.split_bytes and self.file.size_bytes >= self.split_bytes:
+        if full and self.file.estimated_bytes() >= self.split_bytes:
             self._close_file()
 
     def _close_file(self) -> None:

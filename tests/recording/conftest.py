@@ -18,6 +18,6 @@ def recorded_run(tmp_path_factory) -> tuple[Path, Path]:
     """(run directory, bag) of `sslrl train --record-bag` for 400 env steps (two episodes)."""
     root = tmp_path_factory.mktemp("recorded")
     subprocess.run([sys.executable, "-m", "sslrl", "train", *TINY_TRAIN, "--agent", "sac-aug-100", "--steps", "400",
-                    "--out", str(root / "run"), "--record-bag", str(root / "bag"), "--bag-split-mb", "0.05"],
+                    "--out", str(root / "run"), "--record-bag", str(root / "bag"), "--bag-split-mb", "0.02"],
                    cwd=REPO, check=True, timeout=300, capture_output=True)
     return root / "run", root / "bag"
