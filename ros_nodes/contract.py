@@ -63,7 +63,8 @@ def image_raw(camera: str) -> Topic:
 
 def image_small(camera: str) -> Topic:
     return Topic(f"/{camera}/image_small", Image, DRIVER_QOS, SENSOR_QOS,
-                 "rgb8 resized for the learner (100x100 by default), same stamp as its raw frame")
+                 "rgb8 resized for the learner (100x100 by default); on a camera node the raw frame's capture "
+                 "stamp, on the twin stamped at its own render (small_rate_hz)")
 
 
 def calibration(camera: str) -> Topic:
@@ -93,8 +94,8 @@ TARGET = Topic("/target/position", PointStamped, DRIVER_QOS, SENSOR_QOS,
                "cube centre in metres (uarm_base), stamped with the image it was seen in; not published "
                "when no cube is found")
 REWARD = Topic("/target/reward", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
-               "stamped with the pose it was computed from; status[0].values: reward, distance_m, success, "
-               "target_stamp")
+               "stamped with the pose it was computed from; status[0].values: reward, distance_m (nan when no "
+               "cube is found), success, target_found")
 
 TARGET_DEBUG = Topic("/target/debug_image", Image, DRIVER_QOS, SENSOR_QOS,
                      "rgb8 raw frame of the target camera annotated: the cube's bbox and centroid, the projected "
