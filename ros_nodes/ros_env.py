@@ -24,11 +24,12 @@ from rclpy.signals import SignalHandlerOptions
 from ros_nodes import contract
 from ros_nodes.images import from_msg
 from ros_nodes.waiting import Mailbox
+from sslrl_core.errors import EnvFault
 
 _MM = 1000.0
 
 
-class RosTimeout(RuntimeError):
+class RosTimeout(EnvFault):
     """A message the step protocol needs did not arrive in time; the message names it."""
 
 
@@ -146,7 +147,7 @@ class RosReacherEnv(gym.Env):
             raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s")
         response = future.result()
         if not response.success:
-            raise RuntimeError(f"the reset failed: {response.message}")
+            raise EnvFault(f"the reset failed: {response.message}")  # the workspace retries it after a backoff
         self._t = 0
         self._next_step_at = None  # the cycle restarts after a reset
         now = contract.stamp_to_ns(self.node.get_clock().now().to_msg())

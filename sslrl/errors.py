@@ -6,19 +6,21 @@ Modules raise the expected kinds with a message that already names the file or o
 
 - ``ConfigError`` / ``ValueError``: an option or a file's content that cannot be used;
 - ``FileNotFoundError`` / ``FileExistsError`` / ``PermissionError`` / ``IsADirectoryError``: paths;
-- ``CheckpointError``: a missing, torn, corrupt or foreign checkpoint; ``DiskFullError`` or any ENOSPC.
+- ``CheckpointError``: a missing, torn, corrupt or foreign checkpoint; ``DiskFullError`` or any ENOSPC;
+- ``FaultLimitError``: an environment (the robot) that kept failing; the run is checkpointed.
 """
 
 from __future__ import annotations
 
 import errno
 
-from sslrl_core.errors import DiskFullError
+from sslrl_core.errors import DiskFullError, FaultLimitError
 
 EXIT_EXPECTED = 2
 EXIT_INTERRUPTED = 130
 
-EXPECTED = (ValueError, FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError, NotADirectoryError)
+EXPECTED = (ValueError, FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError, NotADirectoryError,
+            FaultLimitError)
 """Exception types whose message is the whole story (ConfigError and CheckpointError are ValueErrors)."""
 
 

@@ -192,6 +192,11 @@ class TrainConfig:
     save_buffer: bool = True
     init_encoder: str | None = None
     """Pre-trained encoder file (``sslrl pretrain encoder``) loaded into a fresh run's encoders (Pretrain-X)."""
+    fault_retries: int = 5
+    """Environment faults (``sslrl_core.errors.EnvFault``: a failed reset, a timeout, a lost link) in a row that the
+    run rides through (each cuts its episode, checkpoints and retries after a backoff) before it stops."""
+    fault_backoff_s: float = 2.0
+    """Seconds before the first retry after a fault; doubled for each further fault in a row (at most 60 s)."""
 
     def __post_init__(self) -> None:
         validate_train_config(self)
@@ -202,6 +207,7 @@ TRAIN_BOUNDS: dict[str, tuple[int, bool]] = {
     "seed": (0, False), "steps": (1, False), "seed_steps": (0, False), "replay_capacity": (1, False),
     "image_size": (1, True), "frame_stack": (1, True), "action_repeat": (1, True), "eval_every": (0, False),
     "eval_episodes": (1, False), "checkpoint_every": (1, False), "log_every": (1, False), "num_threads": (0, False),
+    "fault_retries": (0, False),
 }
 
 
@@ -216,6 +222,9 @@ def validate_train_config(cfg: TrainConfig) -> None:
             raise ConfigError(f"train option {name} ({flag}) must be an integer, got {value!r}")
         if value < lowest:
             raise ConfigError(f"train option {name} ({flag}) must be >= {lowest}, got {value}")
+    backoff = cfg.fault_backoff_s
+    if isinstance(backoff, bool) or not isinstance(backoff, int | float) or not 0 <= backoff <= 3600:
+        raise ConfigError(f"train option fault_backoff_s must be a number of seconds in [0, 3600], got {backoff!r}")
     for name in ("env", "device"):
         value = getattr(cfg, name)
         if not isinstance(value, str) or not value.strip():

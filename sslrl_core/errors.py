@@ -9,3 +9,13 @@ class CheckpointError(ValueError):
 
 class DiskFullError(OSError):
     """No space left for a checkpoint; the previous checkpoint is intact. ``strerror`` is the one line."""
+
+
+class EnvFault(RuntimeError):
+    """A transient failure of a real environment (a reset that failed, a frame, reward or result that timed out,
+    a lost link): the workspace ends the episode there without storing the failed step, checkpoints, waits and
+    retries, up to ``TrainConfig.fault_retries`` times in a row."""
+
+
+class FaultLimitError(RuntimeError):
+    """An environment kept failing past the retry limit; the run is checkpointed. The message is one line."""

@@ -45,6 +45,7 @@ from sslrl_core.checkpoint import (
     write_checkpoint,
 )
 from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, validate_agent_bounds, validate_train_config
+from sslrl_core.errors import EnvFault, FaultLimitError
 from sslrl_core.logger import RunLogger
 from sslrl_core.observers import TransitionObserver
 
@@ -54,7 +55,7 @@ EnvFactory = Callable[[int], gym.Env]
 EVAL_SEED_OFFSET = 100_000
 CHECKPOINT = STATE
 """The latest checkpoint's state file, as the run directory shows it (a symlink into ``ckpt/latest``)."""
-LOGS = ("train.jsonl", "eval.jsonl")
+LOGS = ("train.jsonl", "eval.jsonl", "faults.jsonl")
 FRESH_START_LEFTOVERS = (*LOGS, "tb", "ckpt", "config.yaml")
 """What a run killed before its first checkpoint leaves; a fresh start removes it instead of appending to it."""
 
@@ -184,6 +185,8 @@ class Workspace:
         self.episode = 0
         self.next_eval = 0
         self.next_checkpoint = train_cfg.checkpoint_every
+        self.faults = 0
+        self._faults_in_a_row = 0
         self.learn_from = 0
         """No updates before this agent step (a resume without a replay buffer refills it first)."""
         self.eval_history: list[dict[str, Any]] = []
@@ -220,7 +223,12 @@ class Workspace:
                     raise KeyboardInterrupt
                 if obs is None:
                     self._episode_boundary()
-                    obs, reset_info = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
+                    try:
+                        obs, reset_info = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
+                    except EnvFault as fault:
+                        obs = None
+                        self._ride_through(fault, "reset")
+                        continue
                     self.replay.add_reset(obs)
                     for observer in self.observers:
                         observer.on_reset(obs, reset_info)
@@ -232,7 +240,18 @@ class Workspace:
                     if self.agent_steps >= self.learn_from:
                         for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():
                             metrics[key].append(value)
-                next_obs, reward, terminated, truncated, info = self.env.step(action)
+                try:
+                    next_obs, reward, terminated, truncated, info = self.env.step(action)
+                except EnvFault as fault:  # the step never completed: nothing of it is stored
+                    obs = None
+                    self.episode += 1
+                    self.logger.log("train", {"step": self.env_steps, "episode": self.episode,
+                                              "episode_return": episode_return, "episode_length": episode_len,
+                                              "cut_by_fault": True})
+                    metrics.clear()
+                    self._ride_through(fault, "step")
+                    continue
+                self._faults_in_a_row = 0
                 self.replay.add(action, reward, next_obs, terminated, truncated)
                 for observer in self.observers:
                     observer.on_step(action, reward, next_obs, terminated, truncated, info)
@@ -273,7 +292,31 @@ class Workspace:
             if close is not None:
                 close()
         return {"final_eval": self.eval_history[-1] if self.eval_history else None,
-                "env_steps": self.env_steps, "episodes": self.episode}
+                "env_steps": self.env_steps, "episodes": self.episode,
+                **({"faults": self.faults} if self.faults else {})}
+
+    def _ride_through(self, fault: EnvFault, where: str) -> None:
+        """An environment fault between or inside an episode: the episode is over (cut), the run is checkpointed
+        (it is between episodes now, so the checkpoint resumes exactly), and after a backoff the loop retries
+        with a reset; past ``fault_retries`` faults in a row the run stops with one line."""
+        self._faults_in_a_row += 1
+        self.faults += 1
+        attempt, limit = self._faults_in_a_row, self.cfg.fault_retries
+        message = (str(fault).strip().splitlines() or [type(fault).__name__])[0]
+        self.logger.log("faults", {"step": self.env_steps, "episode": self.episode, "where": where,
+                                   "error": message, "in_a_row": attempt})
+        if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
+            self._save()
+        if attempt > limit:
+            raise FaultLimitError(f"the environment's {where} failed {attempt} times in a row (last: {message}); "
+                                  f"{self._resume_hint()}: fix the cause and continue with --resume")
+        delay = min(self.cfg.fault_backoff_s * 2 ** (attempt - 1), 60.0)
+        what = "the episode is cut" if where == "step" else "no episode started"
+        print(f"fault at env step {self.env_steps} ({where}): {message}; {what}, the run is checkpointed; "
+              f"retrying in {delay:.1f} s ({attempt}/{limit})", file=sys.stderr, flush=True)
+        deadline = time.monotonic() + delay
+        while time.monotonic() < deadline and not stop_requested():
+            time.sleep(min(0.1, max(0.0, deadline - time.monotonic())))
 
     def _episode_boundary(self) -> None:
         """Evaluate and checkpoint only between episodes: the state is then fully captured."""
