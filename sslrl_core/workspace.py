@@ -108,6 +108,21 @@ def resolve_device(name: str) -> torch.device:
     return device
 
 
+def _lock_run(out_dir: Path) -> Any:
+    """An exclusive lock on the run directory for this workspace's life: a second training of the same directory
+    (which would remove the first one's checkpoint in progress and interleave its logs) is refused."""
+    import fcntl
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fh = open(out_dir / ".train.lock", "a+")  # noqa: SIM115 - held until train() ends
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise FileExistsError(f"{out_dir} is being trained by another process; wait for it or stop it") from None
+    return fh
+
+
 def latest_step(out_dir: Path) -> int | None:
     """The env step of a run's latest checkpoint (None without one)."""
     ckpt = latest_checkpoint(out_dir)
@@ -150,11 +165,12 @@ class Workspace:
                                   "or choose another --out")
         if resume and not has_checkpoint(self.out_dir):
             raise FileNotFoundError(f"nothing to resume: {self.out_dir} holds no checkpoint")
-        clean_checkpoints(self.out_dir)  # what a kill inside a checkpoint write left behind
         if train_cfg.num_threads > 0:
             torch.set_num_threads(train_cfg.num_threads)
         torch.manual_seed(train_cfg.seed)
         self.device = resolve_device(train_cfg.device)
+        self._lock = _lock_run(self.out_dir)
+        clean_checkpoints(self.out_dir)  # what a kill inside a checkpoint write left behind
 
         self.env = env_factory(train_cfg.seed)
         self.eval_env = env_factory(train_cfg.seed + EVAL_SEED_OFFSET)
@@ -284,6 +300,7 @@ class Workspace:
         finally:
             if previous_handler is not None:
                 signal.signal(signal.SIGINT, previous_handler)
+            self._lock.close()  # the kernel also drops it when the process dies, even by SIGKILL
             bar.close()
             self.logger.close()
             for observer in self.observers:

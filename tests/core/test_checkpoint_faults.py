@@ -355,3 +355,19 @@ def test_ctrl_c_checkpoints_at_the_episode_end_and_prints_the_resume_hint(tmp_pa
     assert load_checkpoint(out)["counters"]["env_steps"] == last  # saved at the episode end, out of schedule
     assert f"stopped at env step {last}; it resumes from its checkpoint at env step {last}" in err
     assert train(out, last + EP, "--resume", "--checkpoint-every", str(100 * EP)) == 0
+
+
+def test_a_second_training_of_the_same_directory_is_refused(tmp_path, capsys):
+    from sslrl.envs import env_factory
+    from sslrl_core.config import TrainConfig
+    from sslrl_core.workspace import Workspace
+    from tests.core.helpers import tiny_agent_config
+
+    held = tmp_path / "run"
+    cfg = TrainConfig(env="dmc:cartpole-swingup", steps=EP, image_size=40, fast_render=True,
+                      env_kwargs={"time_limit": 1})
+    first = Workspace(cfg, tiny_agent_config(), env_factory(cfg), held, progress=False)
+    err = one_line_error(capsys, train(held, EP))
+    assert f"{held} is being trained by another process" in err
+    first.train()  # the first one is unaffected, and releases the directory when it ends
+    assert Workspace(cfg, tiny_agent_config(), env_factory(cfg), held, resume=True, progress=False).env_steps == EP
