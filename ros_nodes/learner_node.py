@@ -18,6 +18,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 
 from ros_nodes.ros_env import RosReacherEnv
 from sslrl_core.config import TrainConfig, load_agent_config
+from sslrl_core.errors import FaultLimitError
 from sslrl_core.workspace import CHECKPOINT, Workspace
 
 PARAMETERS = {
@@ -104,7 +105,8 @@ def main(args: list[str] | None = None) -> None:
         result = run(args if args is not None else sys.argv)
     except KeyboardInterrupt:
         return
-    except (ValueError, FileExistsError, FileNotFoundError) as exc:  # bad parameters or run directory
+    except (ValueError, FileExistsError, FileNotFoundError, FaultLimitError) as exc:  # bad input, a robot that
+        # kept failing (the run is checkpointed: `sslrl up` again resumes it)
         print(f"error: {exc}", file=sys.stderr, flush=True)
         sys.exit(2)
     print(json.dumps(result), flush=True)
