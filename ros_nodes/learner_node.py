@@ -42,6 +42,9 @@ PARAMETERS = {
     "max_updates_per_step": (1.0, "async: bound on updates per env step"),
     "device": ("auto", "auto, cpu or cuda"),
     "threads": (1, "torch CPU threads"),
+    "record_bag": ("", "record every transition to this rosbag2 MCAP bag (a new path; empty: no recording); a "
+                       "resumed run records into PATH.from-<env step>"),
+    "record_split_mb": (0.0, "split the recording into files of this size on disk (0: one file)"),
 }
 
 
@@ -83,6 +86,13 @@ def run(args: list[str] | None = None) -> dict:
             env.node.get_logger().info(f"resuming the run in {out}")
         workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress="lines",
                               async_updates=p["mode"] == "async", max_updates_per_step=p["max_updates_per_step"])
+        if p["record_bag"]:
+            from sslrl.recording.cli import recorder_for_workspace
+
+            bag = Path(p["record_bag"])
+            if resume and bag.exists():  # bags are never overwritten: the resumed part is a bag of its own
+                bag = bag.with_name(f"{bag.name}.from-{workspace.env_steps}")
+            workspace.observers.append(recorder_for_workspace(workspace, bag, p["record_split_mb"]))
         result = workspace.train()
         stats = dict(env.stats)
         starts = np.diff(stats.pop("step_starts"))
