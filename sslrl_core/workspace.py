@@ -4,8 +4,8 @@ Checkpoints are written at episode boundaries (agent, optimisers, replay buffer,
 RNG states, the counters and the byte offsets of the logs), as one atomic unit (``sslrl_core.checkpoint``), so
 ``resume`` replays exactly the run that was killed, whenever it was killed.
 
-A run saved without its replay buffer (``--no-buffer``) resumes with an empty buffer: the agent acts with its
-policy and makes no updates until the buffer again holds ``seed_steps`` transitions. Such a resume is not exact.
+A run saved without its replay buffer (``--no-buffer``) resumes with an empty buffer and new seed steps: random
+actions and no updates until the buffer again holds ``seed_steps`` transitions. Such a resume is not exact.
 """
 
 from __future__ import annotations
@@ -58,6 +58,27 @@ CHECKPOINT = STATE
 LOGS = ("train.jsonl", "eval.jsonl", "faults.jsonl")
 FRESH_START_LEFTOVERS = (*LOGS, "tb", "ckpt", "config.yaml")
 """What a run killed before its first checkpoint leaves; a fresh start removes it instead of appending to it."""
+
+
+FAULT = "env_fault"
+"""``info`` key of the EnvFault that FaultGuard caught."""
+
+
+class FaultGuard(gym.Wrapper):
+    """The train env, with an EnvFault (a failed reset, a timeout on the robot) turned into a None observation and
+    the fault in ``info[FAULT]``, which the training loop handles between two lines instead of unwinding."""
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        try:
+            return self.env.reset(**kwargs)
+        except EnvFault as fault:
+            return None, {FAULT: fault}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        try:
+            return self.env.step(action)
+        except EnvFault as fault:
+            return None, 0.0, False, False, {FAULT: fault}
 
 
 class _StopRequest:
@@ -172,7 +193,7 @@ class Workspace:
         self._lock = _lock_run(self.out_dir)
         clean_checkpoints(self.out_dir)  # what a kill inside a checkpoint write left behind
 
-        self.env = env_factory(train_cfg.seed)
+        self.env = FaultGuard(env_factory(train_cfg.seed))
         self.eval_env = env_factory(train_cfg.seed + EVAL_SEED_OFFSET)
         obs_space = self.env.observation_space
         if obs_space.dtype != np.uint8 or len(obs_space.shape) != 3:
@@ -239,33 +260,28 @@ class Workspace:
                     raise KeyboardInterrupt
                 if obs is None:
                     self._episode_boundary()
-                    try:
-                        obs, reset_info = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
-                    except EnvFault as fault:
-                        obs = None
-                        self._ride_through(fault, "reset")
+                    obs, reset_info = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
+                    if obs is None:  # an environment fault (FaultGuard): no episode started
+                        self._ride_through(reset_info[FAULT], "reset")
                         continue
                     self.replay.add_reset(obs)
                     for observer in self.observers:
                         observer.on_reset(obs, reset_info)
                     episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
-                if self.agent_steps < cfg.seed_steps:
+                if self.agent_steps < max(cfg.seed_steps, self.learn_from):  # learn_from: new seed steps
                     action = self.agent.random_action(self.rng)
                 else:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
-                    if self.agent_steps >= self.learn_from:
-                        for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():
-                            metrics[key].append(value)
-                try:
-                    next_obs, reward, terminated, truncated, info = self.env.step(action)
-                except EnvFault as fault:  # the step never completed: nothing of it is stored
+                    for key, value in self.agent.train_step(self.replay, self.rng, self.agent_steps).items():
+                        metrics[key].append(value)
+                next_obs, reward, terminated, truncated, info = self.env.step(action)
+                if next_obs is None:  # an environment fault (FaultGuard): the step never completed, nothing stored
                     obs = None
                     self.episode += 1
                     self.logger.log("train", {"step": self.env_steps, "episode": self.episode,
                                               "episode_return": episode_return, "episode_length": episode_len,
                                               "cut_by_fault": True})
-                    metrics.clear()
-                    self._ride_through(fault, "step")
+                    self._ride_through(info[FAULT], "step")
                     continue
                 self._faults_in_a_row = 0
                 self.replay.add(action, reward, next_obs, terminated, truncated)
@@ -470,8 +486,8 @@ class Workspace:
                                       "transitions)")
         else:  # saved without a buffer (or resumed with --no-buffer): refill it before learning again
             self.learn_from = self.agent_steps + self.cfg.seed_steps
-            print(f"{self.out_dir}: resuming without a replay buffer (--no-buffer): the agent collects "
-                  f"{self.cfg.seed_steps} steps before it updates again; this resume is not exact",
+            print(f"{self.out_dir}: resuming without a replay buffer (--no-buffer): {self.cfg.seed_steps} new seed "
+                  "steps (random actions, no updates) refill it first; this resume is not exact",
                   file=sys.stderr, flush=True)
         self.rng.bit_generator.state = from_plain(state["rng"])
         torch.set_rng_state(state["torch_rng"])
