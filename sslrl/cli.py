@@ -46,7 +46,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
     p.add_argument("--no-buffer", action="store_true", help="do not save the replay buffer with checkpoints (a "
-                   "resume then refills an empty buffer with --seed-steps new random steps before updating again: not exact)")
+                   "resume then refills an empty buffer with --seed-steps new random steps before updating: not exact)")
     p.add_argument("--record-bag", metavar="PATH", help="record every transition to a rosbag2 MCAP bag (new path)")
     p.add_argument("--bag-split-mb", type=float, default=0.0, help="split the bag into files of this size (0: one)")
     p.add_argument("--init-encoder", metavar="FILE", help="start from a pre-trained encoder (sslrl pretrain encoder)")
