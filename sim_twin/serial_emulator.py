@@ -281,9 +281,9 @@ def main(argv: list[str] | None = None) -> int:
     def on_signal(signum: int, frame: object) -> None:
         stop.set()
 
+    signal.signal(signal.SIGHUP, on_signal)  # the terminal closed: stop and remove the link as well
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGHUP, on_signal)  # the terminal closed: stop and remove the link as well
     emulator = UArmSerialEmulator(
         dialect=args.dialect, faults=faults, seed=args.seed, boot_delay_s=args.boot_delay, link=args.link
     )

@@ -241,6 +241,9 @@ class Workspace:
     # --- the loop ------------------------------------------------------------------------------------
     def train(self) -> dict[str, Any]:
         cfg = self.cfg
+        previous_handler = None
+        if self.graceful_stop and threading.current_thread() is threading.main_thread():
+            previous_handler = install_stop_handler()
         # progress: True, a tqdm bar; "lines", one printed line per episode and evaluation (for logs that a
         # launcher prefixes line by line); False, silent.
         bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=self.progress is not True,
@@ -248,9 +251,6 @@ class Workspace:
         obs = None
         episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
         metrics: dict[str, list[float]] = defaultdict(list)
-        previous_handler = None
-        if self.graceful_stop and threading.current_thread() is threading.main_thread():
-            previous_handler = install_stop_handler()
         try:
             while self.env_steps < cfg.steps:
                 if obs is None and stop_requested():
