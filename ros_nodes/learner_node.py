@@ -18,7 +18,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 
 from ros_nodes.ros_env import RosReacherEnv
 from sslrl_core.config import TrainConfig, load_agent_config
-from sslrl_core.errors import FaultLimitError
 from sslrl_core.workspace import CHECKPOINT, Workspace
 
 PARAMETERS = {
@@ -110,6 +109,8 @@ def _raise_interrupt(signum, frame):
 
 
 def main(args: list[str] | None = None) -> None:
+    from sslrl_core.errors import FaultLimitError
+
     signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         result = run(args if args is not None else sys.argv)
