@@ -1,12 +1,19 @@
 """One training run: collect, update, evaluate, log, checkpoint, resume.
 
 Checkpoints are written at episode boundaries (agent, optimisers, replay buffer, every RNG, both envs'
-RNG states and the counters), so ``resume`` replays exactly the run that was killed.
+RNG states, the counters and the byte offsets of the logs), as one atomic unit (``sslrl_core.checkpoint``), so
+``resume`` replays exactly the run that was killed, whenever it was killed.
+
+A run saved without its replay buffer (``--no-buffer``) resumes with an empty buffer and new seed steps: random
+actions and no updates until the buffer again holds ``seed_steps`` transitions. Such a resume is not exact.
 """
 
 from __future__ import annotations
 
 import json
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -20,8 +27,24 @@ import yaml
 from tqdm import tqdm
 
 from sslrl_core.agents import build_agent
-from sslrl_core.checkpoint import from_plain, load_checkpoint, save_checkpoint, to_plain
-from sslrl_core.config import AgentConfig, TrainConfig
+from sslrl_core.checkpoint import (
+    MANIFEST,
+    REPLAY,
+    STATE,
+    CheckpointError,
+    clean_checkpoints,
+    from_plain,
+    has_checkpoint,
+    latest_checkpoint,
+    legacy_checkpoint,
+    read_state,
+    state_writer,
+    to_plain,
+    verify_checkpoint,
+    write_checkpoint,
+)
+from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, validate_agent_bounds, validate_train_config
+from sslrl_core.errors import EnvFault, FaultLimitError
 from sslrl_core.logger import RunLogger
 from sslrl_core.metrics import MetricMeans
 from sslrl_core.observers import TransitionObserver
@@ -30,14 +53,107 @@ EnvFactory = Callable[[int], gym.Env]
 """Builds an env for a seed (the train env gets ``seed``, the eval env ``seed + EVAL_SEED_OFFSET``)."""
 
 EVAL_SEED_OFFSET = 100_000
-CHECKPOINT = "checkpoint.pt"
-REPLAY = "replay.npz"
+CHECKPOINT = STATE
+"""The latest checkpoint's state file, as the run directory shows it (a symlink into ``ckpt/latest``)."""
+LOGS = ("train.jsonl", "eval.jsonl", "faults.jsonl")
+FRESH_START_LEFTOVERS = (*LOGS, "tb", "ckpt", "config.yaml")
+"""What a run killed before its first checkpoint leaves; a fresh start removes it instead of appending to it."""
+
+
+FAULT = "env_fault"
+"""``info`` key of the EnvFault that FaultGuard caught."""
+
+
+class FaultGuard(gym.Wrapper):
+    """The train env, with an EnvFault (a failed reset, a timeout on the robot) turned into a None observation and
+    the fault in ``info[FAULT]``, which the training loop handles between two lines instead of unwinding."""
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        try:
+            return self.env.reset(**kwargs)
+        except EnvFault as fault:
+            return None, {FAULT: fault}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        try:
+            return self.env.step(action)
+        except EnvFault as fault:
+            return None, 0.0, False, False, {FAULT: fault}
+
+
+class _StopRequest:
+    """Ctrl-C (SIGINT) while a workspace trains with ``graceful_stop``: the first one asks the run to checkpoint at
+    the end of the current episode and stop (KeyboardInterrupt then); a second one stops at once. Shared by the
+    process, so a grid worker that was asked to stop starts no further run (``stop_requested``)."""
+
+    requested = False
+
+    @classmethod
+    def handler(cls, signum: int, frame: Any) -> None:
+        if cls.requested:
+            if signum == signal.SIGINT:  # a second Ctrl-C: stop now (a repeated SIGUSR1 changes nothing)
+                raise KeyboardInterrupt
+            return
+        cls.requested = True
+        print("Ctrl-C: checkpointing at the end of this episode, then stopping (Ctrl-C again to stop now)",
+              file=sys.stderr, flush=True)
+
+
+def stop_requested() -> bool:
+    return _StopRequest.requested
+
+
+def install_stop_handler() -> Any:
+    """Make SIGINT (and SIGUSR1, which a grid sends its workers) a graceful stop request in this process (main
+    thread only); returns the previous SIGINT handler."""
+    signal.signal(signal.SIGUSR1, _StopRequest.handler)
+    return signal.signal(signal.SIGINT, _StopRequest.handler)
 
 
 def resolve_device(name: str) -> torch.device:
+    """The torch device for ``--device``; a device this machine or this torch build lacks is a ConfigError."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+    try:
+        device = torch.device(name)
+    except RuntimeError:
+        raise ConfigError(f"--device {name!r}: not a device name (auto, cpu, cuda, cuda:1, ...)") from None
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            build = "this torch build has no CUDA" if torch.version.cuda is None else "no CUDA GPU is visible"
+            raise ConfigError(f"--device {name}: {build} (torch {torch.__version__}); use --device cpu or auto")
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise ConfigError(f"--device {name}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+    elif device.type == "mps" and not torch.backends.mps.is_available():
+        raise ConfigError(f"--device {name}: MPS is not available here; use --device cpu or auto")
+    return device
+
+
+def _lock_run(out_dir: Path) -> Any:
+    """An exclusive lock on the run directory for this workspace's life: a second training of the same directory
+    (which would remove the first one's checkpoint in progress and interleave its logs) is refused."""
+    import fcntl
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fh = open(out_dir / ".train.lock", "a+")  # noqa: SIM115 - held until train() ends
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise FileExistsError(f"{out_dir} is being trained by another process; wait for it or stop it") from None
+    return fh
+
+
+def latest_step(out_dir: Path) -> int | None:
+    """The env step of a run's latest checkpoint (None without one)."""
+    ckpt = latest_checkpoint(out_dir)
+    if ckpt is not None:
+        try:
+            return int(json.loads((ckpt / MANIFEST).read_text())["step"])
+        except (OSError, ValueError, KeyError):
+            return None
+    legacy = legacy_checkpoint(out_dir)
+    return None if legacy is None else int(read_state(legacy)["counters"]["env_steps"])
 
 
 def _env_state(env: gym.Env) -> dict[str, Any]:
@@ -55,24 +171,29 @@ class Workspace:
     def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
                  out_dir: str | Path, resume: bool = False, progress: bool | str = True,
                  observers: list[TransitionObserver] | None = None, async_updates: bool = False,
-                 max_updates_per_step: float = 1.0) -> None:
+                 max_updates_per_step: float = 1.0, graceful_stop: bool = False) -> None:
         self.cfg = train_cfg
+        self.graceful_stop = graceful_stop
+        """Ctrl-C checkpoints at the end of the current episode before stopping (a second Ctrl-C stops at once)."""
         self.observers = list(observers or [])
         self.agent_cfg = agent_cfg
         self.out_dir = Path(out_dir)
         self.progress = progress
-        ckpt_path = self.out_dir / CHECKPOINT
-        if ckpt_path.exists() and not resume:
+        validate_train_config(train_cfg)
+        validate_agent_bounds(agent_cfg)
+        if has_checkpoint(self.out_dir) and not resume:
             raise FileExistsError(f"{self.out_dir} already holds a run; pass --resume to continue it "
                                   "or choose another --out")
-        if resume and not ckpt_path.exists():
-            raise FileNotFoundError(f"nothing to resume: {ckpt_path} does not exist")
+        if resume and not has_checkpoint(self.out_dir):
+            raise FileNotFoundError(f"nothing to resume: {self.out_dir} holds no checkpoint")
         if train_cfg.num_threads > 0:
             torch.set_num_threads(train_cfg.num_threads)
         torch.manual_seed(train_cfg.seed)
         self.device = resolve_device(train_cfg.device)
+        self._lock = _lock_run(self.out_dir)
+        clean_checkpoints(self.out_dir)  # what a kill inside a checkpoint write left behind
 
-        self.env = env_factory(train_cfg.seed)
+        self.env = FaultGuard(env_factory(train_cfg.seed))
         self.eval_env = env_factory(train_cfg.seed + EVAL_SEED_OFFSET)
         for_evaluation = getattr(self.eval_env.unwrapped, "for_evaluation", None)
         if for_evaluation is not None:  # e.g. Atari: training ends episodes at a lost life, evaluation plays games
@@ -104,11 +225,18 @@ class Workspace:
         self.episode = 0
         self.next_eval = 0
         self.next_checkpoint = train_cfg.checkpoint_every
+        self.faults = 0
+        self._faults_in_a_row = 0
+        self.learn_from = 0
+        """No updates before this agent step (a resume without a replay buffer refills it first)."""
         self.eval_history: list[dict[str, Any]] = []
+        self._log_offsets: dict[str, int] | None = None
         if resume:
-            self._load(ckpt_path)
+            self._load()
+            self._truncate_logs()
         else:
             self.out_dir.mkdir(parents=True, exist_ok=True)
+            self._remove_leftovers()
             (self.out_dir / "config.yaml").write_text(yaml.safe_dump(
                 {"train": asdict(train_cfg), "agent": asdict(agent_cfg)}, sort_keys=False))
         self.logger = RunLogger(self.out_dir, resume_step=self.env_steps if resume else None)
@@ -116,6 +244,9 @@ class Workspace:
     # --- the loop ------------------------------------------------------------------------------------
     def train(self) -> dict[str, Any]:
         cfg = self.cfg
+        previous_handler = None
+        if self.graceful_stop and threading.current_thread() is threading.main_thread():
+            previous_handler = install_stop_handler()
         # progress: True, a tqdm bar; "lines", one printed line per episode and evaluation (for logs that a
         # launcher prefixes line by line); False, silent.
         bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=self.progress is not True,
@@ -125,21 +256,41 @@ class Workspace:
         metrics = MetricMeans()  # read from the device once per episode, not once per update
         try:
             while self.env_steps < cfg.steps:
+                if obs is None and stop_requested():
+                    # Between episodes the state is fully captured: this checkpoint resumes exactly.
+                    if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
+                        self._save()
+                    raise KeyboardInterrupt
                 if obs is None:
                     self._episode_boundary()
                     obs, reset_info = self.env.reset(seed=cfg.seed if self.episode == 0 else None)
+                    if obs is None:  # an environment fault (FaultGuard): no episode started
+                        self._ride_through(reset_info[FAULT], "reset")
+                        continue
                     self.replay.add_reset(obs)
                     for observer in self.observers:
                         observer.on_reset(obs, reset_info)
                     episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
-                if self.agent_steps < cfg.seed_steps and getattr(self.agent, "uniform_seed_actions", True):
+                # Seed steps (and new ones after a --no-buffer resume, learn_from) take no updates; their actions
+                # are uniform, except for agents whose own exploration acts from the start (Rainbow's noisy net).
+                seeding = self.agent_steps < max(cfg.seed_steps, self.learn_from)
+                if seeding and getattr(self.agent, "uniform_seed_actions", True):
                     action = self.agent.random_action(self.rng)
-                elif self.agent_steps < cfg.seed_steps:  # e.g. data-efficient Rainbow: its noisy net acts, no updates
+                elif seeding:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
                 else:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
                     metrics.add(self.agent.train_step(self.replay, self.rng, self.agent_steps))
                 next_obs, reward, terminated, truncated, info = self.env.step(action)
+                if next_obs is None:  # an environment fault (FaultGuard): the step never completed, nothing stored
+                    obs = None
+                    self.episode += 1
+                    self.logger.log("train", {"step": self.env_steps, "episode": self.episode,
+                                              "episode_return": episode_return, "episode_length": episode_len,
+                                              "cut_by_fault": True})
+                    self._ride_through(info[FAULT], "step")
+                    continue
+                self._faults_in_a_row = 0
                 self.replay.add(action, reward, next_obs, terminated, truncated)
                 for observer in self.observers:
                     observer.on_step(action, reward, next_obs, terminated, truncated, info)
@@ -164,7 +315,14 @@ class Workspace:
                               f"{record['fps']:.1f} steps/s, env step {self.env_steps}/{cfg.steps}", flush=True)
             self._evaluate()
             self._save()
+        except KeyboardInterrupt:
+            print(f"{self.out_dir}: stopped at env step {self.env_steps}; {self._resume_hint()}", file=sys.stderr,
+                  flush=True)
+            raise
         finally:
+            if previous_handler is not None:
+                signal.signal(signal.SIGINT, previous_handler)
+            self._lock.close()  # the kernel also drops it when the process dies, even by SIGKILL
             bar.close()
             self.logger.close()
             for observer in self.observers:
@@ -173,7 +331,31 @@ class Workspace:
             if close is not None:
                 close()
         return {"final_eval": self.eval_history[-1] if self.eval_history else None,
-                "env_steps": self.env_steps, "episodes": self.episode}
+                "env_steps": self.env_steps, "episodes": self.episode,
+                **({"faults": self.faults} if self.faults else {})}
+
+    def _ride_through(self, fault: EnvFault, where: str) -> None:
+        """An environment fault between or inside an episode: the episode is over (cut), the run is checkpointed
+        (it is between episodes now, so the checkpoint resumes exactly), and after a backoff the loop retries
+        with a reset; past ``fault_retries`` faults in a row the run stops with one line."""
+        self._faults_in_a_row += 1
+        self.faults += 1
+        attempt, limit = self._faults_in_a_row, self.cfg.fault_retries
+        message = (str(fault).strip().splitlines() or [type(fault).__name__])[0]
+        self.logger.log("faults", {"step": self.env_steps, "episode": self.episode, "where": where,
+                                   "error": message, "in_a_row": attempt})
+        if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
+            self._save()
+        if attempt > limit:
+            raise FaultLimitError(f"the environment's {where} failed {attempt} times in a row (last: {message}); "
+                                  f"{self._resume_hint()}: fix the cause and continue with --resume")
+        delay = min(self.cfg.fault_backoff_s * 2 ** (attempt - 1), 60.0)
+        what = "the episode is cut" if where == "step" else "no episode started"
+        print(f"fault at env step {self.env_steps} ({where}): {message}; {what}, the run is checkpointed; "
+              f"retrying in {delay:.1f} s ({attempt}/{limit})", file=sys.stderr, flush=True)
+        deadline = time.monotonic() + delay
+        while time.monotonic() < deadline and not stop_requested():
+            time.sleep(min(0.1, max(0.0, deadline - time.monotonic())))
 
     def _episode_boundary(self) -> None:
         """Evaluate and checkpoint only between episodes: the state is then fully captured."""
@@ -214,14 +396,50 @@ class Workspace:
             tqdm.write(f"eval @ {self.env_steps}: mean return {record['mean_return']:.1f} over {len(returns)} episodes")
 
     # --- checkpoints ---------------------------------------------------------------------------------
+    def _resume_hint(self) -> str:
+        step = latest_step(self.out_dir)
+        if step is None:
+            return "no checkpoint was written yet: the run starts over"
+        return f"it resumes from its checkpoint at env step {step}"
+
+    def _remove_leftovers(self) -> None:
+        import shutil
+
+        for name in FRESH_START_LEFTOVERS:
+            path = self.out_dir / name
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            elif path.exists() or path.is_symlink():
+                path.unlink()
+
+    def _truncate_logs(self) -> None:
+        """Cut the logs back to what they held at the checkpoint (old checkpoints: by step)."""
+        from sslrl_core.logger import truncate_jsonl
+
+        for name in LOGS:
+            path = self.out_dir / name
+            if not path.exists():
+                continue
+            offset = None if self._log_offsets is None else self._log_offsets.get(name, 0)
+            if offset is None:
+                truncate_jsonl(path, self.env_steps)
+            elif path.stat().st_size >= offset:
+                with open(path, "r+b") as fh:
+                    fh.truncate(offset)
+            else:
+                raise CheckpointError(f"{path}: {path.stat().st_size} bytes, shorter than the {offset} bytes it "
+                                      "held at the checkpoint; the log was replaced or truncated")
+
     def _save(self) -> None:
-        if self.cfg.save_buffer:
-            self.replay.save(self.out_dir / REPLAY)
+        self.logger.flush()
+        offsets = {name: (self.out_dir / name).stat().st_size if (self.out_dir / name).exists() else 0
+                   for name in LOGS}
         state = {
-            "format": 1, "agent": self.agent.state_dict(),
+            "format": 2, "agent": self.agent.state_dict(),
             "counters": {"env_steps": self.env_steps, "agent_steps": self.agent_steps, "episode": self.episode,
                          "next_eval": self.next_eval, "next_checkpoint": self.next_checkpoint,
-                         "replay_transitions": self.replay.transitions_written},
+                         "replay_transitions": self.replay.transitions_written, "learn_from": self.learn_from},
+            "log_offsets": offsets,
             "rng": to_plain(self.rng.bit_generator.state), "torch_rng": torch.get_rng_state(),
             "env": _env_state(self.env), "eval_env": _env_state(self.eval_env),
             "eval_history": json.dumps(self.eval_history),
@@ -229,11 +447,26 @@ class Workspace:
         }
         if torch.cuda.is_available():
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
-        save_checkpoint(self.out_dir / CHECKPOINT, state)
+        writers = {STATE: state_writer(state)}
+        if self.cfg.save_buffer:
+            writers[REPLAY] = self.replay.save
+        write_checkpoint(self.out_dir, self.env_steps, writers)
 
-    def _load(self, path: Path) -> None:
-        state = load_checkpoint(path)
-        saved = json.loads(state["config"])
+    def _load(self) -> None:
+        ckpt = latest_checkpoint(self.out_dir)
+        if ckpt is not None:
+            files = verify_checkpoint(ckpt)["files"]
+            state = read_state(ckpt / STATE)
+            replay_path = ckpt / REPLAY if REPLAY in files else None
+        else:  # an old-format run: checkpoint.pt and replay.npz side by side, no checksums
+            legacy = legacy_checkpoint(self.out_dir)
+            state = read_state(legacy)
+            replay_path = self.out_dir / REPLAY if (self.out_dir / REPLAY).is_file() else None
+        try:
+            saved = json.loads(state["config"])
+            counters = state["counters"]
+        except (KeyError, TypeError, ValueError):
+            raise CheckpointError(f"{self.out_dir}: the checkpoint is not a training run's checkpoint") from None
         mine = {"train": asdict(self.cfg), "agent": asdict(self.agent_cfg)}
         for section in ("agent",):
             if saved[section] != mine[section]:
@@ -244,18 +477,24 @@ class Workspace:
                 raise ValueError(f"cannot resume {self.out_dir}: train option {key} was {saved['train'][key]!r}, "
                                  f"now {mine['train'][key]!r}")
         self.agent.load_state_dict(state["agent"])
-        counters = state["counters"]
-        if self.cfg.save_buffer:
-            load_replay = getattr(self.agent, "load_replay", None) or type(self.replay).load
-            self.replay = load_replay(self.out_dir / REPLAY)
-            if self.replay.transitions_written != counters["replay_transitions"]:
-                raise ValueError(f"{self.out_dir / REPLAY} does not match the checkpoint "
-                                 f"({self.replay.transitions_written} vs {counters['replay_transitions']} transitions)")
         self.env_steps = counters["env_steps"]
         self.agent_steps = counters["agent_steps"]
         self.episode = counters["episode"]
         self.next_eval = counters["next_eval"]
         self.next_checkpoint = counters["next_checkpoint"]
+        self.learn_from = counters.get("learn_from", 0)
+        self._log_offsets = state.get("log_offsets")
+        if self.cfg.save_buffer and replay_path is not None:
+            self.replay = self._read_replay(replay_path)
+            if self.replay.transitions_written != counters["replay_transitions"]:
+                raise CheckpointError(f"{replay_path} does not match the checkpoint "
+                                      f"({self.replay.transitions_written} vs {counters['replay_transitions']} "
+                                      "transitions)")
+        else:  # saved without a buffer (or resumed with --no-buffer): refill it before learning again
+            self.learn_from = self.agent_steps + self.cfg.seed_steps
+            print(f"{self.out_dir}: resuming without a replay buffer (--no-buffer): {self.cfg.seed_steps} new seed "
+                  "steps (random actions, no updates) refill it first; this resume is not exact",
+                  file=sys.stderr, flush=True)
         self.rng.bit_generator.state = from_plain(state["rng"])
         torch.set_rng_state(state["torch_rng"])
         if "cuda_rng" in state and torch.cuda.is_available():
@@ -263,3 +502,14 @@ class Workspace:
         _load_env_state(self.env, state["env"])
         _load_env_state(self.eval_env, state["eval_env"])
         self.eval_history = json.loads(state["eval_history"])
+
+    def _read_replay(self, path: Path):
+        import zipfile
+        import zlib
+
+        load_replay = getattr(self.agent, "load_replay", None) or type(self.replay).load
+        try:
+            return load_replay(path)
+        except (zipfile.BadZipFile, EOFError, zlib.error, KeyError, OSError, ValueError) as exc:
+            detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise CheckpointError(f"{path}: not a readable replay buffer ({detail})") from None

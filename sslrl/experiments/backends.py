@@ -11,7 +11,9 @@ import abc
 import itertools
 import multiprocessing
 import os
+import signal
 import sys
+import time
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -41,11 +43,18 @@ class Backend(abc.ABC):
     def close(self, wait: bool = True) -> None:  # noqa: B027 - optional hook: the inline backend holds nothing
         """Release the workers; ``wait=False`` (on an error) does not wait for running jobs."""
 
+    def interrupt(self) -> None:
+        """Ctrl-C: start nothing new, let running trainings checkpoint and stop, release the workers."""
+        self.close(wait=False)
+
     def __enter__(self) -> Backend:
         return self
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
-        self.close(wait=exc_type is None)
+        if isinstance(exc_type, type) and issubclass(exc_type, KeyboardInterrupt):
+            self.interrupt()
+        else:
+            self.close(wait=exc_type is None)
 
 
 class InlineBackend(Backend):
@@ -85,7 +94,8 @@ class LocalBackend(Backend):
         self._ids = itertools.count()
 
     def _new_executor(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_init)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> int:
         job = next(self._ids)
@@ -112,6 +122,42 @@ class LocalBackend(Backend):
         # Running jobs that outlive an error finish on their own; the run lock keeps a second
         # invocation from working on the same run meanwhile.
         self._executor.shutdown(wait=wait, cancel_futures=True)
+
+    def interrupt(self) -> None:
+        """Ctrl-C: ask every worker to stop (SIGUSR1, which never escalates: a terminal's Ctrl-C reached them too,
+        and a second signal must not turn it into "stop now"): each running training checkpoints at the end of its
+        episode and stops, queued runs are refused. A second Ctrl-C reaches the workers from the terminal and
+        stops them at once; here it waits 10 s for them, then kills what is left (checkpoints are atomic)."""
+        workers = [p for p in getattr(self._executor, "_processes", {}).values() if p.is_alive()]
+        self._executor.shutdown(wait=False, cancel_futures=True)
+        _signal(workers, signal.SIGUSR1)
+        if workers:
+            print(f"stopping: {len(workers)} worker(s) checkpoint their runs at the end of the current episode "
+                  "(Ctrl-C again to stop now)", file=sys.stderr, flush=True)
+        try:
+            for worker in workers:
+                worker.join()
+        except KeyboardInterrupt:
+            deadline = time.monotonic() + 10
+            for worker in workers:
+                worker.join(timeout=max(0.0, deadline - time.monotonic()))
+                if worker.is_alive():
+                    worker.kill()
+
+
+def _worker_init() -> None:
+    """Pool workers take SIGINT (a terminal's Ctrl-C) and SIGUSR1 (the parent's) as a graceful stop request."""
+    from sslrl_core.workspace import install_stop_handler
+
+    install_stop_handler()
+
+
+def _signal(workers: list[Any], signum: int) -> None:
+    for worker in workers:
+        try:
+            os.kill(worker.pid, signum)
+        except (ProcessLookupError, TypeError):
+            pass
 
 
 def _localhost_only() -> None:
