@@ -53,7 +53,7 @@ def test_bad_suites_are_refused(tmp_path, change, message):
     with pytest.raises((ConfigError, ValueError), match=message):
         load_suite(str(path))
     with pytest.raises(ConfigError,
-                       match="unknown suite .nope.; known suites: atari7, dmc-hard, dmc6, paper-dmc6, twin"):
+                       match="unknown suite 'nope'; known suites: atari7, dmc-hard, dmc6, paper-dmc6, twin"):
         load_suite("nope")
 
 
