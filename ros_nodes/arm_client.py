@@ -22,6 +22,11 @@ from uarm.kinematics import UnreachableError
 _MM = 1000.0
 
 
+class ArmStopped(RuntimeError):
+    """The arm was stopped under the routine (a stop, an e-stop, the latch): the routine must abort, not skip a
+    pose or retry. Not a ValueError, so routines that skip unreachable poses do not swallow it."""
+
+
 class RosArm:
     def __init__(self, node: Node, timeout_s: float = 30.0) -> None:
         self.node = node
@@ -32,6 +37,7 @@ class RosArm:
         self._pose: PointStamped | None = None
         self._pump_status: int | None = None
         self._target: PointStamped | None = None
+        self._latch = None  # the driver's LATCH message (transient-local: the current state at once)
         self.goal_pub = node.create_publisher(contract.GOAL.type, contract.GOAL.name, contract.GOAL.qos_pub)
         node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, self._on_result,
                                  contract.COMMAND_RESULT.qos_sub, callback_group=group)
@@ -41,6 +47,8 @@ class RosArm:
                                  contract.PUMP_STATUS.qos_sub, callback_group=group)
         node.create_subscription(contract.TARGET.type, contract.TARGET.name, self._on_target,
                                  contract.TARGET.qos_sub, callback_group=group)
+        node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch, contract.LATCH.qos_sub,
+                                 callback_group=group)
         self.pump_client = node.create_client(contract.PUMP.type, contract.PUMP.name, callback_group=group)
 
     # --- callbacks ------------------------------------------------------------------------------------
@@ -57,6 +65,29 @@ class RosArm:
     def _on_target(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_target", msg))
 
+    def _on_latch(self, msg) -> None:
+        self._mail.update(lambda: setattr(self, "_latch", msg))
+
+    @property
+    def latched(self) -> bool:
+        return self._latch is not None and self._latch.level != self._latch.OK
+
+    def check_not_latched(self) -> None:
+        """Raise ArmStopped while the driver's stop latch is engaged."""
+        latch = self._latch
+        if latch is not None and latch.level != latch.OK:
+            raise ArmStopped(latch.message)
+
+    def wait_while_latched(self, timeout_s: float | None = None) -> None:
+        """Block until the latch is released (None: forever, in slices)."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while self.latched:
+            remaining = 0.5 if deadline is None else min(0.5, deadline - time.monotonic())
+            if remaining <= 0:
+                raise TimeoutError("the stop latch is still engaged")
+            with self._mail.cond:
+                self._mail.cond.wait(remaining)
+
     # --- the routine API (mm, robot frame) ------------------------------------------------------------
     def wait_until_ready(self, timeout_s: float = 20.0) -> None:
         if not self.pump_client.wait_for_service(timeout_sec=timeout_s):
@@ -65,7 +96,9 @@ class RosArm:
         self._mail.wait(lambda: self._pose, timeout_s, f"a pose on {contract.POSE.name}")
 
     def move_to(self, xyz_mm, speed_mm_per_s: float | None = None) -> None:
-        """Absolute move; the driver's speed applies. Raises UnreachableError when the driver refuses it."""
+        """Absolute move; the driver's speed applies. Raises UnreachableError when the driver refuses it, and
+        ArmStopped when a stop interrupted or dropped it or the latch refused it."""
+        self.check_not_latched()
         msg = PointStamped()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = contract.BASE_FRAME
@@ -74,6 +107,9 @@ class RosArm:
         self.goal_pub.publish(msg)
         result = self._mail.wait(lambda: self._results.pop(key, None), self.timeout_s, f"the result of goal {key}")
         if result.level != result.OK:
+            values = {kv.key: kv.value for kv in result.values}
+            if values.get("latch") == "engaged" or result.message.startswith(("interrupted", "dropped")):
+                raise ArmStopped(f"arm move to {np.round(xyz_mm, 1).tolist()} mm stopped: {result.message}")
             if result.message.startswith("refused"):
                 raise UnreachableError(result.message)
             raise RuntimeError(f"arm move to {np.round(xyz_mm, 1).tolist()} mm failed: {result.message}")
@@ -83,6 +119,8 @@ class RosArm:
         return np.array([pose.point.x, pose.point.y, pose.point.z]) * _MM
 
     def set_pump(self, on: bool) -> None:
+        if on:
+            self.check_not_latched()
         request = contract.PUMP.type.Request(data=bool(on))
         future = self.pump_client.call_async(request)
         done = threading.Event()
@@ -91,6 +129,8 @@ class RosArm:
             raise TimeoutError(f"{contract.PUMP.name} did not answer in {self.timeout_s} s")
         response = future.result()
         if not response.success:
+            if "EMERGENCY STOP" in response.message or response.message.startswith("dropped"):
+                raise ArmStopped(f"pump {'on' if on else 'off'} refused: {response.message}")
             raise RuntimeError(f"pump {'on' if on else 'off'} failed: {response.message}")
         status = int(response.message.rsplit(" ", 1)[-1]) if response.message[-1:].isdigit() else None
         if status is not None:

@@ -16,7 +16,7 @@ from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
 from ros_nodes import contract
-from ros_nodes.arm_client import RosArm
+from ros_nodes.arm_client import ArmStopped, RosArm
 from ros_nodes.calibration_msgs import to_camera_info
 from ros_nodes.camera_client import RosCamera
 from ros_nodes.images import to_msg
@@ -100,6 +100,9 @@ class CalibrationNode(Node):
         try:
             response.message = self.run()
             response.success = True
+        except ArmStopped as exc:  # the stop latch engaged mid-routine: abort, nothing is saved
+            response.success, response.message = False, f"calibration aborted: {exc}"
+            self.get_logger().error(response.message)
         except (CalibrationError, TimeoutError, RuntimeError, ValueError) as exc:
             response.success, response.message = False, str(exc)
             self.get_logger().error(f"calibration failed: {exc}")
@@ -107,6 +110,7 @@ class CalibrationNode(Node):
 
     def run(self) -> str:
         self.arm.wait_until_ready()
+        self.arm.check_not_latched()
         grid = PoseGrid(heights_mm=tuple(self.heights_mm), n_stretch=int(self.grid[0]), n_angle=int(self.grid[1]))
         sources = {c: self.debug.source(c, s) for c, s in self.sources.items()}
         collection = collect_tag_samples(self.arm, sources, grid.poses(0), self.tag_id, self.tag_offset_mm,

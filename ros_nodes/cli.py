@@ -1,4 +1,5 @@
-"""``sslrl up`` and ``sslrl status``: the ROS side of the command line."""
+"""``sslrl up``, ``sslrl status`` and the operator's ``sslrl estop / resume / pump / home``: the ROS side of the
+command line."""
 
 from __future__ import annotations
 
@@ -20,6 +21,27 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--log-dir", help="where node logs go (default: a new temporary folder)")
     up.add_argument("--quiet", action="store_true", help="do not echo node output")
     up.set_defaults(func=cmd_up)
+
+    timeout_help = "seconds to wait for the stack's services (discovery can take ~3 s)"
+    estop = sub.add_parser("estop", help="EMERGENCY STOP: stop the arm, pump off, latch until `sslrl resume`",
+                           description="Engage the driver's latched stop (/uarm/estop) and pause the learner. "
+                                       "Exit 0 engaged, 1 refused, 3 no answer (cut the power).")
+    estop.add_argument("--timeout", type=float, default=10.0, help=timeout_help)
+    estop.set_defaults(func=cmd_operator, action="estop")
+    resume = sub.add_parser("resume", help="release the stop latch and resume the learner",
+                            description="Release the driver's stop latch (/uarm/release) and resume the learner.")
+    resume.add_argument("--timeout", type=float, default=10.0, help=timeout_help)
+    resume.set_defaults(func=cmd_operator, action="resume")
+    pump = sub.add_parser("pump", help="switch the suction pump: sslrl pump off (on is refused while latched)")
+    pump.add_argument("state", choices=["off", "on"])
+    pump.add_argument("--timeout", type=float, default=10.0, help=timeout_help)
+    pump.set_defaults(func=cmd_operator, action="pump")
+    home = sub.add_parser("home", help="move the arm to the start pose of config/ros/safety.yaml",
+                          description="Send the start pose (safety geometry `home`) as a goal and wait for it.")
+    home.add_argument("--timeout", type=float, default=10.0, help=timeout_help)
+    home.add_argument("--move-timeout", type=float, default=30.0, help="seconds the move may take")
+    home.add_argument("--safety-file", help="safety file over config/ros/safety.yaml (default: the site file)")
+    home.set_defaults(func=cmd_operator, action="home")
 
     status = sub.add_parser("status", help="show running nodes, topics and their rates (rclpy graph API)")
     status.add_argument("--seconds", type=float, default=2.0, help="how long to measure topic rates")
@@ -51,6 +73,19 @@ def cmd_up(args: argparse.Namespace) -> int:
     except RuntimeError as exc:
         print(f"sslrl up: {exc}", file=sys.stderr)
         return 1
+
+
+def cmd_operator(args: argparse.Namespace) -> int:
+    from ros_nodes.operator import run
+
+    if not args.timeout > 0:
+        raise ValueError(f"--timeout must be > 0 seconds, got {args.timeout}")
+    kwargs = {}
+    if args.action == "pump":
+        kwargs["on"] = args.state == "on"
+    if args.action == "home":
+        kwargs.update(move_timeout_s=args.move_timeout, safety_file=args.safety_file)
+    return run(args.action, args.timeout, **kwargs)
 
 
 def cmd_status(args: argparse.Namespace) -> int:

@@ -79,14 +79,24 @@ GOAL = Topic("/uarm/goal", PointStamped, COMMAND_QOS, COMMAND_QOS,
 POSE = Topic("/uarm/pose", PointStamped, DRIVER_QOS, SENSOR_QOS,
              "measured tool (suction-cup tip) position in metres, after every command and periodically")
 COMMAND_RESULT = Topic("/uarm/command_result", DiagnosticStatus, COMMAND_QOS, COMMAND_QOS,
-                       "one per MOVE/GOAL: level OK or ERROR, message, values command_stamp, reached_stamp, "
-                       "x, y, z (metres)")
+                       "one per MOVE/GOAL: level OK (done), WARN (interrupted by a stop: never done) or ERROR "
+                       "(refused, dropped, failed), message, values command_stamp, latch, and reached_stamp, x, y, z "
+                       "(metres) when the pose is known")
 PUMP_STATUS = Topic("/uarm/pump_status", UInt8, DRIVER_QOS, COMMAND_QOS,
                     "0 off, 1 on and nothing held, 2 holding an object (firmware P2231)")
 DRIVER_STATUS = Topic("/uarm/status", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
-                      "driver health: dialect, connection, faults seen, watchdog")
-PUMP = Service("/uarm/pump", SetBool, "suction pump on (true) or off (false)")
-STOP = Service("/uarm/stop", Trigger, "stop the arm now and drop queued moves; the pump keeps its state")
+                      "driver health: dialect, connection, faults seen, watchdog, the stop latch (latch, "
+                      "latch_source, latch_reason)")
+LATCH = Topic("/uarm/latch", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,
+              "the stop latch, on every change and at 1 Hz: level ERROR engaged / OK released, message says by "
+              "whom and why; values engaged, source, reason, count")
+PUMP = Service("/uarm/pump", SetBool, "suction pump on (true) or off (false); pump on is refused while the stop "
+                                      "latch is engaged; a call not executed within pump_timeout_s is cancelled")
+STOP = Service("/uarm/stop", Trigger, "stop the arm now and drop queued commands (not latched); the pump keeps "
+                                      "its state. Served ahead of everything, answers within milliseconds")
+ARM_ESTOP = Service("/uarm/estop", Trigger, "LATCHED emergency stop: stop the arm, pump off, drop queued commands "
+                                            "and refuse every motion and pump-on until /uarm/release")
+ARM_RELEASE = Service("/uarm/release", Trigger, "release the stop latch (a deliberate act: `sslrl resume`)")
 
 # Perception and reward.
 TARGET = Topic("/target/position", PointStamped, DRIVER_QOS, SENSOR_QOS,
@@ -113,12 +123,14 @@ CALIBRATE = Service("/calibration/run", Trigger, "drive the arm through the cali
 # Safety: the launcher serves ESTOP (and its `s` key does the same): STOP the arm and pause the learner.
 LEARNER_PAUSE = Service("/learner/pause", SetBool, "pause (true) or resume (false) the learner: a paused step() "
                                                    "sends no move until resumed")
-ESTOP = Service("/estop", Trigger, "emergency stop, served by `sslrl up`: calls /uarm/stop and /learner/pause(true) "
-                                   "at once; resume with /learner/pause(false)")
+ESTOP = Service("/estop", Trigger, "emergency stop, served by `sslrl up` (and its s key): calls /uarm/estop and "
+                                   "/learner/pause(true) at once; undo with /resume")
+RESUME = Service("/resume", Trigger, "served by `sslrl up`: calls /uarm/release and /learner/pause(false)")
 
-TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, TARGET, REWARD, TARGET_DEBUG, CALIBRATION_DEBUG,
+TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_DEBUG,
+          CALIBRATION_DEBUG,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
-SERVICES = [PUMP, STOP, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP]
+SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]
 
 
 def stamp_to_ns(stamp) -> int:

@@ -10,24 +10,25 @@ import os
 import sys
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
-
 from ros_nodes.arm_node import ArmNode
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare_all
 from uarm.backend import ArmError
 from uarm.serial_client import SerialArmBackend
 
 
 def _serial_backend(node) -> SerialArmBackend:
-    def declare(name, default, description):
-        return node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-
-    port = declare("port", "/dev/ttyACM0", "serial device of the arm (e.g. /dev/uarm from the udev rules)")
-    baudrate = declare("baudrate", 115200, "serial speed")
-    dialect = declare("dialect", "auto", "firmware family: auto (ask P2203), 3.x or 4.x")
-    command_timeout_s = declare("command_timeout_s", 2.0, "reply timeout of one command")
-    move_timeout_s = declare("move_timeout_s", 15.0, "longest move")
-    wait_for_port_s = declare("wait_for_port_s", 10.0, "how long to wait for the port to appear at start")
+    p = declare_all(node, {
+        "port": ("/dev/ttyACM0", "serial device of the arm (e.g. /dev/uarm from the udev rules)"),
+        "baudrate": (115200, "serial speed"),
+        "dialect": ("auto", "firmware family: auto (ask P2203), 3.x or 4.x"),
+        "command_timeout_s": (2.0, "reply timeout of one command, s"),
+        "move_timeout_s": (15.0, "longest move, s"),
+        "wait_for_port_s": (10.0, "how long to wait for the port to appear at start, s"),
+    })
+    port, baudrate, dialect = p["port"], p["baudrate"], p["dialect"]
+    command_timeout_s, move_timeout_s, wait_for_port_s = p["command_timeout_s"], p["move_timeout_s"], \
+        p["wait_for_port_s"]
     deadline = time.monotonic() + wait_for_port_s
     while not os.path.exists(port) and time.monotonic() < deadline:
         time.sleep(0.1)  # udev (or the twin's emulator) may create the device a moment after we start

@@ -38,7 +38,7 @@ def load_stack(name_or_path: str, overrides: dict[str, dict] | None = None,
     if not path.suffix:
         path = CONFIG / f"{name_or_path}.yaml"
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in CONFIG.glob("*.yaml")))
+        known = ", ".join(sorted(p.stem for p in CONFIG.glob("*.yaml") if not p.stem.startswith("safety")))
         raise ValueError(f"unknown stack {name_or_path!r}; known stacks: {known} (or a YAML path)")
     doc = yaml.safe_load(path.read_text()) or {}
     params = doc.get("parameters", {}) or {}
@@ -70,9 +70,9 @@ def stack_environment(base: dict[str, str] | None = None) -> dict[str, str]:
 
 
 class EmergencyStop:
-    """Serves ESTOP from the launcher process; ``trigger()`` (the ``s`` key, the service) calls the arm's STOP and
-    the learner's pause at once. Its node has its own context and a multi-threaded executor, so the service
-    callback can wait for the two calls it makes."""
+    """Serves ESTOP and RESUME from the launcher process. ``trigger()`` (the ``s`` key, ESTOP) calls the arm's
+    latched ARM_ESTOP and the learner's pause at once; ``resume()`` (RESUME, ``sslrl resume``) releases both.
+    Its node has its own context and a multi-threaded executor, so a service callback can wait for its calls."""
 
     def __init__(self) -> None:
         import rclpy
@@ -88,23 +88,29 @@ class EmergencyStop:
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("sslrl_estop", context=self.context)
         group = ReentrantCallbackGroup()
-        self.stop_client = self.node.create_client(contract.STOP.type, contract.STOP.name, callback_group=group)
+        self.estop_client = self.node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name,
+                                                    callback_group=group)
+        self.release_client = self.node.create_client(contract.ARM_RELEASE.type, contract.ARM_RELEASE.name,
+                                                      callback_group=group)
         self.pause_client = self.node.create_client(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name,
                                                     callback_group=group)
         self.node.create_service(contract.ESTOP.type, contract.ESTOP.name, self._on_estop, callback_group=group)
+        self.node.create_service(contract.RESUME.type, contract.RESUME.name, self._on_resume, callback_group=group)
         self.executor = MultiThreadedExecutor(num_threads=3, context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self.executor.spin, name="estop-executor", daemon=True)
         self._thread.start()
 
-    def trigger(self, attempts: int = 4, attempt_timeout_s: float = 0.5) -> tuple[bool, str]:
-        """Both calls go out together; success means the arm confirmed its stop. Both requests are idempotent,
-        so an unanswered one is sent again (a reply can be lost while a client's discovery completes)."""
-        from std_srvs.srv import SetBool, Trigger
-
+    def _call_both(self, arm_client, arm_request, learner_request, attempts: int, attempt_timeout_s: float,
+                   discovery_s: float) -> tuple[object, object]:
+        """Both calls go out together. Both requests are idempotent, so an unanswered one is sent again (a reply
+        can be lost while a client's discovery completes). The arm's service is waited for (``discovery_s``):
+        right after start-up the launcher may not have discovered it yet, and a stop must not be skipped."""
+        if not arm_client.service_is_ready():
+            arm_client.wait_for_service(timeout_sec=discovery_s)
         wanted = {what: (client, request) for what, client, request in (
-            ("arm", self.stop_client, Trigger.Request()),
-            ("learner", self.pause_client, SetBool.Request(data=True))) if client.service_is_ready()}
+            ("arm", arm_client, arm_request), ("learner", self.pause_client, learner_request))
+            if client.service_is_ready()}
         replies: dict[str, object] = {}
         for _ in range(attempts):
             calls = {}
@@ -120,9 +126,29 @@ class EmergencyStop:
                     replies[what] = future.result()
             if len(replies) == len(wanted):
                 break
-        arm, learner = replies.get("arm"), replies.get("learner")
-        parts = [f"arm: {arm.message}" if arm else "arm: NOT STOPPED (/uarm/stop did not answer)",
+        return replies.get("arm"), replies.get("learner")
+
+    def trigger(self, attempts: int = 4, attempt_timeout_s: float = 0.5) -> tuple[bool, str]:
+        """Latched stop of the arm and pause of the learner; success means the arm's driver took the stop."""
+        from std_srvs.srv import SetBool, Trigger
+
+        from ros_nodes import contract
+
+        arm, learner = self._call_both(self.estop_client, Trigger.Request(), SetBool.Request(data=True), attempts,
+                                       attempt_timeout_s, discovery_s=2.0)
+        parts = [f"arm: {arm.message}" if arm else f"arm: NOT STOPPED ({contract.ARM_ESTOP.name} did not answer)",
                  f"learner: {learner.message}" if learner else "learner: not running (nothing to pause)"]
+        return bool(arm and arm.success), "; ".join(parts)
+
+    def resume(self, attempts: int = 4, attempt_timeout_s: float = 0.5) -> tuple[bool, str]:
+        from std_srvs.srv import SetBool, Trigger
+
+        from ros_nodes import contract
+
+        arm, learner = self._call_both(self.release_client, Trigger.Request(), SetBool.Request(data=False),
+                                       attempts, attempt_timeout_s, discovery_s=2.0)
+        parts = [f"arm: {arm.message}" if arm else f"arm: {contract.ARM_RELEASE.name} did not answer",
+                 f"learner: {learner.message}" if learner else "learner: not running"]
         return bool(arm and arm.success), "; ".join(parts)
 
     def _on_estop(self, request, response):
@@ -130,21 +156,30 @@ class EmergencyStop:
         print(f"sslrl up: EMERGENCY STOP: {response.message}", file=sys.stderr, flush=True)
         return response
 
+    def _on_resume(self, request, response):
+        response.success, response.message = self.resume()
+        print(f"sslrl up: resume: {response.message}", file=sys.stderr, flush=True)
+        return response
+
     def watch_keyboard(self) -> None:
-        """``s`` + Enter on the launcher's terminal triggers the stop (only when stdin is a terminal)."""
+        """``s`` + Enter on the launcher's terminal triggers the stop, ``r`` + Enter resumes (stdin a terminal)."""
         if not sys.stdin.isatty():
             return
 
         def read() -> None:
             for line in sys.stdin:
-                if line.strip().lower() == "s":
+                key = line.strip().lower()
+                if key == "s":
                     ok, message = self.trigger()
-                    print(f"sslrl up: EMERGENCY STOP {'done' if ok else 'FAILED'}: {message} (resume the learner: "
-                          "`ros2 service call /learner/pause std_srvs/srv/SetBool '{data: false}'`)",
-                          file=sys.stderr, flush=True)
+                    print(f"sslrl up: EMERGENCY STOP {'engaged' if ok else 'FAILED'}: {message} (release it: r + "
+                          "Enter here, or `sslrl resume`)", file=sys.stderr, flush=True)
+                elif key == "r":
+                    ok, message = self.resume()
+                    print(f"sslrl up: resume {'done' if ok else 'FAILED'}: {message}", file=sys.stderr, flush=True)
 
         threading.Thread(target=read, name="estop-keyboard", daemon=True).start()
-        print("sslrl up: press s + Enter for an emergency stop (arm stopped, learner paused)", file=sys.stderr)
+        print("sslrl up: press s + Enter for an emergency stop (arm stopped and latched, pump off, learner paused); "
+              "r + Enter releases it", file=sys.stderr)
 
     def close(self) -> None:
         import rclpy
@@ -153,6 +188,14 @@ class EmergencyStop:
         self._thread.join(timeout=2.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+class _Interrupted(KeyboardInterrupt):
+    """SIGTERM / SIGHUP / SIGINT reached the launcher; ``signum`` is forwarded to every node."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
 
 
 class Stack:
@@ -192,11 +235,12 @@ class Stack:
                     sys.stdout.write(f"[{name}] {line}")
                     sys.stdout.flush()
 
-    def stop(self) -> None:
-        """SIGINT everyone (nodes shut down cleanly: pump off, arm stopped), then SIGKILL stragglers."""
+    def stop(self, signum: int = signal.SIGINT) -> None:
+        """Send ``signum`` to every node (each shuts down cleanly: pump off, arm stopped), wait, then SIGKILL
+        stragglers. Nodes also exit by themselves if this process dies first (ros_nodes.node_main)."""
         for proc in self.processes.values():
             if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
+                proc.send_signal(signum)
         deadline = time.monotonic() + STOP_GRACE_S
         for proc in self.processes.values():
             try:
@@ -208,27 +252,44 @@ class Stack:
             thread.join(timeout=2.0)
 
     def run(self, before_main=None) -> int:
-        """Start the support nodes, then (after ``before_main``) the main node; supervise until done."""
+        """Start the support nodes, then (after ``before_main``) the main node; supervise until done.
+        SIGTERM, SIGHUP and SIGINT are forwarded to every node, and the launcher waits for them to exit."""
         mains = [s for s in self.specs if s.main]
-        estop = EmergencyStop() if self.estop else None
-        if estop is not None:
-            estop.watch_keyboard()
-        for spec in self.specs:
-            if not spec.main:
-                self.start(spec)
+        forwarded = signal.SIGINT
+
+        def on_signal(signum, frame):
+            raise _Interrupted(signum)
+
+        previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGTERM, signal.SIGHUP)}
+        estop = None
         try:
+            estop = EmergencyStop() if self.estop else None
+            if estop is not None:
+                estop.watch_keyboard()
+            for spec in self.specs:
+                if not spec.main:
+                    self.start(spec)
             if before_main is not None:
                 before_main()
             for spec in mains:
                 self.start(spec)
             return self._supervise({s.name for s in mains})
-        except KeyboardInterrupt:
-            print("sslrl up: interrupted, stopping the stack", file=sys.stderr)
-            return 130
+        except KeyboardInterrupt as exc:
+            forwarded = getattr(exc, "signum", signal.SIGINT)
+            print(f"sslrl up: {signal.Signals(forwarded).name}: stopping the stack", file=sys.stderr)
+            return 128 + forwarded
         finally:
-            self.stop()
-            if estop is not None:
-                estop.close()
+            # A second signal must not cut the shutdown short (nodes switch the pump off as they exit).
+            for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+                signal.signal(signum, signal.SIG_IGN)
+            try:
+                self.stop(forwarded)
+                if estop is not None:
+                    estop.close()
+            finally:
+                for signum, handler in previous.items():
+                    signal.signal(signum, handler)
+                signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def _supervise(self, mains: set[str]) -> int:
         while True:

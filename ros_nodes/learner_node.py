@@ -14,8 +14,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 
+from ros_nodes.node_main import exit_with_parent
+from ros_nodes.params import declare_all, refuse_unknown
 from ros_nodes.ros_env import RosReacherEnv
 from sslrl_core.config import TrainConfig, load_agent_config
 from sslrl_core.workspace import CHECKPOINT, Workspace
@@ -45,9 +46,8 @@ PARAMETERS = {
 
 
 def read_parameters(node) -> dict:
-    values = {}
-    for name, (default, description) in PARAMETERS.items():
-        values[name] = node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+    values = declare_all(node, PARAMETERS)
+    refuse_unknown(node)
     if values["mode"] not in ("sync", "async"):
         raise ValueError(f"learner: mode must be sync or async, got {values['mode']!r}")
     for name in ("steps", "batch_size", "episode_steps", "image_size", "crop_size"):
@@ -100,6 +100,8 @@ def _raise_interrupt(signum, frame):
 
 def main(args: list[str] | None = None) -> None:
     signal.signal(signal.SIGTERM, _raise_interrupt)
+    signal.signal(signal.SIGHUP, _raise_interrupt)
+    exit_with_parent()  # a dead `sslrl up` (or terminal) ends the learner too, checkpointing on the way out
     try:
         result = run(args if args is not None else sys.argv)
     except KeyboardInterrupt:

@@ -1,28 +1,70 @@
-"""One ``main`` for every node: rclpy without its own signal handlers, so that on Ctrl-C or SIGTERM the node's
-threads are stopped (pump off, arm stopped) before the context goes away, then a quiet exit."""
+"""One ``main`` for every node: rclpy without its own signal handlers, so that on Ctrl-C, SIGTERM or SIGHUP the
+node's threads are stopped (pump off, arm stopped) before the context goes away, then a quiet exit.
+
+A node also exits when its parent dies (a closed terminal, a dropped SSH session, a killed ``sslrl up``):
+Linux delivers SIGTERM through ``prctl(PR_SET_PDEATHSIG)``, and a watch on the parent's pid covers the
+systems (and the race at start-up) where that signal does not come.
+"""
 
 from __future__ import annotations
 
+import ctypes
+import os
 import signal
 import sys
+import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+
+from ros_nodes.params import refuse_unknown
+
+_PR_SET_PDEATHSIG = 1
+PARENT_POLL_S = 0.5
 
 
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def exit_with_parent(poll_s: float = PARENT_POLL_S) -> threading.Event:
+    """Arrange for SIGTERM when the parent process dies; return an Event set when the watch saw it die.
+
+    PR_SET_PDEATHSIG fires when the parent *thread* exits; the pid watch (re-parenting to init or a
+    subreaper changes ``getppid()``) catches everything else, including a parent that died before the prctl."""
+    parent = os.getppid()
+    orphaned = threading.Event()
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watch below still works
+
+    def watch() -> None:
+        while not orphaned.wait(poll_s):
+            if os.getppid() != parent:
+                orphaned.set()
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+
+    if parent != 1:  # started by init already: nothing to watch
+        threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    return orphaned
+
+
 def run_node(node_factory, args: list[str] | None = None, threads: int = 1) -> int:
     """Build the node, spin it (``threads`` > 1: a MultiThreadedExecutor), shut it down in the right order."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+        signal.signal(signum, _raise_interrupt)
+    exit_with_parent()
     node = None
     code = 0
     try:
         node = node_factory()
+        refuse_unknown(node)
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         try:
@@ -38,6 +80,9 @@ def run_node(node_factory, args: list[str] | None = None, threads: int = 1) -> i
         print(f"error: {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
+        # A second signal during the shutdown must not cut it short: the driver's last act is pump off.
+        for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+            signal.signal(signum, signal.SIG_IGN)
         if node is not None:
             shutdown = getattr(node, "shutdown", None)
             if shutdown is not None:

@@ -8,33 +8,41 @@ import sys
 import threading
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ros_nodes import contract
-from ros_nodes.arm_client import RosArm
+from ros_nodes.arm_client import ArmStopped, RosArm
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare_all
 from uarm.reset_routine import DropResetConfig, pick_and_drop
+from uarm.safety import load_safety_geometry
 
 
 class ResetNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("reset", **kwargs)
 
-        def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-
-        self.start_mm = np.array(declare("start_mm", [200.0, 0.0, 130.0], "start pose of every episode, mm"))
-        self.detect_pose_mm = np.array(declare("detect_pose_mm", [110.0, -190.0, 150.0], "where the arm waits, "
-                                               "out of the top camera's view of the cube, while it is detected"))
-        self.table_height_mm = declare("table_height_mm", 0.0, "table top z, mm")
-        self.cube_size_mm = declare("cube_size_mm", 25.0, "cube side, mm")
-        self.detect_timeout_s = declare("detect_timeout_s", 3.0, "how long one detection may take")
-        self.max_attempts = declare("max_attempts", 4, "pick-and-drop attempts before the reset fails")
-        seed = declare("seed", 0, "seed of the release points")
-        if self.max_attempts < 1 or self.detect_timeout_s <= 0 or self.start_mm.shape != (3,):
-            raise ValueError("reset: max_attempts >= 1, detect_timeout_s > 0 and start_mm [x, y, z] required")
+        p = declare_all(self, {
+            "detect_pose_mm": ([110.0, -190.0, 150.0], "where the arm waits, out of the top camera's view of the "
+                               "cube, while it is detected (z above the table), mm"),
+            "cube_size_mm": (25.0, "cube side, mm"),
+            "detect_timeout_s": (3.0, "how long one detection may take, s"),
+            "max_attempts": (4, "pick-and-drop attempts before the reset fails"),
+            "seed": (0, "seed of the release points"),
+            "safety_file": ("", "safety geometry file over config/ros/safety.yaml ('' = the site file, if any)"),
+        })
+        # The start pose and the table height are the safety geometry's (one definition for every node).
+        geometry = load_safety_geometry(p["safety_file"] or None)
+        self.table_height_mm = geometry.table_z_m * 1000.0
+        self.start_mm = geometry.home_m() * 1000.0
+        self.detect_pose_mm = np.array(p["detect_pose_mm"]) + [0.0, 0.0, self.table_height_mm]
+        self.cube_size_mm = p["cube_size_mm"]
+        self.detect_timeout_s = p["detect_timeout_s"]
+        self.max_attempts = p["max_attempts"]
+        seed = p["seed"]
+        if self.max_attempts < 1 or self.detect_timeout_s <= 0 or self.detect_pose_mm.shape != (3,):
+            raise ValueError("reset: max_attempts >= 1, detect_timeout_s > 0 and detect_pose_mm [x, y, z] required")
         self.rng = np.random.default_rng(seed)
         self.config = DropResetConfig(max_attempts=int(self.max_attempts))
         self.arm = RosArm(self)
@@ -62,8 +70,13 @@ class ResetNode(Node):
     def _on_reset(self, request, response):
         try:
             self.arm.wait_until_ready(timeout_s=10.0)
+            self.arm.check_not_latched()
             result = pick_and_drop(self.arm, self.locate_cube, self.rng, self.start_mm, self.table_height_mm,
                                    self.cube_size_mm, self.config)
+        except ArmStopped as exc:  # the stop latch engaged mid-routine: abort, send nothing more
+            response.success, response.message = False, f"reset aborted: {exc}"
+            self.get_logger().error(response.message)
+            return response
         except (TimeoutError, RuntimeError, ValueError) as exc:
             response.success, response.message = False, f"reset failed: {exc}"
             self.get_logger().error(response.message)

@@ -56,6 +56,8 @@ class RosReacherEnv(gym.Env):
         self._results: dict[str, Any] = {}
         self._reward = None
         self._paused = False  # /learner/pause: a paused step() sends nothing until resumed
+        self._latched = False  # the driver's stop latch (LATCH): a step sends nothing while it is engaged
+        self.latch_message = ""
         self._t = 0
         self.context = Context()
         # No rclpy signal handlers: Ctrl-C reaches the training loop, which checkpoints and closes the env.
@@ -70,13 +72,16 @@ class RosReacherEnv(gym.Env):
                                       contract.COMMAND_RESULT.qos_sub)
         self.node.create_subscription(contract.REWARD.type, contract.REWARD.name, self._on_reward,
                                       contract.REWARD.qos_sub)
+        self.node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch,
+                                      contract.LATCH.qos_sub)
         self.reset_client = self.node.create_client(contract.RESET.type, contract.RESET.name)
         self.node.create_service(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name, self._on_pause)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
         self._spinner.start()
-        self.stats = {"steps": 0, "refused_moves": 0, "step_wait_s": 0.0, "late_steps": 0, "step_starts": []}
+        self.stats = {"steps": 0, "refused_moves": 0, "latched_waits": 0, "step_wait_s": 0.0, "late_steps": 0,
+                      "step_starts": []}
 
     # --- callbacks --------------------------------------------------------------------------------------
     def _store(self, table: dict, key: str, msg) -> None:
@@ -95,14 +100,33 @@ class RosReacherEnv(gym.Env):
         self.node.get_logger().warning(response.message)
         return response
 
+    def _on_latch(self, msg) -> None:
+        engaged = msg.level != msg.OK
+        with self._cond:
+            if engaged and not self._latched:
+                self.node.get_logger().warning(f"the arm's stop latch is engaged, waiting: {msg.message}")
+            elif self._latched and not engaged:
+                self.node.get_logger().warning("the arm's stop latch was released: continuing")
+            self._latched = engaged
+            self.latch_message = msg.message
+            self._cond.notify_all()
+
     @property
     def paused(self) -> bool:
         return self._paused
 
-    def _wait_while_paused(self) -> None:
+    @property
+    def latched(self) -> bool:
+        return self._latched
+
+    def _wait_while_paused(self) -> bool:
+        """Block while paused or while the stop latch is engaged; True if it had to wait."""
+        waited = False
         with self._cond:
-            while self._paused:
-                self._cond.wait(0.5)  # woken by resume; the slice keeps Ctrl-C responsive
+            while self._paused or self._latched:
+                waited = True
+                self._cond.wait(0.5)  # woken by resume / release; the slice keeps Ctrl-C responsive
+        return waited
 
     def _on_reward(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_reward", msg))
@@ -158,9 +182,8 @@ class RosReacherEnv(gym.Env):
             raise ValueError(f"action must be 3 finite numbers in [-1, 1], got {action}")
         if np.any(np.abs(action) > 1.0 + 1e-6):
             raise ValueError(f"action outside [-1, 1]: {action}")
-        if self._paused:
-            self._wait_while_paused()
-            self._next_step_at = None  # the control cycle restarts after a pause
+        if self._wait_while_paused():
+            self._next_step_at = None  # the control cycle restarts after a pause or a released stop
         if self.step_period_s > 0 and self._next_step_at is not None:
             delay = self._next_step_at - time.monotonic()
             if delay > 0:
@@ -182,9 +205,14 @@ class RosReacherEnv(gym.Env):
         values = {kv.key: kv.value for kv in result.values}
         if result.level != result.OK:
             self.stats["refused_moves"] += 1
-            since = contract.stamp_to_ns(msg.header.stamp)
-        else:
+            if values.get("latch") == "engaged":
+                self.stats["latched_waits"] += 1  # the next step waits for the release before it sends anything
+                with self._cond:
+                    self._latched = True
+        if "reached_stamp" in values:
             since = contract.str_to_ns(values["reached_stamp"])
+        else:
+            since = contract.stamp_to_ns(msg.header.stamp)
         obs = self._frames_after(since, self.step_timeout_s)
         reward_values = self._reward_after(since)
         self._t += 1

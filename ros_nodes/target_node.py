@@ -9,7 +9,6 @@ import sys
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from calibration import overlays
@@ -20,6 +19,8 @@ from ros_nodes import contract
 from ros_nodes.calibration_msgs import model_from_camera_info
 from ros_nodes.images import from_msg, to_msg
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare
+from uarm.safety import load_safety_geometry
 
 _MM = 1000.0
 
@@ -28,19 +29,17 @@ class TargetNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("target", **kwargs)
 
-        def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-
-        self.camera = declare("camera", "top", "camera whose raw images are searched")
-        self.threshold_m = declare("threshold_m", 0.03, "success distance between tool tip and cube centre")
-        self.table_height_m = declare("table_height_m", 0.0, "table top z in uarm_base")
-        self.cube_size_m = declare("cube_size_m", 0.025, "cube side")
-        self.occlusion_radius_m = declare("occlusion_radius_m", 0.06, "hold the estimate while the tool is this "
-                                          "close (xy) to it")
-        self.move_min = list(declare("move_min", [0.16, -0.11, 0.03], "move box drawn on the debug image, m"))
-        self.move_max = list(declare("move_max", [0.28, 0.11, 0.14], "move box drawn on the debug image, m"))
-        if len(self.move_min) != 3 or len(self.move_max) != 3:
-            raise ValueError("target: move_min and move_max must be three numbers (m)")
+        self.camera = declare(self, "camera", "top", "camera whose raw images are searched")
+        self.threshold_m = declare(self, "threshold_m", 0.03, "success distance between tool tip and cube centre")
+        self.cube_size_m = declare(self, "cube_size_m", 0.025, "cube side")
+        self.occlusion_radius_m = declare(self, "occlusion_radius_m", 0.06, "hold the estimate while the tool is "
+                                          "this close (xy) to it")
+        # The table height and the move box drawn on the debug image come from the one safety geometry.
+        geometry = load_safety_geometry(declare(self, "safety_file", "", "safety geometry file over "
+                                                "config/ros/safety.yaml ('' = the site file, if any)") or None)
+        self.table_height_m = geometry.table_z_m
+        box = geometry.move_box()
+        self.move_min, self.move_max = list(box.low), list(box.high)
         if self.camera not in contract.CAMERAS:
             raise ValueError(f"target: camera must be one of {contract.CAMERAS}, got {self.camera!r}")
         if not 0 < self.threshold_m < 0.5 or self.cube_size_m <= 0:

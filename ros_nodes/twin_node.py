@@ -10,14 +10,15 @@ import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 
 from ros_nodes import contract
 from ros_nodes.arm_node import ArmNode
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare_all
 from sim_twin import TwinConfig, UArmTwin, UnreachableError
 from uarm.backend import ArmError, ArmRefused, MoveInterrupted
+from uarm.safety import SafetyGeometry
 
 _PHYSICS_CHUNK_S = 0.01
 
@@ -126,21 +127,23 @@ class TwinArmBackend:
 class TwinCameras:
     """Both cameras' raw and small streams, rendered in the world's thread and published by a node."""
 
-    def __init__(self, node, world: TwinWorld) -> None:
+    def __init__(self, node, world: TwinWorld, geometry: SafetyGeometry) -> None:
         self.node = node
         self.world = world
-
-        def declare(name, default, description):
-            return node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-
-        world.real_time = declare("real_time", True, "step physics in real time (false: as fast as possible)")
-        self.raw_rate_hz = declare("raw_rate_hz", 5.0, "640x480 frames per second per camera (0: off)")
-        self.small_rate_hz = declare("small_rate_hz", 10.0, "small frames per second per camera")
-        self.small_size = declare("small_size", 100, "side of the learner's square frames")
-        self.raw_width = declare("raw_width", 640, "native width")
-        self.raw_height = declare("raw_height", 480, "native height")
-        cube_xy = declare("cube_xy_mm", [230.0, 0.0], "where the cube rests at start, mm")
-        start = declare("start_mm", [200.0, 0.0, 130.0], "start pose of the tool, mm")
+        p = declare_all(node, {
+            "real_time": (True, "step physics in real time (false: as fast as possible)"),
+            "raw_rate_hz": (5.0, "640x480 frames per second per camera (0: off)"),
+            "small_rate_hz": (10.0, "small frames per second per camera"),
+            "small_size": (100, "side of the learner's square frames"),
+            "raw_width": (640, "native width"),
+            "raw_height": (480, "native height"),
+            "cube_xy_mm": ([230.0, 0.0], "where the cube rests at start, mm"),
+        })
+        world.real_time = p["real_time"]
+        self.raw_rate_hz, self.small_rate_hz, self.small_size = p["raw_rate_hz"], p["small_rate_hz"], p["small_size"]
+        self.raw_width, self.raw_height = p["raw_width"], p["raw_height"]
+        cube_xy = p["cube_xy_mm"]
+        start = geometry.home_m() * 1000.0  # the start pose of the safety geometry (`sslrl home`)
         if self.small_rate_hz <= 0 or self.raw_rate_hz < 0 or self.small_size < 16:
             raise ValueError("twin: small_rate_hz must be > 0, raw_rate_hz >= 0 and small_size >= 16")
         with world.lock:
@@ -184,10 +187,16 @@ class TwinNode(ArmNode):
     """The driver's topics and services (``ArmNode`` on the twin) plus both cameras' streams."""
 
     def __init__(self, **kwargs) -> None:
-        self.world = TwinWorld(UArmTwin(TwinConfig(fast_render=True), seed=0), real_time=True)
-        super().__init__(lambda node: TwinArmBackend(self.world), node_name="twin", **kwargs)
-        self.cameras = TwinCameras(self, self.world)
+        self.world: TwinWorld | None = None
+        super().__init__(self._backend, node_name="twin", **kwargs)
+        self.cameras = TwinCameras(self, self.world, self.geometry)
         self.cameras.start()
+
+    def _backend(self, node) -> TwinArmBackend:
+        """Built once the safety geometry is read: the twin's table stands at its height."""
+        config = TwinConfig(fast_render=True, table_height_mm=self.geometry.table_z_m * 1000.0)
+        self.world = TwinWorld(UArmTwin(config, seed=0), real_time=True)
+        return TwinArmBackend(self.world)
 
     def _execute(self, cmd) -> None:
         super()._execute(cmd)
@@ -197,7 +206,8 @@ class TwinNode(ArmNode):
 
     def shutdown(self) -> None:
         super().shutdown()
-        self.cameras.stop()
+        if getattr(self, "cameras", None) is not None:
+            self.cameras.stop()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -5,29 +5,29 @@ from __future__ import annotations
 
 import sys
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare
 from ros_nodes.twin_node import TwinCameras, TwinWorld
 from sim_twin import TwinConfig, UArmTwin
 from sim_twin.serial_emulator import UArmSerialEmulator
+from uarm.safety import load_safety_geometry
 
 
 class TwinSerialNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("twin", **kwargs)
-
-        def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-
-        dialect = declare("dialect", "4.x", "firmware dialect the emulator speaks (3.x or 4.x)")
-        link = declare("serial_link", "/tmp/sslrl-uarm", "stable path of the emulated port (the driver's port)")
+        dialect = declare(self, "dialect", "4.x", "firmware dialect the emulator speaks (3.x or 4.x)")
+        link = declare(self, "serial_link", "/tmp/sslrl-uarm", "stable path of the emulated port (the driver's port)")
         if dialect not in ("3.x", "4.x"):
             raise ValueError(f"twin: dialect must be 3.x or 4.x, got {dialect!r}")
-        twin = UArmTwin(TwinConfig(fast_render=True, firmware=dialect), seed=0)
+        geometry = load_safety_geometry(declare(self, "safety_file", "", "safety geometry file over "
+                                                "config/ros/safety.yaml ('' = the site file): the table height"))
+        twin = UArmTwin(TwinConfig(fast_render=True, firmware=dialect, table_height_mm=geometry.table_z_m * 1000.0),
+                        seed=0)
         self.world = TwinWorld(twin, step_physics=False)
-        self.cameras = TwinCameras(self, self.world)
+        self.cameras = TwinCameras(self, self.world, geometry)
         self.emulator = UArmSerialEmulator(twin, dialect=dialect, link=link, twin_lock=self.world.lock).start()
         self.get_logger().info(f"uArm {dialect} emulator on {self.emulator.device_path} (link {link})")
         self.cameras.start()

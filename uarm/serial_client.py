@@ -281,6 +281,12 @@ class SerialArmBackend:
             self._stop_generation += 1
         with self._lock:
             self._counts["stops"] += 1
+            # A move waiting for its reply (4.x answers a move when it ends; the reply may be lost) ends now,
+            # so the caller learns of the stop at once and the operation lock is free for the pump off.
+            for pending in [p for p in self._pending.values() if p.command.startswith("G0")]:
+                del self._pending[pending.seq]
+                pending.error = MoveInterrupted(f"{self.port}: '{pending.command}' interrupted by stop()")
+                pending.done.set()
         link = self._link
         if link is None or not link.alive:
             if self._wanted_open:

@@ -1,5 +1,6 @@
 # `sslrl up robot`: two USB cameras, the uArm on its serial port, and the rest of the stack.
 # Name stable devices (udev rules) rather than /dev/video0 and /dev/ttyACM0 where you can.
+# Safety limits (table height, move box, workspace, keep-out volumes, start pose): config/ros/safety.yaml.
 nodes:
   top_camera: {module: ros_nodes.camera_node}
   front_camera: {module: ros_nodes.camera_node}
@@ -13,15 +14,10 @@ parameters:
   front_camera: {camera: front, device: "1", width: 640, height: 480, fps: 30.0, small_size: 100}
   uarm_driver:
     port: /dev/ttyACM0
-    workspace_min: [0.10, -0.20, 0.0]
-    workspace_max: [0.32, 0.20, 0.20]
-    move_min: [0.16, -0.11, 0.03]
-    move_max: [0.28, 0.11, 0.14]
     max_step_m: 0.015
     speed_mm_per_s: 100.0
     watchdog_timeout_s: 1.0
-  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025,
-           move_min: [0.16, -0.11, 0.03], move_max: [0.28, 0.11, 0.14]}
+  target: {camera: top, threshold_m: 0.03, cube_size_m: 0.025}
   calibration: {cameras: [top, front], directory: config/calibration, prefix: robot}
-  reset: {start_mm: [200.0, 0.0, 130.0], table_height_mm: 0.0, cube_size_mm: 25.0}
+  reset: {cube_size_mm: 25.0}
   learner: {agent: sac-aug-100, out: runs/robot, steps: 100000, mode: async}

@@ -1,5 +1,6 @@
 # `sslrl up twin-serial`: the twin's cameras and its serial emulator, with the REAL uArm driver node talking
 # to the emulated arm on a pseudo-terminal. The rest of the stack is unchanged.
+# Safety limits (table height, move box, workspace, keep-out volumes, start pose): config/ros/safety.yaml.
 nodes:
   twin: {module: ros_nodes.twin_serial_node}
   uarm_driver: {module: ros_nodes.driver_node}
@@ -11,15 +12,10 @@ parameters:
   twin: {dialect: "4.x", serial_link: /tmp/sslrl-uarm, raw_rate_hz: 5.0, small_rate_hz: 10.0, small_size: 100}
   uarm_driver:
     port: /tmp/sslrl-uarm
-    workspace_min: [0.10, -0.20, 0.0]
-    workspace_max: [0.32, 0.20, 0.20]
-    move_min: [0.16, -0.11, 0.03]
-    move_max: [0.28, 0.11, 0.14]
     max_step_m: 0.015
     speed_mm_per_s: 150.0
-  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025,
-           move_min: [0.16, -0.11, 0.03], move_max: [0.28, 0.11, 0.14]}
+  target: {camera: top, threshold_m: 0.03, cube_size_m: 0.025}
   calibration: {cameras: [top], directory: config/calibration, prefix: twin, heights_mm: [30.0, 80.0, 130.0],
                 grid: [4, 4]}
-  reset: {start_mm: [200.0, 0.0, 130.0], table_height_mm: 0.0, cube_size_mm: 25.0}
+  reset: {cube_size_mm: 25.0}
   learner: {agent: sac-aug-100, out: runs/twin-serial, steps: 100000, mode: sync}

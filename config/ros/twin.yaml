@@ -1,5 +1,6 @@
 # `sslrl up twin`: the MuJoCo twin stands in for both cameras and the uArm driver; everything else is the
 # robot stack unchanged. Each node runs as its own process with the parameters below.
+# Safety limits (table height, move box, workspace, keep-out volumes, start pose): config/ros/safety.yaml.
 nodes:
   twin: {module: ros_nodes.twin_node}
   target: {module: ros_nodes.target_node}
@@ -12,15 +13,11 @@ parameters:
     raw_rate_hz: 5.0
     small_rate_hz: 10.0
     small_size: 100
-    workspace_min: [0.10, -0.20, 0.0]
-    workspace_max: [0.32, 0.20, 0.20]
-    move_min: [0.16, -0.11, 0.03]   # the twin reacher's tip box: 5 mm above the 25 mm cube ...
-    move_max: [0.28, 0.11, 0.14]    # ... up to 140 mm above the table
     max_step_m: 0.015
     speed_mm_per_s: 150.0
     watchdog_timeout_s: 1.0
-  target: {camera: top, threshold_m: 0.03, table_height_m: 0.0, cube_size_m: 0.025}
+  target: {camera: top, threshold_m: 0.03, cube_size_m: 0.025}
   calibration: {cameras: [top], directory: config/calibration, prefix: twin, heights_mm: [30.0, 80.0, 130.0],
                 grid: [4, 4]}
-  reset: {start_mm: [200.0, 0.0, 130.0], table_height_mm: 0.0, cube_size_mm: 25.0}
+  reset: {cube_size_mm: 25.0}
   learner: {agent: sac-aug-100, out: runs/twin, steps: 100000, mode: sync}

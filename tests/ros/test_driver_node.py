@@ -46,9 +46,9 @@ def test_driver_node_over_a_faulty_line(tmp_path, dialect):
         # some moves complete, the failures say what was lost, and the goals below recover.
         done = [r for r in outcomes if r.level == r.OK]
         assert len(done) >= 3, [r.message for r in outcomes]
-        assert all(r.message.startswith(("done", "failed", "stopped")) for r in outcomes)
+        assert all(r.message.startswith(("done", "failed", "interrupted")) for r in outcomes)
         # A failed move is reported with the port and what went wrong on it (lost or corrupted replies).
-        assert all(r.message.startswith(f"failed: {link}: ") for r in outcomes if r.level != r.OK), \
+        assert all(r.message.startswith(f"failed: {link}: ") for r in outcomes if r.level == r.ERROR), \
             [r.message for r in outcomes]
         outside = send(goal_pub, PointStamped(), "point", (0.5, 0.0, 0.1))
         assert outside.level == outside.ERROR and "outside the workspace" in outside.message

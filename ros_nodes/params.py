@@ -1,0 +1,63 @@
+"""Node parameters, one way for every node: ``declare`` (an integer is accepted where a float is declared, and a
+wrong type is a one-line error naming the parameter) and ``refuse_unknown`` (a parameter given to a node that
+does not declare it, e.g. a misspelt ``--set twin.bogus=1``, stops the node at start, naming it and the known
+ones). ``run_node`` calls ``refuse_unknown`` after building every node."""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+# Declared by rclpy itself, or by its QoS-override machinery.
+_BUILTIN = {"use_sim_time", "start_type_description_service"}
+
+
+def _widen(default, value):
+    """An integer (or a list of integers) given where a float (list of floats) is declared, as floats."""
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, list | tuple) and default and all(isinstance(d, float) for d in default) \
+            and isinstance(value, list | tuple) and all(isinstance(v, int | float) and not isinstance(v, bool)
+                                                        for v in value):
+        return [float(v) for v in value]
+    return value
+
+
+def declare(node: Node, name: str, default, description: str):
+    """Declare ``name`` with its default and description; return its value (the override when one was given)."""
+    overrides = node._parameter_overrides  # rclpy's own table of params-file / -p values (no public accessor)
+    given = overrides.get(name)
+    if given is not None:
+        widened = _widen(default, given.value)
+        if widened is not given.value:
+            overrides[name] = Parameter(name, value=widened)
+    try:
+        return node.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+    except InvalidParameterTypeException:
+        value = overrides[name].value if name in overrides else None
+        raise ValueError(f"{node.get_name()}: parameter {name} must be a {type(default).__name__} "
+                         f"like {default!r} ({description}), got {value!r}") from None
+    except InvalidParameterValueException as exc:
+        raise ValueError(f"{node.get_name()}: parameter {name}: {exc}") from None
+
+
+def declare_all(node: Node, table: dict[str, tuple[object, str]]) -> dict[str, object]:
+    """``declare`` every ``name: (default, description)`` of ``table``; return the values by name."""
+    return {name: declare(node, name, default, description) for name, (default, description) in table.items()}
+
+
+def unknown_parameters(node: Node) -> list[str]:
+    given = set(node._parameter_overrides)
+    declared = set(node._parameters)
+    return sorted(n for n in given - declared - _BUILTIN if not n.startswith("qos_overrides."))
+
+
+def refuse_unknown(node: Node) -> None:
+    """Raise ValueError naming every parameter given to ``node`` that it does not declare."""
+    unknown = unknown_parameters(node)
+    if unknown:
+        known = sorted(set(node._parameters) - _BUILTIN)
+        raise ValueError(f"{node.get_name()}: unknown parameter(s) {', '.join(unknown)}; "
+                         f"known parameters: {', '.join(known)}")
