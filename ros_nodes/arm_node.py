@@ -37,7 +37,7 @@ from uarm.supervisor import ArmSupervisor, LatchedRefusal, SupervisorLimits
 
 _MM = 1000.0
 _QUEUE_SIZE = 4
-_STOP_ANSWER_WAIT_S = 0.05  # a stop service waits this long for the arm's confirmation, then answers anyway
+_STOP_ANSWER_WAIT_S = 0.01  # a stop service waits this long for the arm's confirmation, then answers anyway
 _WATCHDOG_PERIOD_S = 0.05
 
 PARAMETERS = {
