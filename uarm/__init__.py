@@ -1,6 +1,7 @@
 """The uArm Swift Pro without simulation or ROS: kinematics and reachability of both firmware dialects
 (``kinematics``), the client's wire format (``wire``), the serial client (``serial_client``), the backend
-protocol the driver node talks to (``backend``) and the physical reset routine (``reset_routine``).
+protocol the driver node talks to (``backend``), the one safety geometry (``safety``), the supervisor every
+command passes before the wire (``supervisor``) and the physical reset routine (``reset_routine``).
 
 Imports nothing of the project's and neither MuJoCo nor rclpy: the real driver loads only this.
 """
