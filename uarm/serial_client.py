@@ -150,6 +150,8 @@ class SerialArmBackend:
         self._report: tuple[float, np.ndarray] | None = None  # (monotonic time, xyz) of the last `@3`
         self._stopped_at = 0.0  # monotonic time of the last `@9 V0`
         self._stop_generation = 0
+        self._stop_done = threading.Event()  # clear while stop() is halting the arm
+        self._stop_done.set()
         self._motion_unsettled = False  # a move ended abnormally and may still be running
         self._tip: bool | None = None
         self._power: bool | None = None
@@ -279,6 +281,13 @@ class SerialArmBackend:
         `move_to` stops the arm before it sends anything."""
         with self._gate:
             self._stop_generation += 1
+        self._stop_done.clear()
+        try:
+            self._deliver_stop()
+        finally:
+            self._stop_done.set()
+
+    def _deliver_stop(self) -> None:
         with self._lock:
             self._counts["stops"] += 1
             # A move waiting for its reply (4.x answers a move when it ends; the reply may be lost) ends now,
@@ -350,7 +359,10 @@ class SerialArmBackend:
             self._counts["moves"] += 1
         # 4.x answers a move only once the arm is idle again; 3.x as soon as the planner accepted it.
         timeout = self.move_timeout_s if dialect == "4.x" else self.command_timeout_s
-        reply = self._request(command, timeout, gate_generation=generation)
+        try:
+            reply = self._request(command, timeout, gate_generation=generation)
+        except MoveInterrupted as exc:  # stop() ended the wait (or came before the send): say where the arm is
+            raise MoveInterrupted(str(exc), self._pose_after_stop()) from None
         if reply.error_code in _REFUSAL_CODES[dialect]:
             with self._lock:
                 self._counts["firmware_refusals"] += 1
@@ -373,6 +385,14 @@ class SerialArmBackend:
                 measured,
             )
         return measured
+
+    def _pose_after_stop(self) -> np.ndarray | None:
+        """The measured pose once stop() has halted the arm, or None if the arm does not answer."""
+        self._stop_done.wait(4.0 * self.command_timeout_s)
+        try:
+            return self._measured_pose(after=time.monotonic())
+        except ArmError:
+            return None
 
     def _wait_v3_idle(self, deadline: float) -> float:
         """3.x: poll `M2200` until it reports V0; an `@9 V0` event ends the wait between polls early."""
