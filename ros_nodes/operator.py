@@ -91,7 +91,7 @@ def resume(client: OperatorClient) -> Outcome:
         return Outcome(NO_ANSWER, f"{contract.ARM_RELEASE.name} did not answer in {client.timeout_s:.0f} s: is the "
                                   "driver (or twin) running?")
     learner = _learner_pause(client, False)
-    return Outcome(DONE if reply.success else FAILED, f"resume: arm: {reply.message}; learner: {learner}")
+    return Outcome(DONE if reply.success else FAILED, f"arm: {reply.message}; learner: {learner}")
 
 
 def pump(client: OperatorClient, on: bool) -> Outcome:
@@ -99,7 +99,7 @@ def pump(client: OperatorClient, on: bool) -> Outcome:
     if reply is None:
         return Outcome(NO_ANSWER, f"{contract.PUMP.name} did not answer in {client.timeout_s:.0f} s: is the driver "
                                   "(or twin) running?")
-    return Outcome(DONE if reply.success else FAILED, f"pump {'on' if on else 'off'}: {reply.message}")
+    return Outcome(DONE if reply.success else FAILED, reply.message)
 
 
 def home(client: OperatorClient, move_timeout_s: float = 30.0, safety_file: str | None = None) -> Outcome:
@@ -142,9 +142,9 @@ def home(client: OperatorClient, move_timeout_s: float = 30.0, safety_file: str 
     result = results[key]
     where = {kv.key: kv.value for kv in result.values}
     if result.level == result.OK:
-        reached = [round(float(where[a]), 4) for a in "xyz"]
-        return Outcome(DONE, f"home: at the start pose {reached} m ({result.message})")
-    return Outcome(FAILED, f"home: the arm did not go to the start pose {home_m.round(3).tolist()} m: {result.message}")
+        reached = [round(float(where[a]), 3) for a in "xyz"]
+        return Outcome(DONE, f"at the start pose {reached} m ({result.message})")
+    return Outcome(FAILED, f"the arm did not go to the start pose {home_m.round(3).tolist()} m: {result.message}")
 
 
 def run(action: str, timeout_s: float, **kwargs) -> int:
