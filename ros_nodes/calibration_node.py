@@ -6,7 +6,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -15,7 +14,7 @@ from calibration.errors import CalibrationError, CalibrationFileError
 from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples, fit_camera_calibration
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
-from ros_nodes import contract
+from ros_nodes import contract, params
 from ros_nodes.arm_client import ArmStopped, RosArm
 from ros_nodes.calibration_msgs import to_camera_info
 from ros_nodes.camera_client import RosCamera
@@ -56,7 +55,7 @@ class CalibrationNode(Node):
         super().__init__("calibration", **kwargs)
 
         def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+            return params.declare(self, name, default, description)  # ints accepted for floats
 
         self.cameras = list(declare("cameras", ["top"], "cameras to calibrate"))
         self.directory = Path(declare("directory", "config/calibration", "where <prefix>_<camera>.yaml live"))

@@ -7,11 +7,10 @@ from __future__ import annotations
 import sys
 
 import cv2
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.time import Time
 
-from ros_nodes import contract
+from ros_nodes import contract, params
 from ros_nodes.frame_grabber import FrameGrabber
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
@@ -22,7 +21,7 @@ class CameraNode(Node):
         super().__init__("camera", **kwargs)
 
         def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+            return params.declare(self, name, default, description)  # ints accepted for floats
 
         self.camera = declare("camera", "top", "camera name: the topic namespace")
         self.device = str(declare("device", "0", "device index, /dev/video* path, or a video file"))
