@@ -98,6 +98,37 @@ def test_stop_answers_at_once_while_a_move_waits_on_a_lost_reply(emulator, tmp_p
         stop(driver)
 
 
+def test_the_watchdog_stops_a_move_waiting_on_a_lost_reply_once(emulator):
+    """The issue's flood: a relative move waiting on a lost reply got a stop every 50 ms. Now: one."""
+    from geometry_msgs.msg import Vector3Stamped
+
+    from sim_twin.serial_faults import FaultConfig, FaultInjector
+
+    driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={emulator.link}",
+                   "-p", "command_timeout_s:=0.3", "-p", "move_timeout_s:=5.0", "-p", "watchdog_timeout_s:=0.3")
+    arm = ArmProbe()
+    try:
+        arm.wait_ready()
+        before = arm.health()
+        pub = arm.probe.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
+        wait_for(lambda: pub.get_subscription_count() > 0, 30, "the driver's move subscription")
+        emulator.faults = FaultInjector(FaultConfig(no_reply_rate=1.0), seed=0)
+        msg = Vector3Stamped()
+        msg.header.stamp = arm.probe.node.get_clock().now().to_msg()
+        msg.vector.x = 0.01
+        pub.publish(msg)
+        result = arm.result_for(contract.stamp_to_str(msg.header.stamp), 20)
+        assert result.message.startswith("interrupted"), result.message
+        time.sleep(1.5)  # a flood would show here: 30 more watchdog periods
+        emulator.faults = FaultInjector(FaultConfig(), seed=0)
+        after = arm.health()
+        assert int(after["watchdog_stops"]) - int(before["watchdog_stops"]) == 1, after
+        assert int(after["stops"]) - int(before["stops"]) <= 2, after  # the stop, and at most one re-stop
+    finally:
+        arm.close()
+        stop(driver)
+
+
 def test_the_latch_refuses_moves_and_pump_on_until_released(emulator):
     driver = _driver(emulator.link)
     arm = ArmProbe()
@@ -151,6 +182,24 @@ def _alive(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL])
+def test_killing_sslrl_up_twin_leaves_no_node(tmp_path, signum):
+    logs = tmp_path / "logs"
+    up = start("-m", "sslrl", "up", "twin", "--only", "twin,reset", "--quiet", "--log-dir", str(logs),
+               "--set", "twin.raw_rate_hz=0.0")
+    arm = ArmProbe()
+    try:
+        arm.wait_ready()
+        pids = _node_pids(str(logs / "parameters.yaml"))
+        assert len(pids) == 2, pids
+        os.kill(up.pid, signum)
+        wait_for(lambda: not any(_alive(p) for p in pids), 5, f"every node to exit after {signum.name} of sslrl up")
+        up.wait(timeout=10)
+    finally:
+        arm.close()
+        stop(up)
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL])
