@@ -64,11 +64,11 @@ def _twin_cases(samples: int, burners: int, skip: set[str]) -> dict:
 
 
 def _serial_cases(samples: int, burners: int) -> dict:
-    from sim_twin.serial_emulator import UArmSerialEmulator
+    from tests.ros.emulator_process import EmulatorProcess
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        emulator = UArmSerialEmulator(dialect="4.x", seed=1, boot_delay_s=0.1, link=Path(tmp) / "uarm").start()
+        emulator = EmulatorProcess(Path(tmp) / "uarm")
         driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={emulator.link}",
                        "-p", "command_timeout_s:=0.3", "-p", "move_timeout_s:=5.0", "-p", "speed_mm_per_s:=200.0",
                        "-p", "watchdog_timeout_s:=30.0")

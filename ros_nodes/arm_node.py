@@ -15,6 +15,7 @@ before the backend sees it; this node only wires topics to it. Threads:
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 import time
@@ -39,6 +40,7 @@ _MM = 1000.0
 _QUEUE_SIZE = 4
 _STOP_ANSWER_WAIT_S = 0.01  # a stop service waits this long for the arm's confirmation, then answers anyway
 _WATCHDOG_PERIOD_S = 0.05
+_RACE_WINDOW_S = 0.5  # a command dispatched this shortly before a stop may reach the arm after it
 
 PARAMETERS = {
     "safety_file": ("", "safety geometry file laid over config/ros/safety.yaml ('' = the site file, if any)"),
@@ -63,6 +65,7 @@ class _Command:
     generation: int  # stops (and e-stops) since start when it was queued; an older command is dropped
     done: threading.Event = field(default_factory=threading.Event)
     result: tuple[bool, str] | None = None
+    dispatched_at: float = 0.0  # monotonic time the worker took it
     _state: str = "queued"  # queued -> running | cancelled
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -85,6 +88,15 @@ class _Command:
     def finish(self, ok: bool, message: str) -> None:
         self.result = (ok, message)
         self.done.set()
+
+
+def _raise_thread_priority(nice: int = -10) -> None:
+    """Give the calling thread (Linux: setpriority on its thread id) a larger CPU share where permitted (root or
+    CAP_SYS_NICE), so a loaded machine delays stops less; without the permission nothing changes."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+    except (OSError, AttributeError):
+        pass
 
 
 def _kv(key: str, value: object) -> KeyValue:
@@ -118,6 +130,7 @@ class _Stopper:
             return self._cond.wait_for(lambda: self._completed >= ticket, timeout=wait_s)
 
     def _run(self) -> None:
+        _raise_thread_priority()
         while True:
             with self._cond:
                 self._cond.wait_for(lambda: self._requested > self._completed or self._closing)
@@ -161,6 +174,7 @@ class _SafetyServer:
         self._thread.start()
 
     def _spin(self) -> None:
+        _raise_thread_priority()
         while self.arm.context.ok() and not self.arm._closing.is_set():
             try:
                 self.executor.spin_once(timeout_sec=0.1)
@@ -211,6 +225,7 @@ class ArmNode(Node):
         self._queue: queue.Queue[_Command] = queue.Queue(maxsize=_QUEUE_SIZE)
         self._dispatch = threading.Lock()  # orders "the worker starts a command" against "a stop was asked"
         self._generation = 0
+        self._stop_asked_at = 0.0
         self._busy_with: _Command | None = None
         self._closing = threading.Event()
         self._faults: dict[str, int] = {"failed": 0, "interrupted": 0, "stops": 0, "estops": 0}
@@ -276,6 +291,7 @@ class ArmNode(Node):
             self._faults["stops"] += 1
         with self._dispatch:
             self._generation += 1
+            self._stop_asked_at = time.monotonic()
         dropped = self._drain(self.supervisor.latch.describe() if latch else f"stopped by {source}")
         confirmed = self._stopper.request(stop=True, pump_off=latch, wait_s=_STOP_ANSWER_WAIT_S)
         if latch:
@@ -319,16 +335,19 @@ class ArmNode(Node):
         after = self.backend.health().get("stop_failures")
         if before is not None and after != before:
             self._engage_fault(f"a stop was not confirmed by the arm ({self.backend.health().get('last_error')})")
-        # A command taken by the worker just before this stop may have reached the backend after it: give the
-        # interrupted one a moment to end, and stop once more if an older command is still running.
+        # A command the worker took just before the stop was asked may have reached the backend only after this
+        # stop: give it a moment to end as interrupted, and stop once more if it is still running.
+        asked = self._stop_asked_at
         deadline = time.monotonic() + 0.3
-        while time.monotonic() < deadline:
+
+        def raced() -> bool:
             busy = self._busy_with
-            if busy is None or busy.generation >= gen or busy.kind == "pump":
-                return
+            return busy is not None and busy.kind != "pump" and busy.generation < gen and \
+                busy.dispatched_at > asked - _RACE_WINDOW_S
+
+        while raced() and time.monotonic() < deadline:
             time.sleep(0.01)
-        busy = self._busy_with
-        if busy is not None and busy.generation < gen and busy.kind != "pump":
+        if raced():
             self.backend.stop()
 
     def _pump_off_now(self) -> None:
@@ -411,6 +430,7 @@ class ArmNode(Node):
                 if cmd.generation != self._generation:
                     self._finish(cmd, False, "dropped: a stop came after it was sent")
                     continue
+                cmd.dispatched_at = time.monotonic()
                 self._busy_with = cmd
             try:
                 self._execute(cmd)

@@ -150,17 +150,15 @@ def pending_pump_latencies(arm: ArmProbe, n: int) -> list[float]:
 
 
 def lost_reply_latencies(arm: ArmProbe, emulator, n: int) -> list[float]:
-    """Stop latency while a goal waits for a serial reply that never comes (the emulator loses every reply
-    from the goal until the stop has been answered)."""
-    from sim_twin.serial_faults import FaultConfig, FaultInjector
-
+    """Stop latency while a goal waits for a serial reply that never comes (the emulator, an
+    ``tests.ros.emulator_process.EmulatorProcess``, loses every reply from the goal until the stop answered)."""
     latencies = []
-    for i in range(n):
-        emulator.faults = FaultInjector(FaultConfig(no_reply_rate=1.0), seed=i)
+    for _ in range(n):
+        emulator.lose_replies()
         key = arm.send_goal(arm.far_goal())
         time.sleep(0.4)  # the goal is on the wire; its reply is lost, the driver waits for it
         elapsed, reply = timed_call(arm.stop, contract.STOP.type.Request())
-        emulator.faults = FaultInjector(FaultConfig(), seed=i)
+        emulator.clean()
         assert reply.success, reply.message
         latencies.append(elapsed)
         result = arm.result_for(key)

@@ -19,6 +19,7 @@ import pytest
 import yaml
 
 from ros_nodes import contract
+from tests.ros.emulator_process import EmulatorProcess
 from tests.ros.helpers import start, stop, wait_for
 from tests.ros.stop_harness import (
     ASIDE,
@@ -43,9 +44,8 @@ def _report(name: str, latencies: list[float]) -> dict:
 
 @pytest.fixture()
 def emulator(tmp_path):
-    from sim_twin.serial_emulator import UArmSerialEmulator
-
-    emu = UArmSerialEmulator(dialect="4.x", seed=1, boot_delay_s=0.1, link=tmp_path / "uarm").start()
+    """The emulated 4.x arm in its own process (no physics in the probe's interpreter)."""
+    emu = EmulatorProcess(tmp_path / "uarm")
     try:
         yield emu
     finally:
@@ -102,8 +102,6 @@ def test_the_watchdog_stops_a_move_waiting_on_a_lost_reply_once(emulator):
     """The issue's flood: a relative move waiting on a lost reply got a stop every 50 ms. Now: one."""
     from geometry_msgs.msg import Vector3Stamped
 
-    from sim_twin.serial_faults import FaultConfig, FaultInjector
-
     driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={emulator.link}",
                    "-p", "command_timeout_s:=0.3", "-p", "move_timeout_s:=5.0", "-p", "watchdog_timeout_s:=0.3")
     arm = ArmProbe()
@@ -112,7 +110,7 @@ def test_the_watchdog_stops_a_move_waiting_on_a_lost_reply_once(emulator):
         before = arm.health()
         pub = arm.probe.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
         wait_for(lambda: pub.get_subscription_count() > 0, 30, "the driver's move subscription")
-        emulator.faults = FaultInjector(FaultConfig(no_reply_rate=1.0), seed=0)
+        emulator.lose_replies()
         msg = Vector3Stamped()
         msg.header.stamp = arm.probe.node.get_clock().now().to_msg()
         msg.vector.x = 0.01
@@ -120,7 +118,7 @@ def test_the_watchdog_stops_a_move_waiting_on_a_lost_reply_once(emulator):
         result = arm.result_for(contract.stamp_to_str(msg.header.stamp), 20)
         assert result.message.startswith("interrupted"), result.message
         time.sleep(1.5)  # a flood would show here: 30 more watchdog periods
-        emulator.faults = FaultInjector(FaultConfig(), seed=0)
+        emulator.clean()
         after = arm.health()
         assert int(after["watchdog_stops"]) - int(before["watchdog_stops"]) == 1, after
         assert int(after["stops"]) - int(before["stops"]) <= 2, after  # the stop, and at most one re-stop
@@ -135,10 +133,10 @@ def test_the_latch_refuses_moves_and_pump_on_until_released(emulator):
     try:
         arm.wait_ready()
         assert timed_call(arm.pump, contract.PUMP.type.Request(data=True))[1].success
-        wait_for(lambda: emulator.twin.pump_status() != 0, 5, "the emulated pump on")
+        wait_for(lambda: emulator.pump_status() != 0, 5, "the emulated pump on")
         _, reply = timed_call(arm.estop, contract.ARM_ESTOP.type.Request())
         assert reply.success and "EMERGENCY STOP ENGAGED" in reply.message, reply.message
-        wait_for(lambda: emulator.twin.pump_status() == 0, 5, "the e-stop to switch the pump off")
+        wait_for(lambda: emulator.pump_status() == 0, 5, "the e-stop to switch the pump off")
         wait_for(lambda: arm.latches[-1].level == arm.latches[-1].ERROR, 5, "the latch topic engaged")
         for xyz in GOALS:
             result = arm.result_for(arm.send_goal(xyz))
@@ -149,7 +147,7 @@ def test_the_latch_refuses_moves_and_pump_on_until_released(emulator):
         assert timed_call(arm.pump, contract.PUMP.type.Request(data=False))[1].success  # off is always allowed
         health = arm.health()
         assert health["latch"] == "engaged" and health["latch_source"] == "service /uarm/estop"
-        assert emulator.twin.pump_status() == 0
+        assert emulator.pump_status() == 0
 
         _, reply = timed_call(arm.release, contract.ARM_RELEASE.type.Request())
         assert reply.success and "released" in reply.message
@@ -214,13 +212,13 @@ def test_killing_sslrl_up_leaves_no_node_and_the_pump_off(emulator, tmp_path, si
     try:
         arm.wait_ready()
         assert timed_call(arm.pump, contract.PUMP.type.Request(data=True))[1].success
-        wait_for(lambda: emulator.twin.pump_status() != 0, 5, "the emulated pump on")
+        wait_for(lambda: emulator.pump_status() != 0, 5, "the emulated pump on")
         pids = _node_pids(str(logs / "parameters.yaml"))
         assert len(pids) == 1, pids
         os.kill(up.pid, signum)
         t0 = time.monotonic()
         wait_for(lambda: not any(_alive(p) for p in pids), 5, f"every node to exit after {signum.name} of sslrl up")
-        wait_for(lambda: emulator.twin.pump_status() == 0, max(0.1, 5 - (time.monotonic() - t0)),
+        wait_for(lambda: emulator.pump_status() == 0, max(0.1, 5 - (time.monotonic() - t0)),
                  "the pump to be off")
         up.wait(timeout=10)
         if signum == signal.SIGTERM:
