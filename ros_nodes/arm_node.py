@@ -442,6 +442,9 @@ class ArmNode(Node):
             if cmd.kind == "pump":
                 self.supervisor.check_pump(cmd.value)  # the latch may have engaged while it waited
                 self.backend.set_pump(cmd.value)
+                if cmd.value and self.supervisor.engaged:  # latched between the check and the wire: undo it
+                    self.backend.set_pump(False)
+                    raise LatchedRefusal(f"pump on undone: {self.supervisor.latch.describe()}")
                 self.supervisor.note_pump(cmd.value)
                 status = self.backend.pump_status()
                 self.pump_pub.publish(UInt8(data=int(status)))
@@ -475,9 +478,7 @@ class ArmNode(Node):
                 self._position_m = np.asarray(reached, float) / _MM
             self._finish(cmd, False, f"interrupted: {exc}", reached_mm=reached, reached_stamp=stamp,
                          level=DiagnosticStatus.WARN)
-        except LatchedRefusal as exc:
-            self._finish(cmd, False, f"refused: {exc}")
-        except ArmRefused as exc:
+        except ArmRefused as exc:  # the supervisor's refusals, the latch's included (with its state and reason)
             self._finish(cmd, False, f"refused: {exc}")
         except (ArmError, OSError) as exc:
             self._faults["failed"] += 1
