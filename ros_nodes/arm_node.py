@@ -15,7 +15,6 @@ before the backend sees it; this node only wires topics to it. Threads:
 
 from __future__ import annotations
 
-import os
 import queue
 import threading
 import time
@@ -31,6 +30,7 @@ from rclpy.node import Node
 from std_msgs.msg import UInt8
 
 from ros_nodes import contract
+from ros_nodes.node_main import raise_priority
 from ros_nodes.params import declare_all
 from uarm.backend import ArmBackend, ArmError, ArmRefused, MoveInterrupted
 from uarm.safety import load_safety_geometry
@@ -90,15 +90,6 @@ class _Command:
         self.done.set()
 
 
-def _raise_thread_priority(nice: int = -10) -> None:
-    """Give the calling thread (Linux: setpriority on its thread id) a larger CPU share where permitted (root or
-    CAP_SYS_NICE), so a loaded machine delays stops less; without the permission nothing changes."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
-    except (OSError, AttributeError):
-        pass
-
-
 def _kv(key: str, value: object) -> KeyValue:
     return KeyValue(key=key, value=str(value))
 
@@ -130,7 +121,7 @@ class _Stopper:
             return self._cond.wait_for(lambda: self._completed >= ticket, timeout=wait_s)
 
     def _run(self) -> None:
-        _raise_thread_priority()
+        raise_priority(-10)
         while True:
             with self._cond:
                 self._cond.wait_for(lambda: self._requested > self._completed or self._closing)
@@ -174,7 +165,7 @@ class _SafetyServer:
         self._thread.start()
 
     def _spin(self) -> None:
-        _raise_thread_priority()
+        raise_priority(-10)
         while self.arm.context.ok() and not self.arm._closing.is_set():
             try:
                 self.executor.spin_once(timeout_sec=0.1)

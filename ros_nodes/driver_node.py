@@ -50,7 +50,7 @@ class DriverNode(ArmNode):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(DriverNode, args))
+    sys.exit(run_node(DriverNode, args, nice=-10))  # the arm's driver is light and safety-critical
 
 
 if __name__ == "__main__":

@@ -54,8 +54,22 @@ def exit_with_parent(poll_s: float = PARENT_POLL_S) -> threading.Event:
     return orphaned
 
 
-def run_node(node_factory, args: list[str] | None = None, threads: int = 1) -> int:
-    """Build the node, spin it (``threads`` > 1: a MultiThreadedExecutor), shut it down in the right order."""
+def raise_priority(nice: int) -> bool:
+    """Lower the calling thread's nice value (threads it starts inherit it) where permitted (root or
+    CAP_SYS_NICE); False, and nothing changed, otherwise."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
+        return True
+    except (OSError, AttributeError):
+        return False
+
+
+def run_node(node_factory, args: list[str] | None = None, threads: int = 1, nice: int | None = None) -> int:
+    """Build the node, spin it (``threads`` > 1: a MultiThreadedExecutor), shut it down in the right order.
+    ``nice``: a hardware driver asks for a larger CPU share (before rclpy starts its DDS threads, which inherit
+    it), so a busy learner on the same machine delays its stops less."""
+    if nice is not None:
+        raise_priority(nice)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
         signal.signal(signum, _raise_interrupt)

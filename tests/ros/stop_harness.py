@@ -15,6 +15,7 @@ import numpy as np
 from geometry_msgs.msg import PointStamped
 
 from ros_nodes import contract
+from ros_nodes.node_main import raise_priority
 from tests.ros.helpers import Probe, wait_for
 
 # Two goals 20 mm apart: at 5 mm/s a move between them takes 4 s, far longer than one measurement. The arm
@@ -60,7 +61,18 @@ class ArmProbe:
     """A probe node with the arm's clients and subscriptions."""
 
     def __init__(self, name: str = "stop_probe") -> None:
-        self.probe = Probe(name)
+        # Built in a thread with a larger CPU share (where permitted): its DDS and executor threads inherit it,
+        # so on a loaded machine the figures measure the arm node, not this probe waiting for a core.
+        made: list[Probe] = []
+
+        def make() -> None:
+            raise_priority(-10)
+            made.append(Probe(name))
+
+        maker = threading.Thread(target=make)
+        maker.start()
+        maker.join()
+        self.probe = made[0]
         node = self.probe.node
         self.results: list = []
         self.pump_states: list[tuple[float, int]] = []
