@@ -253,3 +253,19 @@ def test_unknown_and_integer_parameters():
     assert proc.returncode == 2, out[-2000:]
     assert "unknown parameter(s) bogus" in out and "speed_mm_per_s" in out and "Traceback" not in out
 
+
+
+def test_the_pump_switches_itself_off_after_pump_max_on_s(emulator):
+    driver = _driver(emulator.link, "-p", "pump_max_on_s:=1")
+    arm = ArmProbe()
+    try:
+        arm.wait_ready()
+        assert timed_call(arm.pump, contract.PUMP.type.Request(data=True))[1].success
+        t_on = time.monotonic()
+        wait_for(lambda: emulator.pump_status() != 0, 5, "the emulated pump on")
+        wait_for(lambda: emulator.pump_status() == 0, 10, "the pump-on limit to switch the pump off")
+        assert time.monotonic() - t_on > 0.9
+        assert int(arm.health()["pump_timeouts"]) == 1
+    finally:
+        arm.close()
+        stop(driver)
