@@ -72,13 +72,14 @@ def stack_environment(base: dict[str, str] | None = None) -> dict[str, str]:
 class EmergencyStop:
     """Serves ESTOP and RESUME from the launcher process. ``trigger()`` (the ``s`` key, ESTOP) calls the arm's
     latched ARM_ESTOP and the learner's pause at once; ``resume()`` (RESUME, ``sslrl resume``) releases both.
-    Its node has its own context and a multi-threaded executor, so a service callback can wait for its calls."""
+    Two nodes in their own context, each with a single-threaded executor in its own thread: the services' node
+    waits in its callback while the clients' node receives the answers (a multi-threaded executor costs tens
+    of milliseconds per call, ros2_on_pip.md 2.6)."""
 
     def __init__(self) -> None:
         import rclpy
-        from rclpy.callback_groups import ReentrantCallbackGroup
         from rclpy.context import Context
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         from ros_nodes import contract
@@ -87,19 +88,21 @@ class EmergencyStop:
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("sslrl_estop", context=self.context)
-        group = ReentrantCallbackGroup()
-        self.estop_client = self.node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name,
-                                                    callback_group=group)
-        self.release_client = self.node.create_client(contract.ARM_RELEASE.type, contract.ARM_RELEASE.name,
-                                                      callback_group=group)
-        self.pause_client = self.node.create_client(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name,
-                                                    callback_group=group)
-        self.node.create_service(contract.ESTOP.type, contract.ESTOP.name, self._on_estop, callback_group=group)
-        self.node.create_service(contract.RESUME.type, contract.RESUME.name, self._on_resume, callback_group=group)
-        self.executor = MultiThreadedExecutor(num_threads=3, context=self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self.executor.spin, name="estop-executor", daemon=True)
-        self._thread.start()
+        self.client_node = rclpy.create_node("sslrl_estop_clients", context=self.context)
+        self.estop_client = self.client_node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name)
+        self.release_client = self.client_node.create_client(contract.ARM_RELEASE.type, contract.ARM_RELEASE.name)
+        self.pause_client = self.client_node.create_client(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name)
+        self.node.create_service(contract.ESTOP.type, contract.ESTOP.name, self._on_estop)
+        self.node.create_service(contract.RESUME.type, contract.RESUME.name, self._on_resume)
+        self.executors = []
+        self._threads = []
+        for node in (self.node, self.client_node):
+            executor = SingleThreadedExecutor(context=self.context)
+            executor.add_node(node)
+            thread = threading.Thread(target=executor.spin, name=f"{node.get_name()}-executor", daemon=True)
+            thread.start()
+            self.executors.append(executor)
+            self._threads.append(thread)
 
     def _call_both(self, arm_client, arm_request, learner_request, attempts: int, attempt_timeout_s: float,
                    discovery_s: float) -> tuple[object, object]:
@@ -184,9 +187,12 @@ class EmergencyStop:
     def close(self) -> None:
         import rclpy
 
-        self.executor.shutdown(timeout_sec=1.0)
-        self._thread.join(timeout=2.0)
+        for executor in self.executors:
+            executor.shutdown(timeout_sec=1.0)
+        for thread in self._threads:
+            thread.join(timeout=2.0)
         self.node.destroy_node()
+        self.client_node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
 

@@ -57,6 +57,10 @@ def test_estop_halts_the_twin_arm_within_one_control_period_and_pauses_the_learn
                  and resume.service_is_ready() and pump.service_is_ready() and env.latched is False
                  and env.reset_client is not None, 60, "the twin node, the launcher's /estop and /resume, the latch")
         assert latches[-1].level == latches[-1].OK
+        # The launcher discovers the arm's services on its own schedule (discovery can take ~3 s): /resume, which
+        # changes nothing here, answers "arm: ..." only once the launcher reaches the arm, and so the stop too.
+        wait_for(lambda: "did not answer" not in _call(probe, resume, contract.RESUME.type.Request()).message, 30,
+                 "the launcher to reach the arm's services")
         start_x = poses[-1][1]
         msg = Vector3Stamped()
         msg.header.stamp = probe.node.get_clock().now().to_msg()
