@@ -13,7 +13,6 @@ import sys
 import time
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -23,8 +22,8 @@ from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples, fit_camera_calibration
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
-from ros_nodes import contract
-from ros_nodes.arm_client import RosArm
+from ros_nodes import contract, params
+from ros_nodes.arm_client import ArmStopped, RosArm
 from ros_nodes.calibration_msgs import to_camera_info
 from ros_nodes.camera_client import RosCamera
 from ros_nodes.images import to_msg
@@ -64,7 +63,7 @@ class CalibrationNode(Node):
         super().__init__("calibration", **kwargs)
 
         def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+            return params.declare(self, name, default, description)  # ints accepted for floats
 
         self.cameras = list(declare("cameras", ["top"], "cameras to calibrate"))
         self.directory = Path(declare("directory", "config/calibration", "where <prefix>_<camera>.yaml live"))
@@ -118,6 +117,9 @@ class CalibrationNode(Node):
         try:
             response.message = self.run()
             response.success = True
+        except ArmStopped as exc:  # the stop latch engaged mid-routine: abort, nothing is saved
+            response.success, response.message = False, f"calibration aborted: {exc}"
+            self.get_logger().error(response.message)
         except (CalibrationError, CalibrationFileError, TimeoutError, RuntimeError, ValueError) as exc:
             response.success, response.message = False, str(exc)
             self.get_logger().error(f"calibration failed: {exc}")
@@ -133,6 +135,7 @@ class CalibrationNode(Node):
 
     def run(self) -> str:
         self.arm.wait_until_ready()
+        self.arm.check_not_latched()
         grid = PoseGrid(heights_mm=tuple(self.heights_mm), n_stretch=int(self.grid[0]), n_angle=int(self.grid[1]))
         sources = {c: self.debug.source(c, s) for c, s in self.sources.items()}
         collection = collect_tag_samples(self.arm, sources, grid.poses(0), self.tag_id, self.tag_offset_mm,

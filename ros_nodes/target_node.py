@@ -14,7 +14,6 @@ import sys
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from calibration import overlays
@@ -25,6 +24,8 @@ from ros_nodes import contract
 from ros_nodes.calibration_msgs import model_from_camera_info
 from ros_nodes.images import from_msg, to_msg
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare
+from uarm.safety import load_safety_geometry
 
 _MM = 1000.0
 
@@ -33,31 +34,30 @@ class TargetNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("target", **kwargs)
 
-        def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
-
-        self.camera = declare("camera", "top", "camera whose raw images are searched")
-        self.threshold_m = declare("threshold_m", 0.03, "success distance between tool tip and cube centre")
-        self.table_height_m = declare("table_height_m", 0.0, "table top z in uarm_base")
-        self.cube_size_m = declare("cube_size_m", 0.025, "cube side")
-        self.occlusion_radius_m = declare("occlusion_radius_m", 0.06, "hold the estimate while the tool is this "
-                                          "close (xy) to it")
-        self.move_min = list(declare("move_min", [0.16, -0.11, 0.03], "move box drawn on the debug image, m"))
-        self.move_max = list(declare("move_max", [0.28, 0.11, 0.14], "move box drawn on the debug image, m"))
+        self.camera = declare(self, "camera", "top", "camera whose raw images are searched")
+        self.threshold_m = declare(self, "threshold_m", 0.03, "success distance between tool tip and cube centre")
+        self.cube_size_m = declare(self, "cube_size_m", 0.025, "cube side")
+        self.occlusion_radius_m = declare(self, "occlusion_radius_m", 0.06, "hold the estimate while the tool is "
+                                          "this close (xy) to it")
+        # The table height and the move box drawn on the debug image come from the one safety geometry.
+        geometry = load_safety_geometry(declare(self, "safety_file", "", "safety geometry file over "
+                                                "config/ros/safety.yaml ('' = the site file, if any)") or None)
+        self.table_height_m = geometry.table_z_m
+        box = geometry.move_box()
+        self.move_min, self.move_max = list(box.low), list(box.high)
         defaults = TargetDetectorConfig()
         detector_doc = {
-            "hsv": {"hue": list(declare("hsv_hue", list(defaults.hsv.hue), "hue bounds, OpenCV 0..179, may wrap")),
-                    "saturation": list(declare("hsv_saturation", list(defaults.hsv.saturation), "0..255")),
-                    "value": list(declare("hsv_value", list(defaults.hsv.value), "0..255"))},
-            **{name: declare(name, getattr(defaults, name), f"target detector {name}")
+            "hsv": {"hue": list(declare(self, "hsv_hue", list(defaults.hsv.hue),
+                                        "hue bounds, OpenCV 0..179, may wrap")),
+                    "saturation": list(declare(self, "hsv_saturation", list(defaults.hsv.saturation), "0..255")),
+                    "value": list(declare(self, "hsv_value", list(defaults.hsv.value), "0..255"))},
+            **{name: declare(self, name, getattr(defaults, name), f"target detector {name}")
                for name in ("open_kernel_px", "close_kernel_px", "min_area_px", "max_area_px")},
         }
         try:
             self.detector_config = TargetDetectorConfig.from_dict(detector_doc)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"target: colour threshold parameters: {exc}") from exc
-        if len(self.move_min) != 3 or len(self.move_max) != 3:
-            raise ValueError("target: move_min and move_max must be three numbers (m)")
         if self.camera not in contract.CAMERAS:
             raise ValueError(f"target: camera must be one of {contract.CAMERAS}, got {self.camera!r}")
         if not 0 < self.threshold_m < 0.5 or self.cube_size_m <= 0:
