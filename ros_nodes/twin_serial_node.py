@@ -22,8 +22,9 @@ class TwinSerialNode(Node):
         link = declare(self, "serial_link", "/tmp/sslrl-uarm", "stable path of the emulated port (the driver's port)")
         if dialect not in ("3.x", "4.x"):
             raise ValueError(f"twin: dialect must be 3.x or 4.x, got {dialect!r}")
-        geometry = load_safety_geometry(declare(self, "safety_file", "", "safety geometry file over "
-                                                "config/ros/safety.yaml ('' = the site file): the table height") or None)
+        safety_file = declare(self, "safety_file", "", "safety geometry file over config/ros/safety.yaml "
+                              "('' = the site file): the table height")
+        geometry = load_safety_geometry(safety_file or None)
         twin = UArmTwin(TwinConfig(fast_render=True, firmware=dialect, table_height_mm=geometry.table_z_m * 1000.0),
                         seed=0)
         self.world = TwinWorld(twin, step_physics=False)
