@@ -416,10 +416,20 @@ class SerialArmBackend:
         speed = self._last_speed_mm_per_s
         own_time = float(np.linalg.norm(target - start)) / speed
         deadline = started + min(self.move_timeout_s, own_time + self.move_margin_s)
-        if dialect == "3.x":
-            pose = self._move_v3(target, command, generation, deadline)
-        else:
-            pose = self._move_v4(target, command, generation, start, own_time, started, deadline)
+        try:
+            if dialect == "3.x":
+                pose = self._move_v3(target, command, generation, deadline)
+            else:
+                pose = self._move_v4(target, command, generation, start, own_time, started, deadline)
+        except MoveInterrupted:
+            raise
+        except ArmError as exc:
+            if self._stop_generation == generation:
+                raise
+            # stop() came first: the move is interrupted whatever went wrong while confirming where it stopped
+            # (a lost reply, a dead link); it must never read as a failure that a retry could repeat.
+            raise MoveInterrupted(f"{self.port}: move to {_mm(target)} interrupted by stop(); where the arm "
+                                  f"stopped is not confirmed: {exc}", None) from exc
         if self._stop_generation != generation:
             raise MoveInterrupted(
                 f"{self.port}: move to {_mm(target)} interrupted by stop(); the arm stopped at {_mm(pose)}", pose

@@ -106,9 +106,10 @@ class ArmLink:
         reached = np.array([float(values[a]) for a in "xyz"]) if "x" in values else None
         return result.level == result.OK, result.message, reached
 
-    def fresh_status(self, timeout_s: float = 5.0) -> dict[str, str]:
+    def fresh_status(self) -> dict[str, str]:
+        """The next status the driver publishes (1 Hz; a loaded host can delay one by seconds)."""
         since = time.monotonic_ns()
-        return self.mail.wait(lambda: self.status if self.status_ns > since else None, timeout_s,
+        return self.mail.wait(lambda: self.status if self.status_ns > since else None, self.timeout_s,
                               f"a driver status on {self.contract.DRIVER_STATUS.name}")
 
     def close(self) -> None:

@@ -59,8 +59,12 @@ def test_estop_halts_the_twin_arm_within_one_control_period_and_pauses_the_learn
         assert latches[-1].level == latches[-1].OK
         # The launcher discovers the arm's services on its own schedule (discovery can take ~3 s): /resume, which
         # changes nothing here, answers "arm: ..." only once the launcher reaches the arm, and so the stop too.
-        wait_for(lambda: "did not answer" not in _call(probe, resume, contract.RESUME.type.Request()).message, 30,
-                 "the launcher to reach the arm's services")
+        # The same holds for the learner's pause service: "learner: not running" until the launcher discovered it.
+        def launcher_reaches_both() -> bool:
+            message = _call(probe, resume, contract.RESUME.type.Request()).message
+            return "did not answer" not in message and "learner: not running" not in message
+
+        wait_for(launcher_reaches_both, 30, "the launcher to reach the arm's and the learner's services")
         start_x = poses[-1][1]
         msg = Vector3Stamped()
         msg.header.stamp = probe.node.get_clock().now().to_msg()
