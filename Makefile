@@ -30,9 +30,17 @@ run: venv
 test: venv
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest
 
+# The edit loop: everything but the tests marked slow (real stacks, kill/resume, training smoke runs).
+test-fast: venv
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -m "not slow" -q
+
 bench: venv
-	for b in core twin calibration ros rainbow recording experiments; do \
+	for b in core twin calibration ros rainbow recording experiments serial stop view; do \
 		MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_$$b.py || exit 1; done
+
+# Learning evidence a CPU affords (about 45 min on 2 free cores; BENCH_LEARNING_ARGS="--budget reduced" for less).
+bench-learning: venv
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_learning.py --out runs/bench-learning $(BENCH_LEARNING_ARGS)
 
 # The GPU benchmark (one JSON object, under 6 minutes; needs a CUDA build of torch: TORCH_SPEC="torch").
 # BENCH_GPU_ARGS="--quick" for about a minute, "--device cpu" to check it on a CPU host.

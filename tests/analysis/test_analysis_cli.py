@@ -18,6 +18,7 @@ TINY = ["--env", "dmc:cartpole-swingup", "--env-arg", "time_limit=1", "--seed", 
         "--eval-episodes", "1", "--fast-render", "--threads", "1", "--quiet"]
 
 
+@pytest.mark.slow
 def test_dataset_metrics_and_correlation(tmp_path, capsys):
     data = tmp_path / "data"
     assert main(["analysis", "dataset", "--out", str(data), "--runs", "2", "--steps", "160", "--image-size", "40",

@@ -8,6 +8,7 @@ import threading
 
 import imageio.v2 as imageio
 import numpy as np
+import pytest
 
 from calibration import overlays
 from ros_nodes import contract
@@ -16,6 +17,7 @@ from sslrl.bringup.doctor import ROOT
 from tests.ros.helpers import FAST_STACK, Probe, sslrl, start, stop, wait_for
 
 
+@pytest.mark.slow
 def test_debug_images_and_snapshot_on_the_twin_stack(tmp_path):
     shutil.copy(ROOT / "config" / "calibration" / "twin_top.yaml", tmp_path / "twin_top.yaml")
     stack = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration", "--quiet",

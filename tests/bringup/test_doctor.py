@@ -6,11 +6,13 @@ import os
 
 import imageio.v2 as imageio
 import numpy as np
+import pytest
 
 from sslrl.bringup import doctor
 from tests.ros.helpers import sslrl
 
 
+@pytest.mark.slow
 def test_doctor_passes_against_the_twin_and_the_serial_emulator():
     proc = sslrl("doctor", "--twin", "--camera-seconds", "0.3", timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -11,6 +11,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 
 from ros_nodes import contract
@@ -29,6 +30,7 @@ def _call(probe: Probe, client, request, timeout: float = 10.0):
     return future.result()
 
 
+@pytest.mark.slow
 def test_estop_halts_the_twin_arm_within_one_control_period_and_pauses_the_learner(tmp_path):
     stack = start("-m", "sslrl", "up", "twin", "--only", "twin", "--quiet", "--log-dir", str(tmp_path),
                   "--set", "twin.speed_mm_per_s=5.0", "--set", "twin.watchdog_timeout_s=10.0",

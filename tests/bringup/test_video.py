@@ -24,6 +24,7 @@ def tiny_run(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 def test_a_video_of_two_twin_evaluation_episodes(tiny_run):
     out = tiny_run / "eval.mp4"
     proc = sslrl("video", "--checkpoint", str(tiny_run / "run"), "--env", "twin:reacher", "--episodes", "2",

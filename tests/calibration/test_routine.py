@@ -40,6 +40,7 @@ def test_pose_grid_covers_heights_and_stays_in_the_annulus() -> None:
         PoseGrid(heights_mm=()).poses()
 
 
+@pytest.mark.slow
 def test_routine_collects_both_cameras_and_fits_within_targets(collection) -> None:
     assert collection.visited_poses == 48 and not collection.unreachable_poses
     for name in ("top", "front"):

@@ -40,6 +40,7 @@ def calibration_run(twin):
     )
 
 
+@pytest.mark.slow
 def test_calibration_meets_held_out_targets(calibration_run) -> None:
     assert not calibration_run.refused, calibration_run.refused
     for name, calibration in calibration_run.calibrations.items():
@@ -96,6 +97,7 @@ def test_cli_writes_loadable_calibrations(tmp_path: Path, capsys) -> None:
     assert calibrate_twin_main(["--cameras", "side", "--out", str(tmp_path)]) == 2
 
 
+@pytest.mark.slow
 def test_realistic_twin_calibrates_through_its_fitted_lens(tmp_path: Path) -> None:
     """The realistic twin end to end: intrinsics from rendered board views, then the tag routine with that
     lens model, the on-table check, and the cube located against the twin's ground truth."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from sslrl.envs import env_factory
 from sslrl_core.config import TrainConfig, load_agent_config
@@ -20,6 +21,7 @@ def _configs(steps: int):
     return train, agent
 
 
+@pytest.mark.slow
 def test_async_training_runs_bounded_and_resumes(tmp_path):
     train, agent = _configs(1200)
     result = Workspace(train, agent, env_factory(train), tmp_path, progress=False, async_updates=True,

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -22,6 +23,7 @@ def _run(args, timeout=300):
                           env=env, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_cpu_run_prints_every_figure(tmp_path):
     out = tmp_path / "gpu.json"
     proc = _run([*TINY, "--out", str(out)])
@@ -51,6 +53,7 @@ def test_a_measurement_over_the_budget_is_skipped_and_the_json_still_printed():
     assert "error" in result["projected_100k_run"] or "sac-aug-100" not in result["projected_100k_run"]
 
 
+@pytest.mark.slow
 def test_bad_options_fail_with_one_clear_line():
     proc = _run(["--device", "cpu", "--agents", "no-such-agent"], timeout=120)
     assert proc.returncode == 2 and "unknown preset(s) no-such-agent" in proc.stderr

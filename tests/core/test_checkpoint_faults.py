@@ -214,6 +214,7 @@ def test_a_fresh_start_in_a_used_directory_without_a_checkpoint_truncates_its_lo
     assert [r["step"] for r in read_jsonl(run / "train.jsonl")] == [EP]
 
 
+@pytest.mark.slow
 def test_no_buffer_resumes_with_an_empty_buffer_and_new_seed_steps(tmp_path, capsys):
     run = tmp_path / "run"
     assert train(run, 2 * EP, "--no-buffer", "--checkpoint-every", str(EP)) == 0
@@ -265,6 +266,7 @@ def _fill(disk: Path, leave: int) -> Path:
     return ballast
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("leave", ["nothing", "state only"])
 def test_a_full_disk_keeps_the_previous_checkpoint(small_disk, capsys, leave):
     run = small_disk / "run"
@@ -303,6 +305,7 @@ def test_a_full_disk_mid_write(tmp_path):
 
 
 # --- kills --------------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_sigkill_at_20_random_moments_resumes_to_the_uninterrupted_result(tmp_path):
     episode = 56  # cartpole for 0.5 s: 7 agent steps
     steps = 8 * episode  # a checkpoint at every episode end, so many kills land inside a write
@@ -330,6 +333,7 @@ def test_sigkill_at_20_random_moments_resumes_to_the_uninterrupted_result(tmp_pa
 
 
 # --- Ctrl-C -------------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_ctrl_c_checkpoints_at_the_episode_end_and_prints_the_resume_hint(tmp_path):
     import signal
     import time

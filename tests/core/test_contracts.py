@@ -26,6 +26,7 @@ def _frame_size(cfg) -> int:
     return max(sizes)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 def test_every_preset_builds_and_updates_through_the_agent_verbs(preset):
     base = load_agent_config(preset)

@@ -73,6 +73,7 @@ def test_dmc_env_is_deterministic_for_a_seed():
     assert np.array_equal(rollout(), rollout())
 
 
+@pytest.mark.slow
 def test_train_kill_resume_matches_an_uninterrupted_run(tmp_path):
     full = tmp_path / "full"
     subprocess.run(_cmd(full), check=True, timeout=300, capture_output=True)
@@ -115,6 +116,7 @@ def test_train_kill_resume_matches_an_uninterrupted_run(tmp_path):
     (["--agent", "no-such-agent"], "unknown agent preset"),
     (["--set", "encoder.arch=vit"], "encoder.arch"),
 ])
+@pytest.mark.slow
 def test_bad_input_gives_a_clear_error(tmp_path, args, message):
     env = dict(os.environ)
     proc = subprocess.run([sys.executable, "-m", "sslrl", "train", "--steps", "10", "--out", str(tmp_path / "x"),
@@ -123,6 +125,7 @@ def test_bad_input_gives_a_clear_error(tmp_path, args, message):
     assert message in proc.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset, rl_m, ssl_m", [("elo-sac-v3", 36, 37), ("curl", 40, 40)])
 def test_ssl_agents_train_a_few_hundred_steps(tmp_path, preset, rl_m, ssl_m):
     from sslrl.envs import env_factory

@@ -41,6 +41,7 @@ def local_grid(tiny_suite, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_runs_have_config_metrics_and_final_returns(local_grid):
     for agent in TINY_AGENTS:
         path = run_dir(local_grid, agent, ENV, 0)
@@ -55,6 +56,7 @@ def test_runs_have_config_metrics_and_final_returns(local_grid):
     assert "| drq |" in paths["markdown"].read_text() and paths["curves"].stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_grid_killed_midway_resumes_without_redoing_finished_runs(tiny_suite, local_grid, tmp_path):
     out = tmp_path / "grid"
     cmd = cli("bench", "--suite", str(tiny_suite), "--agents", ",".join(TINY_AGENTS), "--seeds", "1",
@@ -79,6 +81,7 @@ def test_grid_killed_midway_resumes_without_redoing_finished_runs(tiny_suite, lo
     assert _returns(out) == _returns(local_grid)  # the resumed grid reaches the uninterrupted results
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_same_returns(tiny_suite, local_grid, tmp_path):
     pytest.importorskip("ray")
     from sslrl.experiments.backends import RayBackend

@@ -6,12 +6,15 @@ import signal
 import subprocess
 import time
 
+import pytest
+
 from sslrl.experiments.runs import run_dir
 from sslrl_core.checkpoint import latest_checkpoint, verify_checkpoint
 from sslrl_core.logger import read_jsonl
 from tests.experiments.helpers import ENV, TINY_AGENTS, TINY_SUITE, cli, wait_for, write_suite
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_grid_within_seconds(tmp_path):
     suite = write_suite(tmp_path / "tiny.yaml", {**TINY_SUITE, "train": {**TINY_SUITE["train"], "steps": 4000,
                                                                            "checkpoint_every": 100_000}})

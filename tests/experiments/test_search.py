@@ -81,6 +81,7 @@ def _search_cli(out, *extra: str) -> list[str]:
                "--seeds", "2", "--top", "3", "--workers", "0", "--runner", RUNNER, "--quiet", *extra)
 
 
+@pytest.mark.slow
 def test_search_killed_midway_resumes_without_reevaluating(tmp_path, monkeypatch):
     # The reference: an uninterrupted search with the same settings, its runs spread over a process pool.
     monkeypatch.delenv(synthetic.LOG, raising=False)

@@ -27,6 +27,7 @@ def test_every_paper_preset_exists():
                                                             "ae": 0.953, "rotation-cls": 0.591}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", RAINBOW_PRESETS)
 def test_tiny_run_of_each_preset(preset, tmp_path):
     result = run_workspace(tiny_train_config(), tiny_rainbow_config(preset), tmp_path)
@@ -40,6 +41,7 @@ def test_tiny_run_of_each_preset(preset, tmp_path):
     assert state["agent"]["num_updates"] == 150 - 50
 
 
+@pytest.mark.slow
 def test_resume_replays_the_uninterrupted_run(tmp_path):
     agent_cfg = tiny_rainbow_config("rainbow-byol")
     full = tmp_path / "full"
@@ -59,6 +61,7 @@ def test_resume_replays_the_uninterrupted_run(tmp_path):
     assert full_train == part_train
 
 
+@pytest.mark.slow
 def test_cli_smoke_run(tmp_path):
     out = tmp_path / "cli"
     cmd = [sys.executable, "-m", "sslrl", "train", "--env", "atari:pong", "--agent", "eff-rainbow", "--steps", "400",

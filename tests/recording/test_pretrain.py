@@ -36,6 +36,7 @@ def _workspace(tmp_path, name: str, init_encoder=None, **agent) -> Workspace:
     return Workspace(train_cfg, agent_cfg, env_factory(train_cfg), tmp_path / name, progress=False)
 
 
+@pytest.mark.slow
 def test_pretrain_random_run_end_to_end_starts_online_from_the_encoder(tmp_path):
     config = tmp_path / "tiny.yaml"
     config.write_text("inherit: pretrain-random-curl\ncollect_steps: 200\nonline_steps: 200\npretrain_updates: 6\n")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from sslrl.cli import main
 from sslrl.recording.reader import load_bag
@@ -12,6 +13,7 @@ from sslrl_core.logger import read_jsonl
 from sslrl_core.replay import FrameReplayBuffer
 
 
+@pytest.mark.slow
 def test_recorded_run_is_the_runs_replay_buffer(recorded_run):
     run, bag = recorded_run
     replay = FrameReplayBuffer.load(run / "replay.npz")  # the workspace's own buffer, saved at the end

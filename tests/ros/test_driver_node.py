@@ -11,6 +11,7 @@ from ros_nodes import contract
 from tests.ros.helpers import Probe, start, stop, wait_for
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dialect", ["3.x", "4.x"])
 def test_driver_node_over_a_faulty_line(tmp_path, dialect):
     link = tmp_path / "uarm"

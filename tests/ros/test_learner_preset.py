@@ -52,6 +52,7 @@ def stack_at_116(tmp_path):
     stop(proc)
 
 
+@pytest.mark.slow
 def test_learner_node_runs_elo_sac_v3_with_its_crops(tmp_path, stack_at_116):
     run = tmp_path / "run"
     learner = start("-m", "ros_nodes.learner_node", "--ros-args", "-p", f"out:={run}", "-p", "agent:=elo-sac-v3",

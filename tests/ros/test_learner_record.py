@@ -18,6 +18,7 @@ def support_stack(tmp_path):
     stop(proc)
 
 
+@pytest.mark.slow
 def test_the_learner_records_a_bag(tmp_path, support_stack):
     run, bag = tmp_path / "run", tmp_path / "bag"
     learner = start("-m", "ros_nodes.learner_node", "--ros-args", "-p", f"out:={run}", "-p", "steps:=40",

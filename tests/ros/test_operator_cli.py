@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import pytest
+
 from ros_nodes import contract
 from tests.ros.helpers import sslrl, start, stop, wait_for
 from tests.ros.stop_harness import ArmProbe, timed_call
 
 
+@pytest.mark.slow
 def test_operator_commands_against_the_twin():
     twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "raw_rate_hz:=0.0", "-p", "small_rate_hz:=2.0")
     arm = ArmProbe("operator_probe")

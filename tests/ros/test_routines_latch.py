@@ -12,6 +12,9 @@ from ros_nodes import contract
 from tests.ros.helpers import FAST_STACK, ROOT, start, stop, wait_for
 from tests.ros.stop_harness import ArmProbe, call_async, timed_call
 
+# Real driver, emulator and twin processes measured beside CPU burners: long, so out of `make test-fast`.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture
 def routine_stack(tmp_path):

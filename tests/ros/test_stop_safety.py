@@ -32,6 +32,9 @@ from tests.ros.stop_harness import (
     timed_call,
 )
 
+# Real driver, emulator and twin processes measured beside CPU burners: long, so out of `make test-fast`.
+pytestmark = pytest.mark.slow
+
 STOP_P99_S = 0.1  # the target
 SAMPLES = 20
 

@@ -23,6 +23,7 @@ def _last_json(text: str) -> dict:
     raise AssertionError(f"no JSON summary in output:\n{text[-3000:]}")
 
 
+@pytest.mark.slow
 def test_twin_stack_calibrates_and_trains_two_episodes_with_resets(tmp_path):
     run = tmp_path / "run"
     proc = sslrl("up", "twin", "--calibrate", "--log-dir", str(tmp_path / "logs"),
@@ -53,6 +54,7 @@ def support_stack(tmp_path):
     stop(proc)
 
 
+@pytest.mark.slow
 def test_learner_resumes_after_a_kill(tmp_path, support_stack):
     run = tmp_path / "run"
     args = ["-m", "ros_nodes.learner_node", "--ros-args", "-p", f"out:={run}", "-p", "steps:=80",
@@ -74,6 +76,7 @@ def test_learner_resumes_after_a_kill(tmp_path, support_stack):
     assert summary["env_stats"]["steps"] == 80 - saved + 20  # only the lost part is redone, plus the evaluation
 
 
+@pytest.mark.slow
 def test_watchdog_stops_a_move_when_commands_stop(tmp_path):
     twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_mm_per_s:=5.0",
                  "-p", "watchdog_timeout_s:=0.4", "-p", "small_rate_hz:=2.0", "-p", "raw_rate_hz:=0.0")
@@ -110,6 +113,7 @@ def test_watchdog_stops_a_move_when_commands_stop(tmp_path):
     (["-m", "ros_nodes.target_node", "--ros-args", "-p", "camera:=side"], "camera must be one of"),
     (["-m", "ros_nodes.learner_node", "--ros-args", "-p", "mode:=turbo"], "mode must be sync or async"),
 ])
+@pytest.mark.slow
 def test_invalid_parameters_are_refused_at_start(args, message):
     proc = start(*args)
     out = proc.communicate(timeout=60)[0]
@@ -117,6 +121,7 @@ def test_invalid_parameters_are_refused_at_start(args, message):
     assert message in out
 
 
+@pytest.mark.slow
 def test_the_launcher_names_a_node_that_dies(tmp_path):
     proc = sslrl("up", "twin", "--quiet", "--log-dir", str(tmp_path), "--set", "twin.max_step_m=0.5", timeout=120)
     assert proc.returncode == 1

@@ -307,6 +307,7 @@ def _z(port: serial.Serial, seq: int) -> float:
     return fields(ask(port, f"#{seq} P2220", f"${seq} ".encode())[-1])["Z"]
 
 
+@pytest.mark.slow
 def test_4x_suspend_pauses_the_move_and_resume_finishes_it(open_port) -> None:
     emulator, port, _ = open_port("4.x")
     port.write(b"#1 G0 X200 Y0 Z100 F40\n")  # 50 mm at 40 mm/s

@@ -180,6 +180,7 @@ def test_dropped_lines_and_missing_replies_time_out_then_the_next_command_works(
     assert asked >= 2 and faults.counts["reply_lost"] == asked and rig.count("retries") >= asked - 1
 
 
+@pytest.mark.slow
 def test_a_move_whose_reply_is_lost_fails_and_the_next_move_is_not_queued_behind_it(rigs, dialect: str) -> None:
     rig = rigs(dialect, move_timeout_s=1.0)
     rig.emulator.faults.config = FaultConfig(no_reply_rate=1.0)
@@ -346,6 +347,7 @@ LINE_FAULTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", list(LINE_FAULTS))
 def test_each_line_fault_moves_complete_and_no_wrong_position_is_reported(rigs, dialect: str, fault: str) -> None:
     rig = rigs(dialect, faults=LINE_FAULTS[fault], seed=1, time_scale=3.0, command_timeout_s=1.5, retry_interval_s=0.15)
@@ -466,6 +468,7 @@ def test_a_lost_ready_line_is_probed_for(rigs, dialect: str) -> None:
     assert rig.emulator.boots == 1 and scripted.counts["dropped"] >= 1
 
 
+@pytest.mark.slow
 def test_reopening_the_port_does_not_reset_the_board_and_state_is_read_again(rigs, dialect: str) -> None:
     rig = rigs(dialect)
     target = np.array([220.0, 15.0, 120.0])

@@ -70,6 +70,7 @@ def viewed_stack(tmp_path):
             assert "Traceback" not in log.read_text(), f"{log.name}:\n{log.read_text()[-3000:]}\n{out[-2000:]}"
 
 
+@pytest.mark.slow
 def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
     proc, logs, port = viewed_stack
     probe = Probe("view_test_probe")
@@ -209,6 +210,7 @@ def test_dry_run_driver_sends_no_motion_to_the_arm(tmp_path):
         emulator.stop()
 
 
+@pytest.mark.slow
 def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_path):
     """`sslrl up twin-serial --dry-run --view`: the learner runs on the live cameras and reward, every move is
     refused by the read-only driver, and the view still draws each action."""
@@ -270,6 +272,7 @@ def serial_twin(tmp_path):
     stop(proc)
 
 
+@pytest.mark.slow
 def test_jog_moves_by_millimetres_refuses_outside_the_workspace_and_touches_off(serial_twin, tmp_path):
     probe = Probe("jog_probe")
     poses: list = []
