@@ -10,6 +10,7 @@ import threading
 import time
 
 import numpy as np
+from rclpy.time import Time
 
 from ros_nodes import contract
 from ros_nodes.arm_node import ArmNode
@@ -17,10 +18,30 @@ from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_all
 from sim_twin import TwinConfig, UArmTwin, UnreachableError
+from sim_twin.realism import RealismConfig
 from uarm.backend import ArmError, ArmRefused, MoveInterrupted
 from uarm.safety import SafetyGeometry
 
 _PHYSICS_CHUNK_S = 0.01
+
+
+def build_twin(node, geometry: SafetyGeometry, **config) -> UArmTwin:
+    """The twin both twin nodes stand up: its table at the safety geometry's height, and with ``realism`` on
+    the webcam and arm imperfections of ``sim_twin.realism`` (lens, noise, latency, arm error...), drawn from
+    ``seed``."""
+    p = declare_all(node, {
+        "realism": (False, "the realistic twin: lens distortion, sensor noise, blur, exposure, camera latency, "
+                           "arm position error and backlash, random light and cube hue"),
+        "seed": (0, "seed of the twin's random draws (the realism's)"),
+    })
+    realism = RealismConfig() if p["realism"] else None
+    twin_config = TwinConfig(fast_render=True, table_height_mm=geometry.table_z_m * 1000.0, realism=realism,
+                             **config)
+    twin = UArmTwin(twin_config, seed=p["seed"])
+    if realism is not None:
+        latency = ", ".join(f"{c} {twin.camera_latency_s(c) * 1000.0:.0f} ms" for c in twin.camera_names)
+        node.get_logger().info(f"realistic twin (seed {p['seed']}): camera latency {latency}")
+    return twin
 
 
 class TwinWorld:
@@ -173,9 +194,12 @@ class TwinCameras:
 
     def _publish_frames(self, pubs, width: int, height: int) -> None:
         with self.world.lock:
-            stamp = self.node.get_clock().now().to_msg()
+            now_ns = self.node.get_clock().now().nanoseconds
             frames = {c: self.world.twin.render(c, width, height) for c in pubs}
+            latency_ns = {c: int(self.world.twin.camera_latency_s(c) * 1e9) for c in pubs}
         for camera, frame in frames.items():
+            # Stamped when it was exposed, as the camera node stamps with its measured latency_s subtracted.
+            stamp = Time(nanoseconds=now_ns - latency_ns[camera]).to_msg()
             pubs[camera].publish(to_msg(frame, stamp, f"{camera}_camera"))
 
     def stop(self) -> None:
@@ -194,8 +218,7 @@ class TwinNode(ArmNode):
 
     def _backend(self, node) -> TwinArmBackend:
         """Built once the safety geometry is read: the twin's table stands at its height."""
-        config = TwinConfig(fast_render=True, table_height_mm=self.geometry.table_z_m * 1000.0)
-        self.world = TwinWorld(UArmTwin(config, seed=0), real_time=True)
+        self.world = TwinWorld(build_twin(node, self.geometry), real_time=True)
         return TwinArmBackend(self.world)
 
     def _execute(self, cmd) -> None:

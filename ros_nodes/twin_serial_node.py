@@ -9,8 +9,7 @@ from rclpy.node import Node
 
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare
-from ros_nodes.twin_node import TwinCameras, TwinWorld
-from sim_twin import TwinConfig, UArmTwin
+from ros_nodes.twin_node import TwinCameras, TwinWorld, build_twin
 from sim_twin.serial_emulator import UArmSerialEmulator
 from uarm.safety import load_safety_geometry
 
@@ -25,8 +24,7 @@ class TwinSerialNode(Node):
         safety_file = declare(self, "safety_file", "", "safety geometry file over config/ros/safety.yaml "
                               "('' = the site file): the table height")
         geometry = load_safety_geometry(safety_file or None)
-        twin = UArmTwin(TwinConfig(fast_render=True, firmware=dialect, table_height_mm=geometry.table_z_m * 1000.0),
-                        seed=0)
+        twin = build_twin(self, geometry, firmware=dialect)
         self.world = TwinWorld(twin, step_physics=False)
         self.cameras = TwinCameras(self, self.world, geometry)
         self.emulator = UArmSerialEmulator(twin, dialect=dialect, link=link, twin_lock=self.world.lock).start()
