@@ -16,6 +16,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ros_nodes import contract
+from ros_nodes.params import declare
 from ros_nodes.waiting import Mailbox
 from uarm.kinematics import UnreachableError
 
@@ -25,6 +26,17 @@ _MM = 1000.0
 class ArmStopped(RuntimeError):
     """The arm was stopped under the routine (a stop, an e-stop, the latch): the routine must abort, not skip a
     pose or retry. Not a ValueError, so routines that skip unreachable poses do not swallow it."""
+
+
+def declare_settle(node: Node):
+    """The ``settle_s`` parameter of the routines that look after a move (calibration, reset) and the wait it
+    names: a routine runs it once the move returned (the arm stopped), then takes only frames or detections
+    stamped after it, and camera stamps are exposure times (the camera's latency subtracted), so what it sees
+    was exposed after the arm had stopped and rung out."""
+    seconds = float(declare(node, "settle_s", 0.3, "wait after each move before grabbing frames, s"))
+    if not 0.0 <= seconds <= 10.0:
+        raise ValueError(f"{node.get_name()}: settle_s must be in [0, 10] s, got {seconds}")
+    return lambda: time.sleep(seconds)
 
 
 class RosArm:

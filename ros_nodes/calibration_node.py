@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-import time
 from pathlib import Path
 
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -23,7 +22,7 @@ from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
 from ros_nodes import contract, params
-from ros_nodes.arm_client import ArmStopped, RosArm
+from ros_nodes.arm_client import ArmStopped, RosArm, declare_settle
 from ros_nodes.calibration_msgs import to_camera_info
 from ros_nodes.camera_client import RosCamera
 from ros_nodes.images import to_msg
@@ -73,7 +72,7 @@ class CalibrationNode(Node):
         self.heights_mm = list(declare("heights_mm", [30.0, 70.0, 110.0, 150.0], "tool heights of the grid"))
         self.grid = list(declare("grid", [5, 5], "stretch x angle poses per height"))
         self.tag_upsample = declare("tag_upsample", 2, "enlarge frames before tag detection")
-        self.settle_s = float(declare("settle_s", 0.3, "wait after each move before grabbing frames, s"))
+        self.settle = declare_settle(self)
         self.intrinsics_prefix = declare("intrinsics_prefix", "", "prefix of <prefix>_<camera>_intrinsics.yaml "
                                          "(empty: the same as prefix)") or self.prefix
         defaults = QualityThresholds()
@@ -81,8 +80,6 @@ class CalibrationNode(Node):
             f.name: declare(f"quality.{f.name}", getattr(defaults, f.name), f"quality gate {f.name}")
             for f in dataclasses.fields(QualityThresholds)
         })
-        if not 0.0 <= self.settle_s <= 10.0:
-            raise ValueError(f"calibration: settle_s must be in [0, 10] s, got {self.settle_s}")
         unknown = [c for c in self.cameras if c not in contract.CAMERAS]
         if unknown or len(self.grid) != 2 or len(self.tag_offset_mm) != 3:
             raise ValueError(f"calibration: cameras must be among {contract.CAMERAS} (got {unknown}), grid two "
@@ -139,7 +136,7 @@ class CalibrationNode(Node):
         grid = PoseGrid(heights_mm=tuple(self.heights_mm), n_stretch=int(self.grid[0]), n_angle=int(self.grid[1]))
         sources = {c: self.debug.source(c, s) for c, s in self.sources.items()}
         collection = collect_tag_samples(self.arm, sources, grid.poses(0), self.tag_id, self.tag_offset_mm,
-                                         detector=self.debug, settle=lambda: time.sleep(self.settle_s))
+                                         detector=self.debug, settle=self.settle)
         lines = []
         for camera in self.cameras:
             samples = collection.cameras[camera]

@@ -1,6 +1,8 @@
 """The paper's automatic reset as a service: find the cube, pick it, drop it from height at a random spot in
 the safe box, let it settle, re-detect it (bounded retries), go to the start pose. The routine is
-``uarm.reset_routine.pick_and_drop``, the same code the twin env runs, driven over topics here."""
+``uarm.reset_routine.pick_and_drop``, the same code the twin env runs, driven over topics here. Before every
+detection the arm moves out of the top camera's view and waits ``settle_s`` (the calibration's settle step), and
+only detections in frames stamped after that count (camera stamps are exposure times)."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ros_nodes import contract
-from ros_nodes.arm_client import ArmStopped, RosArm
+from ros_nodes.arm_client import ArmStopped, RosArm, declare_settle
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_all
 from uarm.reset_routine import DropResetConfig, pick_and_drop
@@ -43,6 +45,7 @@ class ResetNode(Node):
         seed = p["seed"]
         if self.max_attempts < 1 or self.detect_timeout_s <= 0 or self.detect_pose_mm.shape != (3,):
             raise ValueError("reset: max_attempts >= 1, detect_timeout_s > 0 and detect_pose_mm [x, y, z] required")
+        self.settle = declare_settle(self)  # the calibration's settle step, before every detection
         self.rng = np.random.default_rng(seed)
         self.config = DropResetConfig(max_attempts=int(self.max_attempts))
         self.arm = RosArm(self)
@@ -62,8 +65,8 @@ class ResetNode(Node):
             raise TimeoutError(f"{contract.TARGET_FORGET.name} did not answer in 5 s")
 
     def locate_cube(self) -> np.ndarray | None:
-        """Move out of the way, forget the old estimate, wait for a fresh detection."""
-        self.arm.move_to(self.detect_pose_mm)
+        """(The routine has moved the arm out of the way and let it settle.) Forget the old estimate and wait
+        for a detection in a frame stamped after now."""
         self._forget_target()
         return self.arm.fresh_target_mm(self.detect_timeout_s)
 
@@ -72,7 +75,8 @@ class ResetNode(Node):
             self.arm.wait_until_ready(timeout_s=10.0)
             self.arm.check_not_latched()
             result = pick_and_drop(self.arm, self.locate_cube, self.rng, self.start_mm, self.table_height_mm,
-                                   self.cube_size_mm, self.config)
+                                   self.cube_size_mm, self.config, detect_pose_mm=self.detect_pose_mm,
+                                   settle=self.settle)
         except ArmStopped as exc:  # the stop latch engaged mid-routine: abort, send nothing more
             response.success, response.message = False, f"reset aborted: {exc}"
             self.get_logger().error(response.message)

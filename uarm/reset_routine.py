@@ -81,11 +81,26 @@ def pick_and_drop(
     table_height_mm: float,
     cube_size_mm: float,
     config: DropResetConfig = DropResetConfig(),
+    detect_pose_mm: np.ndarray | None = None,
+    settle: Callable[[], None] | None = None,
 ) -> DropResult:
     """Run pick -> lift -> release at a random point -> settle -> start pose, retrying a bounded number of
-    times until the cube rests inside `config.accepted_xy`. The arm always ends at `start_mm`."""
+    times until the cube rests inside `config.accepted_xy`. The arm always ends at `start_mm`.
+
+    Every detection of the cube first moves the arm to ``detect_pose_mm`` (out of the camera's view) when one
+    is given, then runs ``settle`` (as ``calibration.routine.collect_tag_samples`` does after each move: it
+    waits out the arm's ringing and the camera's latency, and ``locate_cube`` then uses only detections in
+    frames stamped after it), so the cube is never located in a frame taken while the arm still moved."""
+
+    def detect() -> np.ndarray | None:
+        if detect_pose_mm is not None:
+            arm.move_to(np.asarray(detect_pose_mm, float), config.travel_speed_mm_per_s)
+        if settle is not None:
+            settle()
+        return locate_cube()
+
     reason = ""
-    cube = locate_cube()
+    cube = detect()
     for attempt in range(1, config.max_attempts + 1):
         if cube is None:
             reason = "cube not found"
@@ -104,8 +119,8 @@ def pick_and_drop(
         if grabbed:
             arm.move_to(release, config.travel_speed_mm_per_s)
         arm.set_pump(False)
-        arm.run_for(config.settle_s)
-        cube = locate_cube()
+        arm.run_for(config.settle_s)  # the cube falls, bounces and comes to rest
+        cube = detect()
         if grabbed and cube is not None and config.accepted_xy.contains(cube):
             arm.move_to(np.asarray(start_mm, float), config.travel_speed_mm_per_s)
             return DropResult(True, attempt, cube)
@@ -113,8 +128,9 @@ def pick_and_drop(
             "the cup did not seal on the cube" if not grabbed else "the cube landed outside the accepted area"
         )
     arm.set_pump(False)
+    cube = detect()  # where it was left, seen before the start pose (the detect pose is out of the way)
     arm.move_to(np.asarray(start_mm, float), config.travel_speed_mm_per_s)
-    return DropResult(False, config.max_attempts, locate_cube(), reason)
+    return DropResult(False, config.max_attempts, cube, reason)
 
 
 def _pick(
