@@ -167,12 +167,13 @@ def diagnose_twin(episodes: int, seed: int = 0, **task_kwargs: Any) -> dict[str,
     initial_policy = {"abs_tanh_mu_mean": float(torch.tanh(mu).abs().mean()),
                       "std_median": float(log_std.exp().median()), "std_max": float(log_std.exp().max()),
                       "log_std_bounds": [agent_cfg.actor_log_std_min, agent_cfg.actor_log_std_max]}
-    floor = twin.table_height_mm + twin.cube_size_mm + cfg.floor_clearance_mm
+    floor = task.tip_box(twin).low[2]
     cube_centre_z = twin.table_height_mm + twin.cube_size_mm / 2
     start_z = task.start_mm(twin)[2]
     vertical_gap = floor - cube_centre_z
     radius_at_floor = float(np.sqrt(max(cfg.distance_threshold_mm**2 - vertical_gap**2, 0.0)))
-    area_ratio = np.pi * radius_at_floor**2 / float(np.prod(np.subtract(cfg.action_xy.high, cfg.action_xy.low)))
+    xy_area = float(np.prod(np.subtract(cfg.move_box_mm.high[:2], cfg.move_box_mm.low[:2])))
+    area_ratio = np.pi * radius_at_floor**2 / xy_area
     return {
         "episodes": episodes, "steps_per_episode": cfg.episode_steps, "wall_s": random_wall,
         "random_policy": {

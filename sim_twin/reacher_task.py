@@ -11,8 +11,23 @@ import numpy as np
 from calibration.reward import DEFAULT_THRESHOLD_MM, ReachReward
 from sim_twin.arm import UArmTwin
 from uarm.reset_routine import Box, DropResetConfig, DropResult, pick_and_drop
+from uarm.safety import load_safety_geometry
 
 RESET_MODES = ("place", "drop")
+
+
+def _mm(metres) -> tuple[float, ...]:
+    return tuple(round(float(m) * 1000.0, 6) for m in metres)
+
+
+def safety_move_box_mm() -> Box:
+    """The move box of the one safety geometry (``uarm.safety``, the ROS learner's too), mm above the table."""
+    geometry = load_safety_geometry()
+    return Box(_mm(geometry.move_low), _mm(geometry.move_high))
+
+
+def safety_start_mm() -> tuple[float, float, float]:
+    return _mm(load_safety_geometry().home_above_table)
 
 
 @dataclass(frozen=True)
@@ -20,11 +35,10 @@ class ReacherConfig:
     """The paper's robot setting; lengths in mm, boxes in the robot frame."""
 
     # Motion range of the tip, limited "for safety and to avoid moving the target within an episode": the
-    # floor is `floor_clearance_mm` above the cube's top face, so the cup never pushes the cube.
-    action_xy: Box = Box((160.0, -110.0), (280.0, 110.0))
-    ceiling_mm: float = 140.0  # above the table
-    floor_clearance_mm: float = 5.0
-    start_mm: tuple[float, float, float] = (200.0, 0.0, 130.0)  # above the table
+    # safety geometry's move box (its floor 5 mm above the 25 mm cube's top, so the cup never pushes the cube),
+    # x, y and height above the table; the start pose is the geometry's too.
+    move_box_mm: Box = field(default_factory=lambda: safety_move_box_mm())
+    start_mm: tuple[float, float, float] = field(default_factory=lambda: safety_start_mm())  # above the table
     max_step_mm: float = 15.0  # an action of 1 on an axis moves the target this far
     move_speed_mm_per_s: float = 150.0
     # 30 mm: with the 25 mm cube the tip can come within 17.5 mm of the centre, so success needs the tip
@@ -50,9 +64,9 @@ class ReacherTask:
         self.last_reset: DropResult | None = None
 
     def tip_box(self, twin: UArmTwin) -> Box:
-        c = self.config
-        floor = twin.table_height_mm + twin.cube_size_mm + c.floor_clearance_mm
-        return Box((*c.action_xy.low, floor), (*c.action_xy.high, twin.table_height_mm + c.ceiling_mm))
+        lift = np.array([0.0, 0.0, twin.table_height_mm])
+        box = self.config.move_box_mm
+        return Box(tuple(np.add(box.low, lift)), tuple(np.add(box.high, lift)))
 
     def start_mm(self, twin: UArmTwin) -> np.ndarray:
         x, y, z = self.config.start_mm
