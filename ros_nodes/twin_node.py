@@ -188,7 +188,10 @@ class TwinCameras:
             self.small_now.clear()
             self._next_small = now + 1.0 / self.small_rate_hz
             self._publish_frames(self.small_pubs, self.small_size, self.small_size)
-        if self.raw_rate_hz > 0 and now >= self._next_raw:
+        # Fast mode: no raw frames mid-move (they would show the arm in motion, and their rendering, costly on
+        # the realistic twin, would hold the physics back until the watchdog stops the move).
+        fast_move = not self.world.real_time and self.world.moving.is_set()
+        if self.raw_rate_hz > 0 and now >= self._next_raw and not fast_move:
             self._next_raw = now + 1.0 / self.raw_rate_hz
             self._publish_frames(self.raw_pubs, self.raw_width, self.raw_height)
 
