@@ -43,3 +43,33 @@ def test_the_realistic_twin_stack_calibrates_with_the_default_gates_and_resets(t
     assert calibration.quality.heldout_mm.max <= 5.0
     for log in logs.glob("*.log"):
         assert "Traceback" not in log.read_text(), log.name
+
+
+def test_realistic_twin_frames_are_stamped_when_they_were_exposed():
+    """Each frame's stamp is its exposure time: at least the camera's latency before it arrives (the frame shows
+    the scene as it was then), as the camera node stamps with its measured latency_s subtracted."""
+    import sim_twin
+    from sim_twin.realism import RealismConfig
+    from uarm.safety import load_safety_geometry
+
+    table_mm = load_safety_geometry().table_z_m * 1000.0
+    twin = sim_twin.UArmTwin(sim_twin.TwinConfig(fast_render=True, table_height_mm=table_mm,
+                                                 realism=RealismConfig()), seed=4)
+    latency_s = twin.camera_latency_s("top")  # the node's twin draws the same with the same seed
+    assert latency_s >= 0.05
+    node = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "realism:=true", "-p", "seed:=4",
+                 "-p", "raw_rate_hz:=2.0", "-p", "small_rate_hz:=2.0", "-p", "small_size:=32")
+    probe = Probe("stamp_probe")
+    ages = []
+    try:
+        topic = contract.image_raw("top")
+        probe.node.create_subscription(
+            topic.type, topic.name,
+            lambda m: ages.append((probe.node.get_clock().now().nanoseconds - contract.stamp_to_ns(m.header.stamp))
+                                  / 1e9), topic.qos_sub)
+        wait_for(lambda: len(ages) >= 3, 60, "three raw frames of the realistic twin")
+    finally:
+        probe.close()
+        out = stop(node)
+    assert f"seed 4): camera latency top {latency_s * 1000.0:.0f} ms" in out, out[-2000:]
+    assert min(ages) >= latency_s, (ages, latency_s)
