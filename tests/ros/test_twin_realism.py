@@ -5,12 +5,15 @@ then finds the cube through that map, drops it and finds it again."""
 
 from __future__ import annotations
 
+import pytest
+
 from calibration.storage import load_calibration
 from ros_nodes import contract
 from tests.ros.helpers import Probe, start, stop, wait_for
 from tests.ros.stop_harness import call_async
 
 
+@pytest.mark.slow
 def test_the_realistic_twin_stack_calibrates_with_the_default_gates_and_resets(tmp_path):
     logs = tmp_path / "logs"
     proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--quiet",
