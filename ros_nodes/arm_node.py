@@ -313,7 +313,7 @@ class ArmNode(Node):
                 return dropped
             if cmd.claim():
                 dropped += 1
-                self._finish(cmd, False, f"dropped: {reason}")
+                self._finish(cmd, False, f"dropped: {reason}", reason="stopped")
 
     def _stop_backend(self) -> None:
         """Stopper thread: stop the arm; a stop the arm did not confirm engages the latch (a fault)."""
@@ -379,7 +379,8 @@ class ArmNode(Node):
             return True
         except queue.Full:
             cmd.claim()
-            self._finish(cmd, False, f"refused: command queue full: at most {_QUEUE_SIZE} commands in flight")
+            self._finish(cmd, False, f"refused: command queue full: at most {_QUEUE_SIZE} commands in flight",
+                         reason="refused")
             return False
 
     def _on_move(self, msg) -> None:
@@ -419,7 +420,7 @@ class ArmNode(Node):
                 if not cmd.claim():
                     continue  # cancelled by its caller (timed out) or dropped by a stop
                 if cmd.generation != self._generation:
-                    self._finish(cmd, False, "dropped: a stop came after it was sent")
+                    self._finish(cmd, False, "dropped: a stop came after it was sent", reason="stopped")
                     continue
                 cmd.dispatched_at = time.monotonic()
                 self._busy_with = cmd
@@ -444,7 +445,8 @@ class ArmNode(Node):
             stale_after = self.limits.stale_move_s if cmd.kind == "move" else self.stale_goal_s
             if self.supervisor.is_stale(cmd.kind, cmd.received) or \
                     (cmd.kind == "goal" and time.monotonic() - cmd.received > stale_after):
-                self._finish(cmd, False, f"dropped: stale {cmd.kind}: it waited more than {stale_after} s")
+                self._finish(cmd, False, f"dropped: stale {cmd.kind}: it waited more than {stale_after} s",
+                             reason="stale")
                 return
             position = self._position_m
             if position is None:
@@ -468,16 +470,16 @@ class ArmNode(Node):
             if reached is not None:
                 self._position_m = np.asarray(reached, float) / _MM
             self._finish(cmd, False, f"interrupted: {exc}", reached_mm=reached, reached_stamp=stamp,
-                         level=DiagnosticStatus.WARN)
+                         level=DiagnosticStatus.WARN, reason="interrupted")
         except ArmRefused as exc:  # the supervisor's refusals, the latch's included (with its state and reason)
-            self._finish(cmd, False, f"refused: {exc}")
+            self._finish(cmd, False, f"refused: {exc}", reason="refused")
         except (ArmError, OSError) as exc:
             self._faults["failed"] += 1
             self._last_error = str(exc)
             self._position_m = None
             self._commanded_m = None
             self.get_logger().error(f"{cmd.kind} failed: {exc}")
-            self._finish(cmd, False, f"failed: {exc}")
+            self._finish(cmd, False, f"failed: {exc}", reason=self._failure_reason())
 
     # --- publishing -----------------------------------------------------------------------------------
     def _publish_pose(self, position_mm: np.ndarray):
@@ -497,9 +499,19 @@ class ArmNode(Node):
         except (ArmError, OSError) as exc:
             self._last_error = str(exc)
 
+    def _failure_reason(self) -> str:
+        """Why the backend failed, for the result's ``reason``: ``power`` when the arm reports no external power,
+        else ``link`` (the port, the wire or the firmware did not answer as it should)."""
+        try:
+            power = self.backend.health().get("external_power", "unknown")
+        except (ArmError, OSError):
+            power = "unknown"
+        return "power" if power == "off" else "link"
+
     def _finish(self, cmd: _Command, ok: bool, message: str, reached_mm=None, reached_stamp=None,
-                level: int | None = None) -> None:
-        """Answer a command: the pump's caller, or one COMMAND_RESULT per MOVE/GOAL."""
+                level: int | None = None, reason: str = "done") -> None:
+        """Answer a command: the pump's caller, or one COMMAND_RESULT per MOVE/GOAL. ``reason`` is the machine-
+        readable outcome (contract.COMMAND_REASONS)."""
         if cmd.kind == "pump":
             cmd.finish(ok, message)
             return
@@ -508,7 +520,7 @@ class ArmNode(Node):
         status = DiagnosticStatus(level=level, name=f"uarm/{cmd.kind}", message=message, hardware_id="uarm")
         latch = self.supervisor.latch
         values = [_kv("command_stamp", contract.stamp_to_str(cmd.stamp)),
-                  _kv("latch", "engaged" if latch.engaged else "released")]
+                  _kv("latch", "engaged" if latch.engaged else "released"), _kv("reason", reason)]
         if reached_mm is not None:
             values += [_kv("reached_stamp", contract.stamp_to_str(reached_stamp))]
             values += [_kv(axis, float(c) / _MM) for axis, c in zip("xyz", reached_mm, strict=True)]

@@ -81,8 +81,13 @@ POSE = Topic("/uarm/pose", PointStamped, DRIVER_QOS, SENSOR_QOS,
              "measured tool (suction-cup tip) position in metres, after every command and periodically")
 COMMAND_RESULT = Topic("/uarm/command_result", DiagnosticStatus, COMMAND_QOS, COMMAND_QOS,
                        "one per MOVE/GOAL: level OK (done), WARN (interrupted by a stop: never done) or ERROR "
-                       "(refused, dropped, failed), message, values command_stamp, latch, and reached_stamp, x, y, z "
+                       "(refused, dropped, failed), message, values command_stamp, latch, reason (done, refused, "
+                       "stale, stopped, interrupted, link, power: see COMMAND_REASONS), and reached_stamp, x, y, z "
                        "(metres) when the pose is known")
+COMMAND_REASONS = ("done", "refused", "stale", "stopped", "interrupted", "link", "power")
+"""COMMAND_RESULT's ``reason``: link (the port or the firmware failed) and power (no external power) are faults of
+the robot that a learner rides through; the others are ordinary outcomes of a step."""
+FAULT_REASONS = ("link", "power")
 PUMP_STATUS = Topic("/uarm/pump_status", UInt8, DRIVER_QOS, COMMAND_QOS,
                     "0 off, 1 on and nothing held, 2 holding an object (firmware P2231)")
 DRIVER_STATUS = Topic("/uarm/status", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
@@ -131,8 +136,16 @@ ESTOP = Service("/estop", Trigger, "emergency stop, served by `sslrl up` (and it
                                    "/learner/pause(true) at once; undo with /resume")
 RESUME = Service("/resume", Trigger, "served by `sslrl up`: calls /uarm/release and /learner/pause(false)")
 
+# The learner's state, for the operator (console, `sslrl status`, the live view).
+LEARNER_STATES = ("running", "paused", "latched", "fault", "retrying", "finished", "stopped")
+LEARNER_STATUS = Topic("/learner/status", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,
+                       "the learner's state, on every change and at 1 Hz: message says what happened; values state "
+                       "(running, paused, latched: waiting for `sslrl resume`, fault, retrying, finished, stopped), "
+                       "action (what the operator should do), env_step, steps, faults, and retry_in_s while "
+                       "retrying; level OK running/finished, WARN paused/latched/retrying/stopped, ERROR fault")
+
 TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_DEBUG,
-          TARGET_MASK, CALIBRATION_DEBUG,
+          TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]
 

@@ -2,7 +2,8 @@
 
 Parameters (``--ros-args -p name:=value`` or the launcher's YAML): agent, out, steps, seed, seed_steps,
 batch_size, eval_every, eval_episodes, checkpoint_every, image_size, crop_size, crop_magnitude, max_step_m,
-step_period_s, mode (sync: one update per step, as the paper; async: updates in another process, see
+step_period_s, reset_timeout_s, reset_wait_s, fault_retries, fault_backoff_s,
+mode (sync: one update per step, as the paper; async: updates in another process, see
 ``async_updates``), max_updates_per_step, device. A run directory that holds a checkpoint is resumed.
 
 Render and crop come from the preset (``elo-sac-v3`` renders 116 and crops 88 / 89 -> 84); image_size, crop_size
@@ -42,6 +43,10 @@ PARAMETERS = {
     "episode_steps": (200, "steps per episode"),
     "max_step_m": (0.015, "largest relative move per axis"),
     "step_timeout_s": (5.0, "how long one step may wait for its messages"),
+    "reset_timeout_s": (120.0, "how long one reset may take before it counts as a fault"),
+    "reset_wait_s": (20.0, "how long a reset waits for the reset service to appear before it counts as a fault"),
+    "fault_retries": (5, "faults in a row (failed reset, timeout, link, power) ridden through before the run stops"),
+    "fault_backoff_s": (2.0, "wait after a fault, doubled for each further fault in a row (at most 60 s)"),
     "step_period_s": (0.0, "control period: moves are sent on this cycle (0: as soon as the step is ready)"),
     "mode": ("sync", "sync: one update per step; async: updates in another process"),
     "max_updates_per_step": (1.0, "async: bound on updates per env step"),
@@ -61,6 +66,9 @@ def read_parameters(node) -> dict:
     for name in ("steps", "batch_size", "episode_steps"):
         if values[name] < 1:
             raise ValueError(f"learner: {name} must be >= 1, got {values[name]}")
+    for name in ("step_timeout_s", "reset_timeout_s", "reset_wait_s"):
+        if not values[name] > 0:
+            raise ValueError(f"learner: {name} must be > 0 s, got {values[name]}")
     for name in ("image_size", "crop_size", "crop_magnitude"):
         if values[name] < 0:
             raise ValueError(f"learner: {name} must be >= 0 (0: the preset's), got {values[name]}")
@@ -109,19 +117,23 @@ def run(args: list[str] | None = None) -> dict:
         env.max_step_m = p["max_step_m"]
         env.episode_steps = p["episode_steps"]
         env.step_timeout_s = p["step_timeout_s"]
+        env.reset_timeout_s = p["reset_timeout_s"]
+        env.reset_wait_s = p["reset_wait_s"]
         env.step_period_s = p["step_period_s"]
         env.observation_space = type(env.observation_space)(0, 255, (6, p["image_size"], p["image_size"]),
                                                             env.observation_space.dtype)
         train_cfg = TrainConfig(env="ros:reacher", seed=p["seed"], steps=p["steps"], seed_steps=p["seed_steps"],
                                 image_size=p["image_size"], frame_stack=1, action_repeat=1,
                                 eval_every=p["eval_every"], eval_episodes=p["eval_episodes"],
-                                checkpoint_every=p["checkpoint_every"], device=p["device"], num_threads=p["threads"])
+                                checkpoint_every=p["checkpoint_every"], device=p["device"], num_threads=p["threads"],
+                                fault_retries=p["fault_retries"], fault_backoff_s=p["fault_backoff_s"])
         out = Path(p["out"])
         resume = (out / CHECKPOINT).exists()
         if resume:
             env.node.get_logger().info(f"resuming the run in {out}")
         workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress="lines",
                               async_updates=p["mode"] == "async", max_updates_per_step=p["max_updates_per_step"])
+        workspace.status_hooks.append(env.status.hook)
         if p["record_bag"]:
             from sslrl.recording.cli import recorder_for_workspace
 
@@ -136,6 +148,7 @@ def run(args: list[str] | None = None) -> dict:
             within = starts[starts < 3 * max(p["step_period_s"], 1e-3)]
             stats["step_period_median_s"] = float(np.median(within)) if len(within) else None
         result["env_stats"] = stats
+        result["status_changes"] = [state for state, _ in env.status.history]
         return result
     finally:
         env.close()

@@ -23,6 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ros_nodes import contract
 from ros_nodes.images import from_msg
+from ros_nodes.learner_status import LearnerStatus
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
 
@@ -33,11 +34,22 @@ class RosTimeout(EnvFault):
     """A message the step protocol needs did not arrive in time; the message names it."""
 
 
+_FAULT_ACTIONS = {
+    "link": "check the arm's USB cable, port and driver log; the run retries by itself",
+    "power": "switch on the arm's 12 V supply; the run retries by itself",
+}
+
+
+class ArmFault(EnvFault):
+    """The driver reported a link loss or no power for a move: the step did not happen as commanded."""
+
+
 class RosReacherEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, *, image_size: int = 100, max_step_m: float = 0.015, episode_steps: int = 200,
-                 step_timeout_s: float = 5.0, reset_timeout_s: float = 120.0, step_period_s: float = 0.0,
+                 step_timeout_s: float = 5.0, reset_timeout_s: float = 120.0, reset_wait_s: float = 20.0,
+                 step_period_s: float = 0.0,
                  node_name: str = "learner_env",
                  args: list[str] | None = None) -> None:
         self.image_size = image_size
@@ -45,6 +57,7 @@ class RosReacherEnv(gym.Env):
         self.episode_steps = episode_steps
         self.step_timeout_s = step_timeout_s
         self.reset_timeout_s = reset_timeout_s
+        self.reset_wait_s = reset_wait_s
         self.step_period_s = step_period_s  # > 0: moves are sent on this fixed cycle (the control period)
         self._next_step_at: float | None = None
         self.frame_stack = 1
@@ -77,12 +90,13 @@ class RosReacherEnv(gym.Env):
                                       contract.LATCH.qos_sub)
         self.reset_client = self.node.create_client(contract.RESET.type, contract.RESET.name)
         self.node.create_service(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name, self._on_pause)
+        self.status = LearnerStatus(self.node)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
         self._spinner.start()
         self.stats = {"steps": 0, "refused_moves": 0, "latched_waits": 0, "step_wait_s": 0.0, "late_steps": 0,
-                      "step_starts": []}
+                      "arm_faults": 0, "step_starts": []}
 
     # --- callbacks --------------------------------------------------------------------------------------
     def _store(self, table: dict, key: str, msg) -> None:
@@ -125,8 +139,17 @@ class RosReacherEnv(gym.Env):
         waited = False
         with self._cond:
             while self._paused or self._latched:
+                if not waited:
+                    if self._latched:
+                        self.status.publish("latched", f"the arm's stop latch is engaged: {self.latch_message}",
+                                            {"action": "clear the cause, then `sslrl resume`"})
+                    else:
+                        self.status.publish("paused", "paused by /learner/pause",
+                                            {"action": "`sslrl resume` (or /learner/pause false)"})
                 waited = True
                 self._cond.wait(0.5)  # woken by resume / release; the slice keeps Ctrl-C responsive
+        if waited:
+            self.status.publish("running", "resumed")
         return waited
 
     def _on_reward(self, msg) -> None:
@@ -162,7 +185,7 @@ class RosReacherEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._wait_while_paused()  # the reset moves the arm too
-        if not self.reset_client.wait_for_service(timeout_sec=20.0):
+        if not self.reset_client.wait_for_service(timeout_sec=self.reset_wait_s):
             raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?")
         future = self.reset_client.call_async(contract.RESET.type.Request())
         done = threading.Event()
@@ -171,7 +194,8 @@ class RosReacherEnv(gym.Env):
             raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s")
         response = future.result()
         if not response.success:
-            raise EnvFault(f"the reset failed: {response.message}")  # the workspace retries it after a backoff
+            raise EnvFault(f"the reset failed: {response.message}",  # the workspace retries it after a backoff
+                           action="none unless it repeats: then put the cube back inside the pickable area")
         self._t = 0
         self._next_step_at = None  # the cycle restarts after a reset
         now = contract.stamp_to_ns(self.node.get_clock().now().to_msg())
@@ -204,6 +228,11 @@ class RosReacherEnv(gym.Env):
         result = self._mail.wait(lambda: self._results.pop(key, None), self.step_timeout_s,
                             f"the driver's result for move {key}")
         values = {kv.key: kv.value for kv in result.values}
+        reason = values.get("reason", "")
+        if reason in contract.FAULT_REASONS:  # not a transition: the workspace cuts the episode and retries
+            self.stats["arm_faults"] += 1
+            raise ArmFault(f"the arm reported a {reason} fault for move {key}: {result.message}",
+                           action=_FAULT_ACTIONS[reason])
         if result.level != result.OK:
             self.stats["refused_moves"] += 1
             if values.get("latch") == "engaged":

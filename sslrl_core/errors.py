@@ -16,6 +16,11 @@ class EnvFault(RuntimeError):
     a lost link): the workspace ends the episode there without storing the failed step, checkpoints, waits and
     retries, up to ``TrainConfig.fault_retries`` times in a row."""
 
+    def __init__(self, message: str, action: str = "") -> None:
+        super().__init__(message)
+        self.action = action
+        """What the operator should do, if anything (empty: the run retries by itself)."""
+
 
 class FaultLimitError(RuntimeError):
     """An environment kept failing past the retry limit; the run is checkpointed. The message is one line."""

@@ -176,6 +176,9 @@ class Workspace:
         self.graceful_stop = graceful_stop
         """Ctrl-C checkpoints at the end of the current episode before stopping (a second Ctrl-C stops at once)."""
         self.observers = list(observers or [])
+        self.status_hooks: list[Callable[[str, str, dict[str, Any]], None]] = []
+        """Called with (state, message, values) as the run's state changes: running, fault, retrying, finished,
+        stopped (the ROS learner publishes them on /learner/status)."""
         self.agent_cfg = agent_cfg
         self.out_dir = Path(out_dir)
         self.progress = progress
@@ -254,6 +257,7 @@ class Workspace:
         obs = None
         episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
         metrics = MetricMeans()  # read from the device once per episode, not once per update
+        self._status("running", f"training from env step {self.env_steps} to {cfg.steps}")
         try:
             while self.env_steps < cfg.steps:
                 if obs is None and stop_requested():
@@ -315,9 +319,15 @@ class Workspace:
                               f"{record['fps']:.1f} steps/s, env step {self.env_steps}/{cfg.steps}", flush=True)
             self._evaluate()
             self._save()
+            self._status("finished", f"finished: {self.env_steps} env steps, {self.episode} episodes, "
+                                     f"{self.faults} fault(s) ridden through")
         except KeyboardInterrupt:
             print(f"{self.out_dir}: stopped at env step {self.env_steps}; {self._resume_hint()}", file=sys.stderr,
                   flush=True)
+            self._status("stopped", f"stopped at env step {self.env_steps}; {self._resume_hint()}")
+            raise
+        except FaultLimitError as exc:
+            self._status("fault", str(exc), action="fix the cause, then start the learner again: it resumes")
             raise
         finally:
             if previous_handler is not None:
@@ -346,6 +356,8 @@ class Workspace:
                                    "error": message, "in_a_row": attempt})
         if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
             self._save()
+        self._status("fault", f"{where} failed at env step {self.env_steps}: {message}",
+                     action=getattr(fault, "action", "") or "none: the run retries by itself", in_a_row=attempt)
         if attempt > limit:
             raise FaultLimitError(f"the environment's {where} failed {attempt} times in a row (last: {message}); "
                                   f"{self._resume_hint()}: fix the cause and continue with --resume")
@@ -353,9 +365,17 @@ class Workspace:
         what = "the episode is cut" if where == "step" else "no episode started"
         print(f"fault at env step {self.env_steps} ({where}): {message}; {what}, the run is checkpointed; "
               f"retrying in {delay:.1f} s ({attempt}/{limit})", file=sys.stderr, flush=True)
+        self._status("retrying", f"retrying in {delay:.1f} s ({attempt}/{limit}) after: {message}",
+                     retry_in_s=round(delay, 3), in_a_row=attempt)
         deadline = time.monotonic() + delay
         while time.monotonic() < deadline and not stop_requested():
             time.sleep(min(0.1, max(0.0, deadline - time.monotonic())))
+        self._status("running", f"retrying the reset at env step {self.env_steps}")
+
+    def _status(self, state: str, message: str, **values: Any) -> None:
+        values = {"env_step": self.env_steps, "steps": self.cfg.steps, "faults": self.faults, **values}
+        for hook in self.status_hooks:
+            hook(state, message, values)
 
     def _episode_boundary(self) -> None:
         """Evaluate and checkpoint only between episodes: the state is then fully captured."""

@@ -1,0 +1,56 @@
+"""The learner's state on ``/learner/status`` (contract.LEARNER_STATUS), and the same line on the console.
+
+Latched (transient-local), so an operator view that starts late sees the current state; republished at 1 Hz."""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+from ros_nodes import contract
+
+_LEVELS = {"running": DiagnosticStatus.OK, "finished": DiagnosticStatus.OK, "fault": DiagnosticStatus.ERROR}
+
+
+class LearnerStatus:
+    def __init__(self, node) -> None:
+        self.node = node
+        self._lock = threading.Lock()
+        self._msg: DiagnosticStatus | None = None
+        self.history: list[tuple[str, str]] = []
+        """(state, message) of every change, in order (the run's summary counts them)."""
+        self.pub = node.create_publisher(contract.LEARNER_STATUS.type, contract.LEARNER_STATUS.name,
+                                         contract.LEARNER_STATUS.qos_pub)
+        node.create_timer(1.0, self._republish)
+
+    def publish(self, state: str, message: str, values: dict[str, Any] | None = None) -> None:
+        if state not in contract.LEARNER_STATES:
+            raise ValueError(f"unknown learner state {state!r}")
+        values = dict(values or {})
+        values.setdefault("action", "none")
+        msg = DiagnosticStatus(level=_LEVELS.get(state, DiagnosticStatus.WARN), name="learner", message=message,
+                               hardware_id="learner")
+        msg.values = [KeyValue(key="state", value=state)] + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        with self._lock:
+            changed = self._msg is None or (self._msg.message, self._msg.level) != (msg.message, msg.level)
+            self._msg = msg
+            if changed:
+                self.history.append((state, message))
+        self.pub.publish(msg)
+        if changed:  # the console gets each change once (the launcher prefixes it with the node's name)
+            action = values["action"]
+            line = f"learner {state}: {message}" + (f"; operator: {action}" if action != "none" else "")
+            log = self.node.get_logger()
+            (log.error if state == "fault" else log.warning if msg.level == DiagnosticStatus.WARN else log.info)(line)
+
+    def hook(self, state: str, message: str, values: dict[str, Any]) -> None:
+        """Workspace.status_hooks signature."""
+        self.publish(state, message, values)
+
+    def _republish(self) -> None:
+        with self._lock:
+            msg = self._msg
+        if msg is not None:
+            self.pub.publish(msg)
