@@ -43,7 +43,13 @@ class LearnerStatus:
             action = values["action"]
             line = f"learner {state}: {message}" + (f"; operator: {action}" if action != "none" else "")
             log = self.node.get_logger()
-            (log.error if state == "fault" else log.warning if msg.level == DiagnosticStatus.WARN else log.info)(line)
+            # one call site per severity: rclpy refuses a call site whose severity changes between calls
+            if state == "fault":
+                log.error(line)
+            elif msg.level == DiagnosticStatus.WARN:
+                log.warning(line)
+            else:
+                log.info(line)
 
     def hook(self, state: str, message: str, values: dict[str, Any]) -> None:
         """Workspace.status_hooks signature."""

@@ -11,6 +11,10 @@ from ros_nodes import contract
 from tests.ros.helpers import Probe, start, stop, wait_for
 
 
+def _values(result) -> dict[str, str]:
+    return {kv.key: kv.value for kv in result.values}
+
+
 @pytest.mark.parametrize("dialect", ["3.x", "4.x"])
 def test_driver_node_over_a_faulty_line(tmp_path, dialect):
     link = tmp_path / "uarm"
@@ -47,13 +51,19 @@ def test_driver_node_over_a_faulty_line(tmp_path, dialect):
         done = [r for r in outcomes if r.level == r.OK]
         assert len(done) >= 3, [r.message for r in outcomes]
         assert all(r.message.startswith(("done", "failed", "interrupted")) for r in outcomes)
+        # The reason is machine-readable: a lost or corrupted reply is a link fault, never an ordinary outcome.
+        expected = {"done": "done", "failed": "link", "interrupted": "interrupted"}
+        assert all(_values(r)["reason"] == expected[r.message.split(":")[0]] for r in outcomes), \
+            [(r.message, _values(r).get("reason")) for r in outcomes]
         # A failed move is reported with the port and what went wrong on it (lost or corrupted replies).
         assert all(r.message.startswith(f"failed: {link}: ") for r in outcomes if r.level == r.ERROR), \
             [r.message for r in outcomes]
         outside = send(goal_pub, PointStamped(), "point", (0.5, 0.0, 0.1))
         assert outside.level == outside.ERROR and "outside the workspace" in outside.message
+        assert _values(outside)["reason"] == "refused"
         too_far = send(move_pub, Vector3Stamped(), "vector", (0.2, 0.0, 0.0))
         assert too_far.level == too_far.ERROR and "exceeds max_step_m" in too_far.message
+        assert _values(too_far)["reason"] == "refused"
         recovered = send(goal_pub, PointStamped(), "point", (0.2, 0.0, 0.12))
         for _ in range(3):  # a lost reply may fail one goal; the next one must work
             if recovered.level == recovered.OK:

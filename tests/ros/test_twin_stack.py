@@ -121,3 +121,62 @@ def test_the_launcher_names_a_node_that_dies(tmp_path):
     proc = sslrl("up", "twin", "--quiet", "--log-dir", str(tmp_path), "--set", "twin.max_step_m=0.5", timeout=120)
     assert proc.returncode == 1
     assert "node 'twin' died with exit code 2" in proc.stderr
+
+
+def test_a_reset_fault_pauses_the_learner_and_it_carries_on_to_its_step_count(tmp_path):
+    """The reset node goes away between two episodes (a crashed routine): the next reset is a fault, not an
+    episode; the learner checkpoints, says so on /learner/status with its retry delay, and once the reset is
+    back it finishes the requested steps with every stored transition a real step."""
+    run = tmp_path / "run"
+    support = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration", "--quiet",
+                    "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_mm_per_s=150.0")
+    reset_args = ("-m", "ros_nodes.reset_node", "--ros-args", "-p", "cube_size_mm:=25.0")
+    reset = start(*reset_args)
+    probe = Probe()
+    learner = None
+    try:
+        states, moves = [], []
+        probe.node.create_subscription(contract.LEARNER_STATUS.type, contract.LEARNER_STATUS.name,
+                                       lambda m: states.append({kv.key: kv.value for kv in m.values} | {
+                                           "message": m.message, "level": m.level}),
+                                       contract.LEARNER_STATUS.qos_sub)
+        probe.node.create_subscription(contract.MOVE.type, contract.MOVE.name, moves.append, contract.MOVE.qos_sub)
+        learner = start("-m", "ros_nodes.learner_node", "--ros-args", "-p", f"out:={run}", "-p", "steps:=40",
+                        "-p", "seed_steps:=30", "-p", "batch_size:=8", "-p", "hidden_dim:=32",
+                        "-p", "episode_steps:=20", "-p", "eval_every:=0", "-p", "eval_episodes:=1",
+                        "-p", "checkpoint_every:=20", "-p", "image_size:=48", "-p", "crop_size:=40",
+                        "-p", "reset_wait_s:=2.0", "-p", "fault_backoff_s:=1.0", "-p", "fault_retries:=8")
+        wait_for(lambda: moves, 240, "the first move of the first episode")
+        stop(reset)  # gone while the first episode runs: the second reset finds no reset service
+        try:
+            wait_for(lambda: any(s["state"] == "retrying" for s in states), 120, "the learner to report its retry")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}; status {states[-5:]}; learner said:\n{stop(learner)[-3000:]}") from None
+        # the latched topic keeps the current state (depth 1): the retry names the fault and its delay
+        retrying = next(s for s in states if s["state"] == "retrying")
+        assert "is the reset node running" in retrying["message"] and float(retrying["retry_in_s"]) > 0, retrying
+        assert retrying["level"] == contract.LEARNER_STATUS.type.WARN
+        reset = start(*reset_args)
+        out = learner.communicate(timeout=300)[0]
+        assert learner.returncode == 0, out[-3000:]
+        summary = _last_json(out)
+        assert summary["env_steps"] == 40 and summary["faults"] >= 1
+        assert {"fault", "retrying", "running", "finished"} <= set(summary["status_changes"])
+        wait_for(lambda: states[-1]["state"] == "finished", 10, "the finished state on /learner/status")
+        faults = read_jsonl(run / "faults.jsonl")
+        assert faults and all(f["where"] == "reset" and f["step"] == 20 for f in faults), faults
+        episodes = read_jsonl(run / "train.jsonl")
+        assert [e["episode_length"] for e in episodes] == [20, 20] and not any(e.get("cut_by_fault") for e in
+                                                                                 episodes)
+        counters = load_checkpoint(run)["counters"]
+        # exactly the 40 steps that happened are stored: no transition for the failed reset
+        assert counters["env_steps"] == 40 and counters["replay_transitions"] == 40
+        # the moves on the wire: 40 training steps and the 20 of the final evaluation, nothing for the fault
+        assert summary["env_stats"]["steps"] == 60
+        assert "fault at env step 20 (reset)" in out and "learner fault:" in out
+    finally:
+        if learner is not None and learner.poll() is None:
+            stop(learner)
+        probe.close()
+        stop(reset)
+        stop(support)
