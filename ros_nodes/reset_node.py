@@ -50,7 +50,9 @@ class ResetNode(Node):
         self.forget_client = self.create_client(contract.TARGET_FORGET.type, contract.TARGET_FORGET.name,
                                                 callback_group=group)
         self.create_service(contract.RESET.type, contract.RESET.name, self._on_reset, callback_group=group)
-        self.resets = 0
+        self.counts = {"calls": 0, "succeeded": 0, "failed": 0, "aborted": 0, "attempts": 0, "retries": 0}
+        """Every /reset call and its outcome; attempts are pick-and-drop attempts made, retries those after a
+        failed attempt (logged with each reset)."""
 
     def _forget_target(self) -> None:
         if not self.forget_client.wait_for_service(timeout_sec=5.0):
@@ -68,6 +70,7 @@ class ResetNode(Node):
         return self.arm.fresh_target_mm(self.detect_timeout_s)
 
     def _on_reset(self, request, response):
+        self.counts["calls"] += 1
         try:
             self.arm.wait_until_ready(timeout_s=10.0)
             self.arm.check_not_latched()
@@ -75,21 +78,34 @@ class ResetNode(Node):
                                    self.cube_size_mm, self.config)
         except ArmStopped as exc:  # the stop latch engaged mid-routine: abort, send nothing more
             response.success, response.message = False, f"reset aborted: {exc}"
-            self.get_logger().error(response.message)
+            self._count("aborted", response.message)
             return response
         except (TimeoutError, RuntimeError, ValueError) as exc:
             response.success, response.message = False, f"reset failed: {exc}"
-            self.get_logger().error(response.message)
+            self._count("failed", response.message)
             return response
-        self.resets += 1
+        self.counts["attempts"] += result.attempts
+        self.counts["retries"] += max(result.attempts - 1, 0)
+        retried = f" (failed before: {'; '.join(result.failed_attempts)})" if result.failed_attempts else ""
         if result.success:
             cube = np.round(result.cube_mm, 1).tolist()
-            response.success, response.message = True, f"cube at {cube} mm after {result.attempts} attempt(s)"
+            response.success = True
+            response.message = f"cube at {cube} mm after {result.attempts} attempt(s){retried}"
+            self._count("succeeded", response.message)
         else:
             response.success = False
-            response.message = f"reset failed after {result.attempts} attempt(s): {result.reason}"
-            self.get_logger().error(response.message)
+            response.message = f"reset failed after {result.attempts} attempt(s): {result.reason}{retried}"
+            self._count("failed", response.message)
         return response
+
+    def _count(self, outcome: str, message: str) -> None:
+        self.counts[outcome] += 1
+        totals = ", ".join(f"{k} {v}" for k, v in self.counts.items())
+        line = f"{message} [resets: {totals}]"
+        if outcome == "succeeded":
+            self.get_logger().info(line)
+        else:
+            self.get_logger().error(line)
 
 
 def main(args: list[str] | None = None) -> None:

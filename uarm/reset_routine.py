@@ -69,8 +69,11 @@ class DropResetConfig:
 class DropResult:
     success: bool
     attempts: int
+    """Pick-and-drop attempts actually made (0: the cube was not found or not pickable before the first)."""
     cube_mm: np.ndarray | None
     reason: str = ""
+    failed_attempts: tuple[str, ...] = ()
+    """Why each attempt that did not end the reset failed, in order (the retries' outcomes)."""
 
 
 def pick_and_drop(
@@ -85,6 +88,8 @@ def pick_and_drop(
     """Run pick -> lift -> release at a random point -> settle -> start pose, retrying a bounded number of
     times until the cube rests inside `config.accepted_xy`. The arm always ends at `start_mm`."""
     reason = ""
+    failed: list[str] = []
+    attempts = 0
     cube = locate_cube()
     for attempt in range(1, config.max_attempts + 1):
         if cube is None:
@@ -93,10 +98,12 @@ def pick_and_drop(
         if not config.pickable_xy.contains(cube):
             reason = f"cube at ({cube[0]:.0f}, {cube[1]:.0f}) mm is outside the pickable area"
             break
+        attempts = attempt
         try:
             grabbed = _pick(arm, cube, table_height_mm, cube_size_mm, config)
         except UnreachableError as error:
             reason = str(error)
+            failed.append(reason)
             break
         release = np.append(
             config.release_xy.sample(rng), table_height_mm + rng.uniform(*config.release_height_mm)
@@ -108,13 +115,14 @@ def pick_and_drop(
         cube = locate_cube()
         if grabbed and cube is not None and config.accepted_xy.contains(cube):
             arm.move_to(np.asarray(start_mm, float), config.travel_speed_mm_per_s)
-            return DropResult(True, attempt, cube)
+            return DropResult(True, attempt, cube, failed_attempts=tuple(failed))
         reason = (
             "the cup did not seal on the cube" if not grabbed else "the cube landed outside the accepted area"
         )
+        failed.append(reason)
     arm.set_pump(False)
     arm.move_to(np.asarray(start_mm, float), config.travel_speed_mm_per_s)
-    return DropResult(False, config.max_attempts, locate_cube(), reason)
+    return DropResult(False, attempts, locate_cube(), reason, tuple(failed))
 
 
 def _pick(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import time
 
 import numpy as np
@@ -174,9 +175,17 @@ def test_a_reset_fault_pauses_the_learner_and_it_carries_on_to_its_step_count(tm
         # the moves on the wire: 40 training steps and the 20 of the final evaluation, nothing for the fault
         assert summary["env_stats"]["steps"] == 60
         assert "fault at env step 20 (reset)" in out and "learner fault:" in out
+        reset_log, reset = stop(reset), None
+        # the restarted reset node served the second training episode and the evaluation, and counts every call
+        totals = re.findall(r"\[resets: calls (\d+), succeeded (\d+), failed (\d+), aborted (\d+), attempts (\d+), "
+                            r"retries (\d+)\]", reset_log)
+        assert totals, reset_log[-2000:]
+        calls, succeeded, failed, aborted, attempts, retries = map(int, totals[-1])
+        assert calls == succeeded + failed + aborted and succeeded >= 2 and attempts >= succeeded
     finally:
         if learner is not None and learner.poll() is None:
             stop(learner)
         probe.close()
-        stop(reset)
+        if reset is not None:
+            stop(reset)
         stop(support)

@@ -1,7 +1,7 @@
 import numpy as np
 
 from sim_twin import UArmTwin
-from uarm.reset_routine import DropResetConfig, pick_and_drop
+from uarm.reset_routine import Box, DropResetConfig, pick_and_drop
 
 
 def test_fifty_drops_land_spread_out_inside_the_workspace_and_on_the_table(fresh_twin: UArmTwin) -> None:
@@ -32,3 +32,17 @@ def test_fifty_drops_land_spread_out_inside_the_workspace_and_on_the_table(fresh
     centre = np.mean([config.release_xy.low, config.release_xy.high], axis=0)
     quadrants = {(bool(x > centre[0]), bool(y > centre[1])) for x, y in landings}
     assert len(quadrants) == 4
+
+
+def test_a_failed_reset_counts_the_attempts_it_made_and_why_each_failed(fresh_twin: UArmTwin) -> None:
+    start = np.array([200.0, 0.0, 130.0])
+    args = (fresh_twin, fresh_twin.cube_position_mm, np.random.default_rng(3), start, fresh_twin.table_height_mm,
+            fresh_twin.cube_size_mm)
+    # An accepted area no drop can reach: every attempt is made and fails for that reason.
+    result = pick_and_drop(*args, DropResetConfig(max_attempts=2, accepted_xy=Box((0.0, 0.0), (1.0, 1.0))))
+    assert not result.success and result.attempts == 2
+    assert result.failed_attempts == ("the cube landed outside the accepted area",) * 2
+    # A cube outside the pickable area: the reset gives up before its first attempt and says 0, not max_attempts.
+    result = pick_and_drop(*args, DropResetConfig(max_attempts=4, pickable_xy=Box((0.0, 0.0), (1.0, 1.0))))
+    assert not result.success and result.attempts == 0 and result.failed_attempts == ()
+    assert "outside the pickable area" in result.reason
