@@ -1,7 +1,8 @@
 """The uArm serial emulator in its own process, controlled over stdin, so that a test's probe (whose timings are
 measured) shares no interpreter with the emulated arm's physics.
 
-Protocol, one line each way: ``lose`` (every reply from now on is lost) / ``clean`` (no faults) -> ``ok``;
+Protocol, one line each way: ``lose`` (every reply from now on is lost) / ``clean`` (no faults) / ``power off``
+/ ``power on`` (the 12 V supply goes away or comes back, `@5`) -> ``ok``;
 ``pump`` -> the emulated pump status (0 off, 1 on, 2 holding); ``quit``. The first line out is ``ready``.
 Run: ``python -m tests.ros.emulator_process LINK``.
 """
@@ -32,6 +33,8 @@ def main(argv: list[str]) -> int:
                 emulator.faults = FaultInjector(FaultConfig(no_reply_rate=1.0), seed=0)
             elif command == "clean":
                 emulator.faults = FaultInjector(FaultConfig(), seed=0)
+            elif command in ("power off", "power on"):
+                emulator.inject_power(command == "power on")
             elif command == "pump":
                 print(int(emulator.twin.pump_status()), flush=True)
                 continue
@@ -68,6 +71,9 @@ class EmulatorProcess:
 
     def clean(self) -> None:
         assert self._ask("clean") == "ok"
+
+    def power(self, on: bool) -> None:
+        assert self._ask(f"power {'on' if on else 'off'}") == "ok"
 
     def pump_status(self) -> int:
         return int(self._ask("pump"))

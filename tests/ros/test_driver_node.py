@@ -4,10 +4,13 @@ the workspace or the arm's reach is ever sent."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 
 from ros_nodes import contract
+from ros_nodes.ros_env import ArmFault, RosReacherEnv
+from tests.ros.emulator_process import EmulatorProcess
 from tests.ros.helpers import Probe, start, stop, wait_for
 
 
@@ -85,3 +88,37 @@ def test_driver_node_over_a_faulty_line(tmp_path, dialect):
         probe.close()
         stop(driver)
         stop(emulator)
+
+
+def test_a_lost_link_and_no_power_are_faults_of_the_learners_env_not_steps(tmp_path):
+    """The real driver on the emulated arm: a move whose replies are lost, and a move without the arm's 12 V
+    supply, come back with reason link / power, and the learner's env raises a fault (the workspace cuts the
+    episode and retries) instead of returning a transition."""
+    link = tmp_path / "uarm"
+    emulator = EmulatorProcess(link)
+    driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.3",
+                   "-p", "move_timeout_s:=3.0", "-p", "speed_mm_per_s:=200.0", "-p", "watchdog_timeout_s:=30.0")
+    probe = Probe()
+    env = RosReacherEnv(node_name="learner_link_probe", step_timeout_s=30.0)
+    try:
+        statuses = []
+        probe.node.create_subscription(contract.DRIVER_STATUS.type, contract.DRIVER_STATUS.name,
+                                       lambda m: statuses.append({kv.key: kv.value for kv in m.status[0].values}),
+                                       contract.DRIVER_STATUS.qos_sub)
+        wait_for(lambda: env.move_pub.get_subscription_count() > 0 and statuses
+                 and statuses[-1].get("state") == "ready", 60, "the driver connected to the emulated arm")
+        emulator.lose_replies()
+        with pytest.raises(ArmFault, match="link fault") as fault:
+            env.step(np.array([0.5, 0.0, 0.0], np.float32))
+        assert "USB cable" in fault.value.action and env.stats["arm_faults"] == 1 and env.stats["steps"] == 0
+        emulator.clean()
+        emulator.power(False)
+        wait_for(lambda: statuses[-1].get("external_power") == "off", 20, "the driver to see the power go")
+        with pytest.raises(ArmFault, match="power fault") as fault:
+            env.step(np.array([-0.5, 0.0, 0.0], np.float32))
+        assert "12 V" in fault.value.action and env.stats["arm_faults"] == 2 and env.stats["steps"] == 0
+    finally:
+        env.close()
+        probe.close()
+        stop(driver)
+        emulator.stop()
