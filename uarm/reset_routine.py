@@ -69,8 +69,11 @@ class DropResetConfig:
 class DropResult:
     success: bool
     attempts: int
+    """Pick-and-drop attempts actually made (0: the cube was not found or not pickable before the first)."""
     cube_mm: np.ndarray | None
     reason: str = ""
+    failed_attempts: tuple[str, ...] = ()
+    """Why each attempt that did not end the reset failed, in order (the retries' outcomes)."""
 
 
 def pick_and_drop(
@@ -100,6 +103,8 @@ def pick_and_drop(
         return locate_cube()
 
     reason = ""
+    failed: list[str] = []
+    attempts = 0
     cube = detect()
     for attempt in range(1, config.max_attempts + 1):
         if cube is None:
@@ -108,10 +113,12 @@ def pick_and_drop(
         if not config.pickable_xy.contains(cube):
             reason = f"cube at ({cube[0]:.0f}, {cube[1]:.0f}) mm is outside the pickable area"
             break
+        attempts = attempt
         try:
             grabbed = _pick(arm, cube, table_height_mm, cube_size_mm, config)
         except UnreachableError as error:
             reason = str(error)
+            failed.append(reason)
             break
         release = np.append(
             config.release_xy.sample(rng), table_height_mm + rng.uniform(*config.release_height_mm)
@@ -123,14 +130,15 @@ def pick_and_drop(
         cube = detect()
         if grabbed and cube is not None and config.accepted_xy.contains(cube):
             arm.move_to(np.asarray(start_mm, float), config.travel_speed_mm_per_s)
-            return DropResult(True, attempt, cube)
+            return DropResult(True, attempt, cube, failed_attempts=tuple(failed))
         reason = (
             "the cup did not seal on the cube" if not grabbed else "the cube landed outside the accepted area"
         )
+        failed.append(reason)
     arm.set_pump(False)
     cube = detect()  # where it was left, seen before the start pose (the detect pose is out of the way)
     arm.move_to(np.asarray(start_mm, float), config.travel_speed_mm_per_s)
-    return DropResult(False, config.max_attempts, cube, reason)
+    return DropResult(False, attempts, cube, reason, tuple(failed))
 
 
 def _pick(

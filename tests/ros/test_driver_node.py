@@ -4,11 +4,18 @@ the workspace or the arm's reach is ever sent."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 
 from ros_nodes import contract
+from ros_nodes.ros_env import ArmFault, RosReacherEnv
+from tests.ros.emulator_process import EmulatorProcess
 from tests.ros.helpers import Probe, start, stop, wait_for
+
+
+def _values(result) -> dict[str, str]:
+    return {kv.key: kv.value for kv in result.values}
 
 
 @pytest.mark.slow
@@ -48,13 +55,19 @@ def test_driver_node_over_a_faulty_line(tmp_path, dialect):
         done = [r for r in outcomes if r.level == r.OK]
         assert len(done) >= 3, [r.message for r in outcomes]
         assert all(r.message.startswith(("done", "failed", "interrupted")) for r in outcomes)
+        # The reason is machine-readable: a lost or corrupted reply is a link fault, never an ordinary outcome.
+        expected = {"done": "done", "failed": "link", "interrupted": "interrupted"}
+        assert all(_values(r)["reason"] == expected[r.message.split(":")[0]] for r in outcomes), \
+            [(r.message, _values(r).get("reason")) for r in outcomes]
         # A failed move is reported with the port and what went wrong on it (lost or corrupted replies).
         assert all(r.message.startswith(f"failed: {link}: ") for r in outcomes if r.level == r.ERROR), \
             [r.message for r in outcomes]
         outside = send(goal_pub, PointStamped(), "point", (0.5, 0.0, 0.1))
         assert outside.level == outside.ERROR and "outside the workspace" in outside.message
+        assert _values(outside)["reason"] == "refused"
         too_far = send(move_pub, Vector3Stamped(), "vector", (0.2, 0.0, 0.0))
         assert too_far.level == too_far.ERROR and "exceeds max_step_m" in too_far.message
+        assert _values(too_far)["reason"] == "refused"
         recovered = send(goal_pub, PointStamped(), "point", (0.2, 0.0, 0.12))
         for _ in range(3):  # a lost reply may fail one goal; the next one must work
             if recovered.level == recovered.OK:
@@ -76,3 +89,37 @@ def test_driver_node_over_a_faulty_line(tmp_path, dialect):
         probe.close()
         stop(driver)
         stop(emulator)
+
+
+def test_a_lost_link_and_no_power_are_faults_of_the_learners_env_not_steps(tmp_path):
+    """The real driver on the emulated arm: a move whose replies are lost, and a move without the arm's 12 V
+    supply, come back with reason link / power, and the learner's env raises a fault (the workspace cuts the
+    episode and retries) instead of returning a transition."""
+    link = tmp_path / "uarm"
+    emulator = EmulatorProcess(link)
+    driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.3",
+                   "-p", "move_timeout_s:=3.0", "-p", "speed_mm_per_s:=200.0", "-p", "watchdog_timeout_s:=30.0")
+    probe = Probe()
+    env = RosReacherEnv(node_name="learner_link_probe", step_timeout_s=30.0)
+    try:
+        statuses = []
+        probe.node.create_subscription(contract.DRIVER_STATUS.type, contract.DRIVER_STATUS.name,
+                                       lambda m: statuses.append({kv.key: kv.value for kv in m.status[0].values}),
+                                       contract.DRIVER_STATUS.qos_sub)
+        wait_for(lambda: env.move_pub.get_subscription_count() > 0 and statuses
+                 and statuses[-1].get("state") == "ready", 60, "the driver connected to the emulated arm")
+        emulator.lose_replies()
+        with pytest.raises(ArmFault, match="link fault") as fault:
+            env.step(np.array([0.5, 0.0, 0.0], np.float32))
+        assert "USB cable" in fault.value.action and env.stats["arm_faults"] == 1 and env.stats["steps"] == 0
+        emulator.clean()
+        emulator.power(False)
+        wait_for(lambda: statuses[-1].get("external_power") == "off", 20, "the driver to see the power go")
+        with pytest.raises(ArmFault, match="power fault") as fault:
+            env.step(np.array([-0.5, 0.0, 0.0], np.float32))
+        assert "12 V" in fault.value.action and env.stats["arm_faults"] == 2 and env.stats["steps"] == 0
+    finally:
+        env.close()
+        probe.close()
+        stop(driver)
+        emulator.stop()
