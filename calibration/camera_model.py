@@ -190,17 +190,7 @@ def fit_projective_camera(
     Raises CalibrationError when the points cannot determine a camera (too few, all in one plane,
     or no consensus among them).
     """
-    world = _as_points3(points_mm)
-    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
-    if len(world) != len(px):
-        raise ValueError(f"got {len(world)} robot points but {len(px)} pixels")
-    if not (np.all(np.isfinite(world)) and np.all(np.isfinite(px))):
-        raise ValueError("robot points and pixels must be finite")
-    if len(world) < MIN_POINTS_FOR_FIT:
-        raise CalibrationError(
-            f"{len(world)} point pairs cannot determine a camera (need at least "
-            f"{MIN_POINTS_FOR_FIT}, better 30+): add poses where the tag is visible"
-        )
+    world, px = _fit_inputs(points_mm, pixels, "a camera")
     spread = np.linalg.svd(world - world.mean(axis=0), compute_uv=False)
     if spread[2] < 1e-3 * spread[0]:
         raise CalibrationError(
@@ -347,17 +337,7 @@ def fit_lens_camera(
     stops changing). Residuals are raw-pixel reprojection errors. Raises CalibrationError when the points
     cannot determine a pose or no consensus exists.
     """
-    world = _as_points3(points_mm)
-    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
-    if len(world) != len(px):
-        raise ValueError(f"got {len(world)} robot points but {len(px)} pixels")
-    if not (np.all(np.isfinite(world)) and np.all(np.isfinite(px))):
-        raise ValueError("robot points and pixels must be finite")
-    if len(world) < MIN_POINTS_FOR_FIT:
-        raise CalibrationError(
-            f"{len(world)} point pairs cannot determine the camera's pose (need at least "
-            f"{MIN_POINTS_FOR_FIT}, better 30+): add poses where the tag is visible"
-        )
+    world, px = _fit_inputs(points_mm, pixels, "the camera's pose")
     k, dist = lens.camera_matrix, lens.dist_coeffs
     ok, rvec, tvec, found = cv2.solvePnPRansac(
         world, px, k, dist, iterationsCount=max_iterations, reprojectionError=float(ransac_threshold_px),
@@ -406,6 +386,22 @@ def _as_points3(points: np.ndarray) -> np.ndarray:
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"robot points must have shape (N, 3) or (3,), got {np.shape(points)}")
     return pts
+
+
+def _fit_inputs(points_mm, pixels, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """Robot points (N, 3) and pixels (N, 2) checked for a fit: same count, finite, enough of them."""
+    world = _as_points3(points_mm)
+    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if len(world) != len(px):
+        raise ValueError(f"got {len(world)} robot points but {len(px)} pixels")
+    if not (np.all(np.isfinite(world)) and np.all(np.isfinite(px))):
+        raise ValueError("robot points and pixels must be finite")
+    if len(world) < MIN_POINTS_FOR_FIT:
+        raise CalibrationError(
+            f"{len(world)} point pairs cannot determine {what} (need at least "
+            f"{MIN_POINTS_FOR_FIT}, better 30+): add poses where the tag is visible"
+        )
+    return world, px
 
 
 def _map_finite(fn, pixels: np.ndarray) -> np.ndarray:

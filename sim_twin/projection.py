@@ -28,14 +28,7 @@ def camera_matrix_from_data(
     same frustum; focal lengths in pixels scale with the requested width and height separately.
     """
     cam = model.camera(camera)
-    sensor_w, sensor_h = model.cam_sensorsize[cam.id]
-    focal_x, focal_y = model.cam_intrinsic[cam.id][:2]
-    principal_x, principal_y = model.cam_intrinsic[cam.id][2:]
-    fx = focal_x / sensor_w * width
-    fy = focal_y / sensor_h * height
-    cx = (width - 1) / 2.0 + principal_x / sensor_w * width
-    cy = (height - 1) / 2.0 - principal_y / sensor_h * height
-    intrinsic = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    intrinsic = intrinsic_matrix(model, camera, width, height)
     # MuJoCo cameras look along -z with y up; OpenCV cameras look along +z with y down.
     rotation_world_to_cam = np.diag([1.0, -1.0, -1.0]) @ data.cam_xmat[cam.id].reshape(3, 3).T
     centre_m = data.cam_xpos[cam.id]
