@@ -151,6 +151,8 @@ class ViewNode(Node):
         latch = getattr(contract, "LATCH", None)  # the driver's stop latch (issue 13), where the contract has it
         if latch is not None:
             self._subscribe(latch, self._on_latch, group)
+        self.learner_status: dict | None = None  # what the learner says of itself (/learner/status)
+        self._subscribe(contract.LEARNER_STATUS, self._on_learner_status, group)
         self._geometry_from = None
         self.create_timer(1.0, self._publish_health, callback_group=group)
         self.create_timer(1.0 / scene_rate_hz, self._publish_scene, callback_group=group)
@@ -282,6 +284,12 @@ class ViewNode(Node):
                           "reason": values.get("reason", ""), "message": msg.message}
             self.state.stopped = self.latch["engaged"]
 
+    def _on_learner_status(self, msg) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        with self._lock:
+            self.learner_status = {"state": values.get("state", ""), "message": msg.message,
+                                   "action": values.get("action", ""), "values": values}
+
     def _on_driver_status(self, msg) -> None:
         if not msg.status:
             return
@@ -317,7 +325,7 @@ class ViewNode(Node):
                        "paused": self.paused, "estopped": self.estopped, "steps_seen": t.steps,
                        "episodes_seen": t.episodes, "refused_moves": t.refused, "episode_steps": t.episode_steps,
                        "episode_return_so_far": t.episode_return, "last_episode_return": t.last_episode_return,
-                       "step_period_s": t.step_period_s}
+                       "step_period_s": t.step_period_s, "status": self.learner_status}
         self._log(topics.LEARNER, learner)
         self._log(topics.HEALTH, {"nodes": nodes, "topic_rates_hz": counts, "images": self.encoder.stats(),
                                   "viewer_services": list(topics.SERVICES)})

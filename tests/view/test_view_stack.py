@@ -226,9 +226,18 @@ def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_pa
     client = None
     try:
         client = FoxgloveClient(f"ws://127.0.0.1:{_port_from_log(logs, proc)}")
-        for topic in (topics.ACTION, topics.SCENE, topics.DRIVER):
+        for topic in (topics.ACTION, topics.SCENE, topics.DRIVER, topics.LEARNER):
             client.subscribe(topic)
         actions = client.wait_messages(topics.ACTION, 5, 240)
+
+        def learner_says_running():  # the learner's own /learner/status, shown on the view's learner channel
+            for _, payload in client.messages[topics.LEARNER][-3:]:
+                status = client.decode(topics.LEARNER, payload).get("status")
+                if status and status["state"] == "running":
+                    return True
+            return False
+
+        client.wait(learner_says_running, 30, "the learner's own status in the view")
         assert all(len(client.decode(topics.ACTION, p)["data"]) == 3 for _, p in actions)
 
         def scene_with_action():
