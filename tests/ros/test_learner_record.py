@@ -6,16 +6,7 @@ import pytest
 
 from sslrl.recording.info import summarize
 from sslrl_core.logger import read_jsonl
-from tests.ros.helpers import FAST_STACK, start, stop
-
-
-@pytest.fixture
-def support_stack(tmp_path):
-    """Twin, target, calibration (saved twin map) and reset nodes, without a learner."""
-    proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--quiet",
-                 "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_mm_per_s=150.0")
-    yield proc
-    stop(proc)
+from tests.ros.helpers import start
 
 
 @pytest.mark.slow

@@ -46,15 +46,6 @@ def test_twin_stack_calibrates_and_trains_two_episodes_with_resets(tmp_path):
         assert "Traceback" not in log.read_text(), log.name
 
 
-@pytest.fixture
-def support_stack(tmp_path):
-    """Twin, target, calibration (saved twin map) and reset nodes, without a learner."""
-    proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--quiet",
-                 "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_mm_per_s=150.0")
-    yield proc
-    stop(proc)
-
-
 @pytest.mark.slow
 def test_learner_resumes_after_a_kill(tmp_path, support_stack):
     run = tmp_path / "run"

@@ -134,7 +134,9 @@ def test_the_pump_holds_the_cube_placed_under_the_tip(rigs, dialect: str) -> Non
     assert backend.pump_status() == 0
 
 
-def test_stop_interrupts_a_slow_move_from_another_thread(rig: Rig) -> None:
+
+def _start_slow_move_down(rig: Rig) -> tuple[dict[str, object], threading.Thread]:
+    """A 4 s move in another thread, returned once the arm is seen moving; its result or error lands in the dict."""
     outcome: dict[str, object] = {}
 
     def slow_move() -> None:
@@ -146,6 +148,11 @@ def test_stop_interrupts_a_slow_move_from_another_thread(rig: Rig) -> None:
     mover = threading.Thread(target=slow_move)
     mover.start()
     wait_until(lambda: rig.twin.position_mm()[2] < HOME[2] - 3.0, 3.0, "the arm to start moving down")
+    return outcome, mover
+
+
+def test_stop_interrupts_a_slow_move_from_another_thread(rig: Rig) -> None:
+    outcome, mover = _start_slow_move_down(rig)
     started = time.monotonic()
     rig.backend.stop()
     mover.join(timeout=3.0)
@@ -506,17 +513,7 @@ def test_stop_ends_a_move_whose_reply_is_lost_at_once_and_never_sends_it_again(r
     scripted = ScriptedFaults()
     rig = rigs(dialect, scripted=scripted)
     scripted.lose_reply["G0 "] = 1
-    outcome: dict[str, object] = {}
-
-    def slow_move() -> None:
-        try:
-            outcome["result"] = rig.backend.move_to(np.array([200.0, 0.0, 90.0]), 15.0)  # about 4 s
-        except Exception as exc:  # collected for the assertions in the test thread
-            outcome["error"] = exc
-
-    mover = threading.Thread(target=slow_move)
-    mover.start()
-    wait_until(lambda: rig.twin.position_mm()[2] < HOME[2] - 3.0, 3.0, "the arm to start moving down")
+    outcome, mover = _start_slow_move_down(rig)
     mark, started = len(rig.received), time.monotonic()
     rig.backend.stop()
     mover.join(timeout=3.0)
