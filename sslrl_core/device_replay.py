@@ -4,7 +4,8 @@ Both classes are a ``FrameReplayBuffer`` whose ``gather`` returns a ``Batch`` of
 index arithmetic (which frames make each stack, episode-start clamping, the valid range) stays on the host in
 the base class, so sampling, checkpoints and the batch contents are exactly those of ``FrameReplayBuffer``:
 
-- ``DeviceFrameReplay``: the frame ring is one uint8 tensor on the device (30 KB per 3x100x100 frame, 3 GB
+- ``DeviceFrameReplay``: the frame ring (a ``DeviceFrameStore``) is one uint8 tensor on the device (30 KB per
+  3x100x100 frame, 3 GB
   per 100k transitions). A batch costs one host-to-device copy of its (B, k + 1) frame slots and its
   (action, reward, not_done) scalars, and one gather on the device that rebuilds s_t's and s_{t+1}'s stacks.
 - ``PinnedFrameReplay``: the frames stay in host memory; ``gather`` writes them straight into one of two
@@ -21,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from sslrl_core.frame_store import FrameStore
 from sslrl_core.replay import Batch, FrameReplayBuffer
 
 DEFAULT_MEMORY_FRACTION = 0.5
@@ -94,6 +96,35 @@ def _scalar_width(buf: FrameReplayBuffer) -> int:
     return int(np.prod(buf.action_shape)) + 2
 
 
+class DeviceFrameStore(FrameStore):
+    """The frame ring as one uint8 tensor on ``device`` (index arithmetic and counters stay on the host)."""
+
+    def __init__(self, obs_shape: tuple[int, int, int], frame_stack: int, capacity: int,
+                 device: str | torch.device) -> None:
+        self.device = torch.device(device)
+        super().__init__(obs_shape, frame_stack, capacity)
+
+    def allocate(self) -> torch.Tensor:
+        return torch.zeros((self.capacity, *self.frame_shape), dtype=torch.uint8, device=self.device)
+
+    def put(self, slots, frames: np.ndarray) -> None:
+        if np.isscalar(slots) or np.ndim(slots) == 0:
+            self.ring[int(slots)].copy_(torch.from_numpy(np.ascontiguousarray(frames)), non_blocking=True)
+            return
+        slots = torch.as_tensor(np.asarray(slots), device=self.device)
+        self.ring.index_copy_(0, slots, torch.as_tensor(np.ascontiguousarray(frames)).to(self.device))
+
+    def read(self, slots: np.ndarray) -> np.ndarray:
+        return self.ring.index_select(0, torch.as_tensor(slots, device=self.device)).cpu().numpy()
+
+    def gather(self, slots: np.ndarray) -> torch.Tensor:
+        flat = torch.as_tensor(np.asarray(slots).reshape(-1), device=self.device)
+        return self.ring.index_select(0, flat).view(*np.shape(slots), *self.frame_shape)
+
+    def nbytes(self) -> int:
+        return self.ring.numel() * self.ring.element_size()
+
+
 class DeviceFrameReplay(FrameReplayBuffer):
     """The frame ring on ``device``; stacks are rebuilt there by index (see the module docstring)."""
 
@@ -104,21 +135,9 @@ class DeviceFrameReplay(FrameReplayBuffer):
         super().__init__(capacity, obs_shape, frame_stack, action_shape, frame_capacity)
         self.staging = StagingBuffers(self.device)
 
-    def _allocate_frames(self) -> torch.Tensor:
-        return torch.zeros((self.frame_capacity, *self.frame_shape), dtype=torch.uint8, device=self.device)
-
-    def _store_frames(self, slots, frames: np.ndarray) -> None:
-        if np.isscalar(slots) or np.ndim(slots) == 0:
-            self._frames[int(slots)].copy_(torch.from_numpy(np.ascontiguousarray(frames)), non_blocking=True)
-            return
-        slots = torch.as_tensor(np.asarray(slots), device=self.device)
-        self._frames.index_copy_(0, slots, torch.as_tensor(np.ascontiguousarray(frames)).to(self.device))
-
-    def _read_frames(self, slots: np.ndarray) -> np.ndarray:
-        return self._frames.index_select(0, torch.as_tensor(slots, device=self.device)).cpu().numpy()
-
-    def _frames_nbytes(self) -> int:
-        return self._frames.numel() * self._frames.element_size()
+    def _make_frame_store(self, obs_shape: tuple[int, int, int], frame_stack: int,
+                          frame_capacity: int) -> DeviceFrameStore:
+        return DeviceFrameStore(obs_shape, frame_stack, frame_capacity, self.device)
 
     def gather(self, indices: np.ndarray) -> Batch:
         slots, frame_slots = self.stack_slots(indices)
@@ -128,7 +147,7 @@ class DeviceFrameReplay(FrameReplayBuffer):
         host["frame_slots"][...] = frame_slots
         _scalars(self, slots, host["scalars"])
         dev = self.staging.upload(("frame_slots", "scalars"))
-        frames = self._frames.index_select(0, dev["frame_slots"].view(-1)).view(b, k1, *self.frame_shape)
+        frames = self.frames.ring.index_select(0, dev["frame_slots"].view(-1)).view(b, k1, *self.frame_shape)
         k = self.frame_stack
         c, h, w = self.frame_shape
         obs = frames[:, :k].reshape(b, k * c, h, w)
@@ -156,8 +175,9 @@ class PinnedFrameReplay(FrameReplayBuffer):
                                   "scalars": ((b, _scalar_width(self)), torch.float32)})
         # Gather each stack straight into its staging buffer: no intermediate (B, k + 1) frame array
         # ("clip" only so that numpy writes into `out` unbuffered: the slots are valid already).
-        np.take(self._frames, frame_slots[:, :k], axis=0, out=host["obs"].reshape(b, k, c, h, w), mode="clip")
-        np.take(self._frames, frame_slots[:, 1:], axis=0, out=host["next_obs"].reshape(b, k, c, h, w), mode="clip")
+        ring = self.frames.ring
+        np.take(ring, frame_slots[:, :k], axis=0, out=host["obs"].reshape(b, k, c, h, w), mode="clip")
+        np.take(ring, frame_slots[:, 1:], axis=0, out=host["next_obs"].reshape(b, k, c, h, w), mode="clip")
         _scalars(self, slots, host["scalars"])
         dev = self.staging.upload(("obs", "next_obs", "scalars"))
         action, reward, not_done = _split_scalars(self, dev["scalars"])
@@ -207,9 +227,6 @@ def copy_contents(src: FrameReplayBuffer, dst: FrameReplayBuffer) -> None:
     """Counters, transition rings and frames of ``src`` into the empty ``dst`` of the same geometry."""
     for name in ("_obs_frame", "_ep_start", "_action", "_reward", "_not_done"):
         getattr(dst, name)[...] = getattr(src, name)
-    for name in ("_frames_written", "_transitions_written", "_first_valid", "_episode_start"):
+    for name in ("_transitions_written", "_first_valid"):
         setattr(dst, name, getattr(src, name))
-    first = max(0, src._frames_written - src.frame_capacity)
-    slots = np.arange(first, src._frames_written) % src.frame_capacity
-    if len(slots):
-        dst._store_frames(slots, src._read_frames(slots))
+    dst.frames.copy_from(src.frames)

@@ -1,7 +1,8 @@
 """Prioritised n-step replay over single stored frames (Rainbow's memory).
 
-Like ``sslrl_core.replay.FrameReplayBuffer``, only the newest frame of each observation is written and the
-stacks of s_t and s_{t+m} are rebuilt by index, clamped at the episode's first frame. A transition enters the
+Like ``sslrl_core.replay.FrameReplayBuffer``, only the newest frame of each observation is written (to the same
+``sslrl_core.frame_store.FrameStore``) and the stacks of s_t and s_{t+m} are rebuilt by index, clamped at the
+episode's first frame. A transition enters the
 sum tree, with the highest priority seen so far, only once its n-step window is known (n later transitions
 written or its episode ended), and leaves it when its oldest frame or its slot is overwritten, so a sample
 is always complete. Sampling is stratified over ``batch_size`` equal slices of the total priority (Kaixhin's
@@ -16,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from sslrl_core.frame_store import FrameStore
 from sslrl_core.rainbow.nstep import window_mask, window_steps
 from sslrl_core.rainbow.segment_tree import SumTree
 
@@ -46,19 +48,17 @@ class RainbowBatch(NamedTuple):
 class PrioritizedFrameReplay:
     def __init__(self, capacity: int, obs_shape: tuple[int, int, int], frame_stack: int, n_step: int,
                  priority_exponent: float, frame_capacity: int | None = None) -> None:
-        channels, height, width = obs_shape
         if capacity < 1 or n_step < 1:
             raise ValueError(f"replay needs capacity >= 1 and n_step >= 1, got {capacity} and {n_step}")
-        if frame_stack < 1 or channels % frame_stack:
-            raise ValueError(f"observation with {channels} channels cannot hold {frame_stack} stacked frames")
         self.capacity = capacity
-        self.obs_shape = tuple(obs_shape)
+        self.frames = FrameStore(tuple(obs_shape), frame_stack,
+                                 frame_capacity or capacity + capacity // 50 + frame_stack + n_step + 1)
+        self.obs_shape = self.frames.obs_shape
         self.frame_stack = frame_stack
-        self.frame_channels = channels // frame_stack
+        self.frame_channels = self.frames.frame_channels
+        self.frame_capacity = self.frames.capacity
         self.n_step = n_step
         self.priority_exponent = priority_exponent
-        self.frame_capacity = frame_capacity or capacity + capacity // 50 + frame_stack + n_step + 1
-        self._frames = np.zeros((self.frame_capacity, self.frame_channels, height, width), dtype=np.uint8)
         self._obs_frame = np.zeros(capacity, dtype=np.int64)
         self._ep_start = np.zeros(capacity, dtype=np.int64)
         self._action = np.zeros(capacity, dtype=np.int64)
@@ -67,48 +67,34 @@ class PrioritizedFrameReplay:
         self._ended = np.zeros(capacity, dtype=bool)
         self.tree = SumTree(capacity)
         self.max_priority = 1.0
-        self._frames_written = 0
         self._transitions_written = 0
         self._first_valid = 0
         self._ready_end = 0
-        self._episode_start: int | None = None
         self._open_len = 0
 
     # --- writing -------------------------------------------------------------------------------------
-    def _check_obs(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs)
-        if obs.shape != self.obs_shape or obs.dtype != np.uint8:
-            raise ValueError(f"observation must be uint8 {self.obs_shape}, got {obs.dtype} {obs.shape}")
-        return obs
-
-    def _write_frame(self, obs: np.ndarray) -> int:
-        index = self._frames_written
-        self._frames[index % self.frame_capacity] = obs[-self.frame_channels:]
-        self._frames_written += 1
-        return index
-
     def add_reset(self, obs: np.ndarray) -> None:
         """Start an episode. An episode left open is closed as truncated, so no window crosses into this one."""
-        obs = self._check_obs(obs)
-        if self._episode_start is not None and self._open_len > 0:
+        left_open = self.frames.episode_start is not None and self._open_len > 0
+        self.frames.start_episode(obs)
+        if left_open:
             self._ended[(self._transitions_written - 1) % self.capacity] = True
-        self._episode_start = self._write_frame(obs)
         self._open_len = 0
         self._refresh()
 
     def add(self, action: int, reward: float, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
-        if self._episode_start is None:
+        if self.frames.episode_start is None:
             raise RuntimeError("call add_reset(obs) at the start of every episode before add()")
         action_array = np.asarray(action)
         if action_array.ndim != 0 or action_array != int(action_array) or int(action_array) < 0:
             raise ValueError(f"action must be a non-negative integer index, got {action!r}")
         if not np.isfinite(reward):
             raise ValueError(f"reward must be finite, got {reward}")
-        obs_frame = self._frames_written - 1
-        self._write_frame(self._check_obs(next_obs))
+        obs_frame = self.frames.written - 1
+        self.frames.write(next_obs)
         slot = self._transitions_written % self.capacity
         self._obs_frame[slot] = obs_frame
-        self._ep_start[slot] = self._episode_start
+        self._ep_start[slot] = self.frames.episode_start
         self._action[slot] = int(action_array)
         self._reward[slot] = reward
         self._terminated[slot] = bool(terminated)
@@ -116,26 +102,25 @@ class PrioritizedFrameReplay:
         self._transitions_written += 1
         self._open_len += 1
         if terminated or truncated:
-            self._episode_start = None
+            self.frames.end_episode()
             self._open_len = 0
         self._refresh()
 
-    def _oldest_frame(self, t: int) -> int:
+    def _holds(self, t: int) -> bool:
         slot = t % self.capacity
-        return max(int(self._obs_frame[slot]) - self.frame_stack + 1, int(self._ep_start[slot]))
+        return self.frames.holds_stack(int(self._obs_frame[slot]), int(self._ep_start[slot]))
 
     def _refresh(self) -> None:
         """Drop transitions whose slot or oldest frame is gone, then admit those whose window is complete."""
         old_first = self._first_valid
         first = max(old_first, self._transitions_written - self.capacity)
-        oldest_kept = self._frames_written - self.frame_capacity
-        while first < self._transitions_written and self._oldest_frame(first) < oldest_kept:
+        while first < self._transitions_written and not self._holds(first):
             first += 1
         if first > old_first:
             dropped = np.arange(old_first, min(first, self._ready_end))
             self.tree.update(dropped % self.capacity, 0.0)
         self._first_valid = first
-        pending = min(self.n_step - 1, self._open_len) if self._episode_start is not None else 0
+        pending = min(self.n_step - 1, self._open_len) if self.frames.episode_start is not None else 0
         ready_end = self._transitions_written - pending
         start = max(self._ready_end, first)
         if ready_end > start:
@@ -152,9 +137,9 @@ class PrioritizedFrameReplay:
         return self._transitions_written
 
     def nbytes(self) -> int:
-        arrays = (self._frames, self._obs_frame, self._ep_start, self._action, self._reward, self._terminated,
-                  self._ended, self.tree.nodes)
-        return sum(a.nbytes for a in arrays)
+        arrays = (self._obs_frame, self._ep_start, self._action, self._reward, self._terminated, self._ended,
+                  self.tree.nodes)
+        return self.frames.nbytes() + sum(a.nbytes for a in arrays)
 
     def _global_index(self, slots: np.ndarray) -> np.ndarray:
         # The live window [first_valid, written) is at most `capacity` long: each slot is one transition in it.
@@ -191,18 +176,11 @@ class PrioritizedFrameReplay:
         last_slots = (indices + steps - 1) % self.capacity
         terminal = self._terminated[last_slots].astype(np.float32)
         slots = indices % self.capacity
-        obs = self._stack(self._obs_frame[slots], self._ep_start[slots])
-        next_obs = self._stack(self._obs_frame[slots] + steps, self._ep_start[slots])
+        obs = self.frames.stack(self._obs_frame[slots], self._ep_start[slots])
+        next_obs = self.frames.stack(self._obs_frame[slots] + steps, self._ep_start[slots])
         if weights is None:
             weights = np.ones(len(indices), dtype=np.float32)
         return RainbowBatch(indices, obs, self._action[slots], rewards, steps, next_obs, terminal, weights)
-
-    def _stack(self, newest: np.ndarray, ep_start: np.ndarray) -> np.ndarray:
-        offsets = np.arange(-self.frame_stack + 1, 1)
-        frame_idx = np.maximum(newest[:, None] + offsets[None, :], ep_start[:, None])
-        frames = self._frames[frame_idx % self.frame_capacity]  # (B, k, C, H, W)
-        b, k, c, h, w = frames.shape
-        return frames.reshape(b, k * c, h, w)
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         """New priorities (the per-sample loss) of sampled transitions; ones no longer sampleable are skipped."""
@@ -221,17 +199,12 @@ class PrioritizedFrameReplay:
         """Write atomically (tmp file + rename) so a kill mid-save keeps the previous file."""
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp")
-        first_frame = max(0, self._frames_written - self.frame_capacity)
-        frame_slots = np.arange(first_frame, self._frames_written) % self.frame_capacity
         with open(tmp, "wb") as fh:
             np.savez(
-                fh, version=_FORMAT_VERSION, obs_shape=np.array(self.obs_shape), frame_stack=self.frame_stack,
-                capacity=self.capacity, frame_capacity=self.frame_capacity, n_step=self.n_step,
-                priority_exponent=self.priority_exponent, max_priority=self.max_priority,
-                frames_written=self._frames_written, transitions_written=self._transitions_written,
-                first_valid=self._first_valid, ready_end=self._ready_end, open_len=self._open_len,
-                episode_start=-1 if self._episode_start is None else self._episode_start,
-                frames=self._frames[frame_slots], obs_frame=self._obs_frame, ep_start=self._ep_start,
+                fh, version=_FORMAT_VERSION, **self.frames.file_entries(), capacity=self.capacity,
+                n_step=self.n_step, priority_exponent=self.priority_exponent, max_priority=self.max_priority,
+                transitions_written=self._transitions_written, first_valid=self._first_valid,
+                ready_end=self._ready_end, open_len=self._open_len, obs_frame=self._obs_frame, ep_start=self._ep_start,
                 action=self._action, reward=self._reward, terminated=self._terminated, ended=self._ended,
                 tree=self.tree.nodes,
             )
@@ -246,15 +219,16 @@ class PrioritizedFrameReplay:
         with data:
             if "n_step" not in data or int(data["version"]) != _FORMAT_VERSION:
                 raise ValueError(f"{path}: not a prioritised replay file of format {_FORMAT_VERSION}")
-            buf = cls(int(data["capacity"]), tuple(int(v) for v in data["obs_shape"]), int(data["frame_stack"]),
-                      int(data["n_step"]), float(data["priority_exponent"]), int(data["frame_capacity"]))
+            obs_shape, frame_stack, frame_capacity = FrameStore.geometry(data)
+            buf = cls(int(data["capacity"]), obs_shape, frame_stack, int(data["n_step"]),
+                      float(data["priority_exponent"]), frame_capacity)
+            try:
+                buf.frames.restore(data)
+            except ValueError as exc:
+                raise ValueError(f"{path}: {exc}") from None
             buf.max_priority = float(data["max_priority"])
-            for name in ("frames_written", "transitions_written", "first_valid", "ready_end", "open_len"):
+            for name in ("transitions_written", "first_valid", "ready_end", "open_len"):
                 setattr(buf, f"_{name}", int(data[name]))
-            start = int(data["episode_start"])
-            buf._episode_start = None if start < 0 else start
-            first_frame = max(0, buf._frames_written - buf.frame_capacity)
-            buf._frames[np.arange(first_frame, buf._frames_written) % buf.frame_capacity] = data["frames"]
             for name in ("obs_frame", "ep_start", "action", "reward", "terminated", "ended"):
                 getattr(buf, f"_{name}")[:] = data[name]
             buf.tree.nodes[:] = data["tree"]

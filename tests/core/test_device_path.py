@@ -68,7 +68,7 @@ def test_device_replay_saves_loads_and_converts(tmp_path):
     idx = np.arange(host.transitions_written - len(host), host.transitions_written)
     for a, b, c in zip(host.gather(idx), dev.gather(idx), back.gather(idx), strict=True):
         assert np.array_equal(a, b.numpy()) and np.array_equal(a, c.numpy())
-    assert back._episode_start == dev._episode_start and len(back) == len(dev)
+    assert back.frames.episode_start == dev.frames.episode_start and len(back) == len(dev)
     assert to_device_replay(host, "cpu") is host and isinstance(make_frame_replay(10, *GEOMETRY, "cpu"),
                                                                  FrameReplayBuffer)
     assert frame_ring_bytes(100_000, (9, 100, 100), 3) == FrameReplayBuffer.default_frame_capacity(100_000, 3) * 30000
@@ -119,7 +119,7 @@ def test_metric_means_equal_numpy_means_of_the_floats():
 
 
 def _add_random_step(buf, data_rng):
-    if buf._episode_start is None:  # the filled episodes are closed: open one for the steps to come
+    if buf.frames.episode_start is None:  # the filled episodes are closed: open one for the steps to come
         buf.add_reset(data_rng.integers(0, 256, buf.obs_shape, dtype=np.uint8))
     buf.add(data_rng.uniform(-1, 1, 2).astype(np.float32), float(data_rng.normal()),
             data_rng.integers(0, 256, buf.obs_shape, dtype=np.uint8), False, False)
