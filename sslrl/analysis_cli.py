@@ -122,29 +122,18 @@ def dataset_runs(dataset: str | Path) -> list[Path]:
 
 
 def load_checkpoint_agent(path: str | Path, obs_shape: tuple[int, ...], frame_stack: int, action_dim: int):
-    """(agent, score, env steps) of a run directory or checkpoint file; the score is its latest evaluation."""
+    """(agent, score, env steps) of a run directory or checkpoint file; the score is its latest evaluation. The
+    agent reads the dataset's observations (its shape and frame stack), whatever env the run trained on."""
     import gymnasium as gym
 
-    from sslrl_core.agents import build_agent
-    from sslrl_core.checkpoint import load_checkpoint
-    from sslrl_core.config import AgentConfig, from_dict
+    from sslrl_core.run import load_run
 
-    path = Path(path)
-    ckpt = path / "checkpoint.pt" if path.is_dir() else path
-    if not ckpt.is_file():
-        raise FileNotFoundError(f"no checkpoint at {ckpt}")
-    state = load_checkpoint(ckpt)
-    agent_cfg = from_dict(AgentConfig, json.loads(state["config"])["agent"], "agent")
+    run = load_run(path)
     obs_space = gym.spaces.Box(0, 255, tuple(obs_shape), np.uint8)
     action_space = gym.spaces.Box(-1.0, 1.0, (action_dim,), np.float32)
-    agent = build_agent(agent_cfg, obs_space, action_space, "cpu", frame_stack=frame_stack, seed=0)
-    try:
-        agent.load_state_dict(state["agent"])
-    except RuntimeError as exc:
-        raise ValueError(f"{ckpt} does not fit the dataset's observations {list(obs_shape)}: {exc}") from exc
-    evals = json.loads(state["eval_history"])
-    score = evals[-1]["mean_return"] if evals else float("nan")
-    return agent, score, int(state["counters"]["env_steps"])
+    agent = run.make_agent("cpu", seed=0, observation_space=obs_space, action_space=action_space,
+                           frame_stack=frame_stack)
+    return agent, run.score, run.env_steps
 
 
 def run_features(agent, bag: Path, batch: int = 256, seed: int = 0) -> dict[str, Any]:

@@ -40,7 +40,6 @@ from sslrl_core.checkpoint import (
     read_state,
     state_writer,
     to_plain,
-    verify_checkpoint,
     write_checkpoint,
 )
 from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, validate_agent_bounds, validate_train_config
@@ -48,6 +47,7 @@ from sslrl_core.errors import EnvFault, FaultLimitError
 from sslrl_core.logger import RunLogger
 from sslrl_core.metrics import MetricMeans
 from sslrl_core.observers import TransitionObserver
+from sslrl_core.run import CONFIG, checkpoint_files, env_spec_record
 
 EnvFactory = Callable[[int], gym.Env]
 """Builds an env for a seed (the train env gets ``seed``, the eval env ``seed + EVAL_SEED_OFFSET``)."""
@@ -240,8 +240,9 @@ class Workspace:
         else:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             self._remove_leftovers()
-            (self.out_dir / "config.yaml").write_text(yaml.safe_dump(
-                {"train": asdict(train_cfg), "agent": asdict(agent_cfg)}, sort_keys=False))
+            env_spec = env_spec_record(self.env, train_cfg.env)  # what load_run builds the agent from
+            (self.out_dir / CONFIG).write_text(yaml.safe_dump(
+                {"train": asdict(train_cfg), "agent": asdict(agent_cfg), "env": env_spec}, sort_keys=False))
         self.logger = RunLogger(self.out_dir, resume_step=self.env_steps if resume else None)
 
     # --- the loop ------------------------------------------------------------------------------------
@@ -473,15 +474,8 @@ class Workspace:
         write_checkpoint(self.out_dir, self.env_steps, writers)
 
     def _load(self) -> None:
-        ckpt = latest_checkpoint(self.out_dir)
-        if ckpt is not None:
-            files = verify_checkpoint(ckpt)["files"]
-            state = read_state(ckpt / STATE)
-            replay_path = ckpt / REPLAY if REPLAY in files else None
-        else:  # an old-format run: checkpoint.pt and replay.npz side by side, no checksums
-            legacy = legacy_checkpoint(self.out_dir)
-            state = read_state(legacy)
-            replay_path = self.out_dir / REPLAY if (self.out_dir / REPLAY).is_file() else None
+        # the latest checkpoint, verified; an old-format run's checkpoint.pt and replay.npz side by side, unverified
+        _state_file, state, replay_path = checkpoint_files(self.out_dir)
         try:
             saved = json.loads(state["config"])
             counters = state["counters"]

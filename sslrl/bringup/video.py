@@ -58,43 +58,29 @@ def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: int = DEFAU
 
 
 # ----------------------------------------------------------------------------------------------- from an agent
-def load_run(checkpoint: str | Path):
-    """(TrainConfig, AgentConfig, checkpoint path) of a run directory or of a checkpoint.pt inside one."""
-    import yaml
-
-    from sslrl_core.config import AgentConfig, TrainConfig, from_dict
-    from sslrl_core.workspace import CHECKPOINT
-
-    path = Path(checkpoint)
-    ckpt = path / CHECKPOINT if path.is_dir() else path
-    config = ckpt.parent / "config.yaml"
-    if not ckpt.is_file() or not config.is_file():
-        raise FileNotFoundError(f"{checkpoint}: expected a run directory with {CHECKPOINT} and config.yaml "
-                                "(sslrl train --out DIR), or the checkpoint.pt inside one")
-    doc = yaml.safe_load(config.read_text()) or {}
-    return from_dict(TrainConfig, doc["train"], "train"), from_dict(AgentConfig, doc["agent"], "agent"), ckpt
-
-
 def agent_frames(checkpoint: str | Path, env_name: str | None, episodes: int, scale: int = 3, seed: int = 0,
                  env_kwargs: dict | None = None, device: str = "cpu") -> Iterator[np.ndarray]:
-    """Deterministic evaluation episodes of the run's agent on ``env_name`` (default: the run's own env)."""
+    """Deterministic evaluation episodes of the run's agent on ``env_name`` (default: the run's own env). The run
+    is read now, so that a directory that is not a usable run fails before a video file is opened."""
     from dataclasses import replace
 
+    from sslrl_core.run import load_run
+
+    run = load_run(checkpoint)
+    kwargs = {**run.train.env_kwargs, **(env_kwargs or {})}
+    train_cfg = replace(run.train, env=env_name or run.train.env, env_kwargs=kwargs, device=device)
+    return _episodes(run, train_cfg, episodes, scale, seed, device)
+
+
+def _episodes(run, train_cfg, episodes: int, scale: int, seed: int, device: str) -> Iterator[np.ndarray]:
     import torch
 
     from sslrl.envs import env_factory
-    from sslrl_core.agents import build_agent
-    from sslrl_core.checkpoint import load_checkpoint
 
-    train_cfg, agent_cfg, ckpt = load_run(checkpoint)
-    kwargs = {**train_cfg.env_kwargs, **(env_kwargs or {})}
-    train_cfg = replace(train_cfg, env=env_name or train_cfg.env, env_kwargs=kwargs, device=device)
     env = env_factory(train_cfg)(seed)
     try:
         frame_stack = int(env.get_wrapper_attr("frame_stack"))
-        agent = build_agent(agent_cfg, env.observation_space, env.action_space, torch.device(device),
-                            frame_stack=frame_stack, seed=seed)
-        agent.load_state_dict(load_checkpoint(ckpt)["agent"])
+        agent = run.make_agent(torch.device(device), seed, env.observation_space, env.action_space, frame_stack)
         for episode in range(episodes):
             obs, _ = env.reset(seed=seed + episode)
             total, step, done = 0.0, 0, False
