@@ -4,7 +4,6 @@ to exactly the results of an uninterrupted run."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -16,6 +15,7 @@ import pytest
 import torch
 
 from sim_twin.dmc import make_env
+from sslrl.cli import main
 from sslrl_core.checkpoint import load_checkpoint
 from sslrl_core.logger import read_jsonl
 
@@ -116,13 +116,23 @@ def test_train_kill_resume_matches_an_uninterrupted_run(tmp_path):
     (["--agent", "no-such-agent"], "unknown agent preset"),
     (["--set", "encoder.arch=vit"], "encoder.arch"),
 ])
-@pytest.mark.slow
-def test_bad_input_gives_a_clear_error(tmp_path, args, message):
-    env = dict(os.environ)
-    proc = subprocess.run([sys.executable, "-m", "sslrl", "train", "--steps", "10", "--out", str(tmp_path / "x"),
-                           "--quiet", *args], capture_output=True, text=True, timeout=120, env=env)
+def test_bad_input_gives_a_clear_error(tmp_path, capsys, args, message):
+    # In this process: a subprocess per case would add only its start-up (the console script has its own test).
+    code = main(["train", "--steps", "10", "--out", str(tmp_path / "x"), "--quiet", *args])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_the_console_script_gives_the_same_one_line_error_and_exit_2(tmp_path):
+    """End to end through the installed ``sslrl`` entry point (pyproject's [project.scripts])."""
+    script = Path(sys.executable).with_name("sslrl")
+    assert script.is_file(), f"{script}: the console script is not installed (pip install -e .)"
+    proc = subprocess.run([str(script), "train", "--steps", "10", "--out", str(tmp_path / "x"), "--quiet",
+                           "--agent", "no-such-agent"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
-    assert message in proc.stderr
+    assert proc.stderr.startswith("sslrl train: error: unknown agent preset 'no-such-agent'")
+    assert len(proc.stderr.strip().splitlines()) == 1
 
 
 @pytest.mark.slow

@@ -12,7 +12,6 @@ from sslrl.experiments.search import SearchConfig, fitness, run_search
 from sslrl.experiments.search_space import VARIANTS, searched_overrides
 from sslrl_core.config import load_agent_config
 from tests.experiments import synthetic
-from tests.experiments.helpers import run_cli
 
 RUNNER = "tests.experiments.synthetic:quadratic_run"
 
@@ -70,11 +69,15 @@ def test_overrides_of_searched_fields_are_refused(tmp_path, agent, hit):
     assert searched_overrides({"batch_size": 8, "rl_aug": {"out_size": 64}, "hidden_dim": 32}) == []
 
 
-def test_cli_refuses_set_of_a_searched_magnitude(tmp_path):
-    done = run_cli("search", "--variant", "elo-sac-v2", "--out", str(tmp_path / "s"), "--popsize", "2",
-                   "--generations", "1", "--seeds", "1", "--workers", "0", "--runner", RUNNER, "--quiet",
-                   "--set", "rl_aug.magnitude=100", timeout=120)
-    assert done.returncode == 2 and "the search sets rl_aug.magnitude" in done.stderr, done.stderr
+def test_cli_refuses_set_of_a_searched_magnitude(tmp_path, capsys):
+    from sslrl.experiments.cli import main
+
+    code = main(["search", "--variant", "elo-sac-v2", "--out", str(tmp_path / "s"), "--popsize", "2",
+                 "--generations", "1", "--seeds", "1", "--workers", "0", "--runner", RUNNER, "--quiet",
+                 "--set", "rl_aug.magnitude=100"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "the search sets rl_aug.magnitude" in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "s" / "search.json").exists()  # refused before anything is written
 
 
 def test_pooled_fitness_is_what_the_search_records(tmp_path, monkeypatch):

@@ -172,9 +172,10 @@ def test_read_only_backend_refuses_motion_and_pump_on():
     (["jog", "touch-off", "5"], "touch-off takes no distance"),
     (["up", "twin", "--dry-run"], "--dry-run needs a stack with a separate arm driver node"),
 ])
-def test_bad_command_lines_are_one_line_errors(args, message):
-    from tests.ros.helpers import sslrl
+def test_bad_command_lines_are_one_line_errors(args, message, capsys):
+    from sslrl.cli import main
 
-    out = sslrl(*args, timeout=120)
-    assert out.returncode == 2, out.stdout + out.stderr
-    assert message in out.stderr and "Traceback" not in out.stderr
+    code = main(args)  # in this process: each is refused before any node or process starts
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
