@@ -41,9 +41,14 @@ _EXPORTS: dict[str, str] = {
     "SSLLoss": "sslrl_core.losses",
     # data and training
     "Batch": "sslrl_core.replay",
+    "FrameStore": "sslrl_core.frame_store",
     "FrameReplayBuffer": "sslrl_core.replay",
     "PrioritizedFrameReplay": "sslrl_core.rainbow.replay",
     "Workspace": "sslrl_core.workspace",
+    # a run read back from its directory
+    "load_run": "sslrl_core.run",
+    "Run": "sslrl_core.run",
+    "EnvSpec": "sslrl_core.run",
     "TransitionObserver": "sslrl_core.observers",
 }
 
