@@ -16,10 +16,13 @@ class EnvFault(RuntimeError):
     a lost link): the workspace ends the episode there without storing the failed step, checkpoints, waits and
     retries, up to ``TrainConfig.fault_retries`` times in a row."""
 
-    def __init__(self, message: str, action: str = "") -> None:
+    def __init__(self, message: str, action: str = "", needs_operator: bool = False) -> None:
         super().__init__(message)
         self.action = action
         """What the operator should do, if anything (empty: the run retries by itself)."""
+        self.needs_operator = needs_operator
+        """A fault no retry can clear (a lost link, no power): an env that can hold the arm for a person
+        (``hold_for_operator``) is asked to, instead of retrying."""
 
 
 class FaultLimitError(RuntimeError):

@@ -344,25 +344,51 @@ class Workspace:
                 "env_steps": self.env_steps, "episodes": self.episode,
                 **({"faults": self.faults} if self.faults else {})}
 
-    def _ride_through(self, fault: EnvFault, where: str) -> None:
-        """An environment fault between or inside an episode: the episode is over (cut), the run is checkpointed
-        (it is between episodes now, so the checkpoint resumes exactly), and after a backoff the loop retries
-        with a reset; past ``fault_retries`` faults in a row the run stops with one line."""
+    def _ride_through(self, fault: EnvFault, where: str, env: gym.Env | None = None) -> None:
+        """An environment fault between or inside an episode (``where``: reset, step, or eval, whose episode is
+        then run again): the episode is over (cut), the run is checkpointed (it is between episodes now, so the
+        checkpoint resumes exactly), and after a backoff the loop retries with a reset. A fault that needs a person
+        (``EnvFault.needs_operator``: a lost link, no power) or one past ``fault_retries`` in a row is handed to the
+        env's ``hold_for_operator`` where it has one (the robot's env latches the arm's stop and waits for
+        ``sslrl resume``), after which the run carries on; without one, past the limit the run stops with one
+        line."""
         self._faults_in_a_row += 1
         self.faults += 1
         attempt, limit = self._faults_in_a_row, self.cfg.fault_retries
         message = (str(fault).strip().splitlines() or [type(fault).__name__])[0]
+        needs_operator = bool(getattr(fault, "needs_operator", False))
         self.logger.log("faults", {"step": self.env_steps, "episode": self.episode, "where": where,
-                                   "error": message, "in_a_row": attempt})
+                                   "error": message, "in_a_row": attempt,
+                                   **({"needs_operator": True} if needs_operator else {})})
         if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
             self._save()
-        self._status("fault", f"{where} failed at env step {self.env_steps}: {message}",
-                     action=getattr(fault, "action", "") or "none: the run retries by itself", in_a_row=attempt)
+        action = getattr(fault, "action", "") or "none: the run retries by itself"
+        self._status("fault", f"{where} failed at env step {self.env_steps}: {message}", action=action,
+                     in_a_row=attempt)
+        if needs_operator or attempt > limit:
+            try:  # searched through the wrappers (the robot's env is the innermost one)
+                hold = (env or self.env).get_wrapper_attr("hold_for_operator")
+            except AttributeError:
+                hold = None
+            if hold is not None:
+                why = (f"{where} failed at env step {self.env_steps}: {message}" if needs_operator else
+                       f"the environment's {where} failed {attempt} times in a row (last: {message})")
+                todo = getattr(fault, "action", "") or "find and fix the cause"
+                print(f"fault at env step {self.env_steps} ({where}): {why}; the run is checkpointed and the arm is "
+                      f"held (stop latched): {todo}, then `sslrl resume`", file=sys.stderr, flush=True)
+                t0 = time.monotonic()
+                if hold(why, todo):
+                    self.logger.log("faults", {"step": self.env_steps, "episode": self.episode, "where": where,
+                                               "released_after_s": round(time.monotonic() - t0, 3)})
+                    self._faults_in_a_row = 0  # a person acted: the retries start over
+                    self._status("running", f"released after: {why}; retrying at env step {self.env_steps}")
+                    return
         if attempt > limit:
             raise FaultLimitError(f"the environment's {where} failed {attempt} times in a row (last: {message}); "
                                   f"{self._resume_hint()}: fix the cause and continue with --resume")
         delay = min(self.cfg.fault_backoff_s * 2 ** (attempt - 1), 60.0)
-        what = "the episode is cut" if where == "step" else "no episode started"
+        what = {"step": "the episode is cut", "eval": "the evaluation episode is run again"}.get(
+            where, "no episode started")
         print(f"fault at env step {self.env_steps} ({where}): {message}; {what}, the run is checkpointed; "
               f"retrying in {delay:.1f} s ({attempt}/{limit})", file=sys.stderr, flush=True)
         self._status("retrying", f"retrying in {delay:.1f} s ({attempt}/{limit}) after: {message}",
@@ -393,17 +419,14 @@ class Workspace:
     def _evaluate(self) -> None:
         if self.eval_history and self.eval_history[-1]["step"] == self.env_steps:
             return
-        returns = []
-        for _ in range(self.cfg.eval_episodes):
-            obs, _ = self.eval_env.reset(seed=self.cfg.seed + EVAL_SEED_OFFSET if not self.eval_history
-                                         and not returns else None)
-            done, total = False, 0.0
-            while not done:
-                action = self.agent.act(obs, self.agent_steps, eval_mode=True)
-                obs, reward, terminated, truncated, _ = self.eval_env.step(action)
-                total += float(reward)
-                done = terminated or truncated
-            returns.append(total)
+        returns: list[float] = []
+        while len(returns) < self.cfg.eval_episodes:
+            try:
+                returns.append(self._eval_episode(first=not self.eval_history and not returns))
+            except EnvFault as fault:  # ridden through like a training fault; the episode is run again, unscored
+                self._ride_through(fault, "eval", self.eval_env)
+                continue
+            self._faults_in_a_row = 0  # only a complete episode counts as progress here
         record = {"step": self.env_steps, "episode": self.episode, "mean_return": float(np.mean(returns)),
                   "std_return": float(np.std(returns)), "returns": returns}
         self.eval_history.append(record)
@@ -414,6 +437,17 @@ class Workspace:
                   flush=True)
         elif self.progress:
             tqdm.write(f"eval @ {self.env_steps}: mean return {record['mean_return']:.1f} over {len(returns)} episodes")
+
+    def _eval_episode(self, first: bool) -> float:
+        """One whole evaluation episode's return (deterministic actions); an EnvFault propagates."""
+        obs, _ = self.eval_env.reset(seed=self.cfg.seed + EVAL_SEED_OFFSET if first else None)
+        done, total = False, 0.0
+        while not done:
+            action = self.agent.act(obs, self.agent_steps, eval_mode=True)
+            obs, reward, terminated, truncated, _ = self.eval_env.step(action)
+            total += float(reward)
+            done = terminated or truncated
+        return total
 
     # --- checkpoints ---------------------------------------------------------------------------------
     def _resume_hint(self) -> str:

@@ -85,3 +85,117 @@ def test_a_fault_that_persists_stops_the_run_checkpointed_and_it_resumes(tmp_pat
     assert saved["env_steps"] == (2 * EPISODE + 2) * 8 and saved["replay_transitions"] == env.completed_steps
     resumed, _ = _workspace(out, {"failing_steps": set(), "failing_resets": set()}, 6 * EPISODE * 8, resume=True)
     assert resumed.train()["env_steps"] == 6 * EPISODE * 8
+
+
+class EpisodeLedger(FaultyEnv):
+    """FaultyEnv that also writes down the return of every episode it ran to its end (not cut by a fault)."""
+
+    def __init__(self, env: gym.Env, **faulty) -> None:
+        super().__init__(env, **faulty)
+        self.complete_returns: list[float] = []
+        self._total = 0.0
+
+    def reset(self, **kwargs):
+        self._total = 0.0
+        return super().reset(**kwargs)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        self._total += float(reward)
+        if terminated or truncated:
+            self.complete_returns.append(self._total)
+        return obs, reward, terminated, truncated, info
+
+
+def test_a_fault_during_evaluation_reruns_the_episode_and_never_scores_a_partial_return(tmp_path):
+    out = tmp_path / "run"
+    cfg = TrainConfig(env="dmc:cartpole-swingup", seed=2, steps=2 * EPISODE * 8, seed_steps=10, image_size=40,
+                      fast_render=True, eval_every=EPISODE * 8, eval_episodes=2, checkpoint_every=10_000,
+                      env_kwargs={"time_limit": 0.5}, num_threads=1, device="cpu", fault_retries=2,
+                      fault_backoff_s=0.0)
+    make = env_factory(cfg)
+    envs = []
+
+    def factory(seed: int) -> gym.Env:  # the eval env fails its 3rd step, its 2nd reset and its 12th step
+        env = make(seed) if not envs else EpisodeLedger(make(seed), failing_steps={3, 12}, failing_resets={2})
+        envs.append(env)
+        return env
+
+    result = Workspace(cfg, tiny_agent_config(), factory, out, progress=False).train()
+    eval_env = envs[1]
+    assert result["env_steps"] == 2 * EPISODE * 8 and result["faults"] == 3
+    faults = read_jsonl(out / "faults.jsonl")
+    # the failed re-run's reset follows the cut episode with no complete episode between: two in a row
+    assert [(f["where"], f["in_a_row"]) for f in faults] == [("eval", 1), ("eval", 2), ("eval", 1)], faults
+    evals = read_jsonl(out / "eval.jsonl")
+    assert [e["step"] for e in evals] == [EPISODE * 8, 2 * EPISODE * 8]
+    # exactly eval_episodes complete episodes per evaluation, and their returns are those of whole episodes
+    assert all(len(e["returns"]) == 2 for e in evals)
+    assert [r for e in evals for r in e["returns"]] == eval_env.complete_returns
+    assert eval_env.completed_steps == 4 * EPISODE + 2 + 1  # 4 whole episodes, and the cut ones' 2 and 1 steps
+
+
+def test_eval_faults_in_a_row_past_the_limit_stop_the_run(tmp_path):
+    cfg = TrainConfig(env="dmc:cartpole-swingup", seed=2, steps=EPISODE * 8, seed_steps=10, image_size=40,
+                      fast_render=True, eval_every=0, eval_episodes=1, checkpoint_every=10_000,
+                      env_kwargs={"time_limit": 0.5}, num_threads=1, device="cpu", fault_retries=1,
+                      fault_backoff_s=0.0)
+    make = env_factory(cfg)
+    envs = []
+
+    def factory(seed: int) -> gym.Env:
+        env = make(seed) if not envs else FaultyEnv(make(seed), set(), set(), fail_from_step=2)
+        envs.append(env)
+        return env
+
+    with pytest.raises(FaultLimitError, match="eval failed 2 times in a row"):
+        Workspace(cfg, tiny_agent_config(), factory, tmp_path / "run", progress=False).train()
+
+
+class HoldingEnv(FaultyEnv):
+    """FaultyEnv with the robot env's operator hold: records each hold and is 'released' at once."""
+
+    def __init__(self, env: gym.Env, operator_steps: set[int], **faulty) -> None:
+        super().__init__(env, **faulty)
+        self.operator_steps = operator_steps
+        self.holds: list[tuple[str, str]] = []
+
+    def step(self, action):
+        if self.step_calls + 1 in self.operator_steps:
+            self.step_calls += 1
+            raise EnvFault("the arm reported a link fault (injected)", action="check the USB cable",
+                           needs_operator=True)
+        return super().step(action)
+
+    def hold_for_operator(self, reason: str, action: str) -> bool:
+        self.holds.append((reason, action))
+        return True
+
+
+def test_faults_that_need_a_person_and_the_fault_limit_hold_the_arm_and_the_run_carries_on(tmp_path):
+    steps = 5 * EPISODE * 8
+    cfg = TrainConfig(env="dmc:cartpole-swingup", seed=2, steps=steps, seed_steps=10, image_size=40, fast_render=True,
+                      eval_every=0, eval_episodes=1, checkpoint_every=10_000, env_kwargs={"time_limit": 0.5},
+                      num_threads=1, device="cpu", fault_retries=2, fault_backoff_s=0.0)
+    make = env_factory(cfg)
+    envs = []
+
+    def factory(seed: int) -> gym.Env:  # a link fault at step call 5; resets 3, 4, 5 fail (limit 2)
+        env = HoldingEnv(make(seed), {5}, failing_steps=set(), failing_resets={3, 4, 5}) if not envs else make(seed)
+        envs.append(env)
+        return env
+
+    ws = Workspace(cfg, tiny_agent_config(), factory, tmp_path / "held", progress=False)
+    states = []
+    ws.status_hooks.append(lambda state, message, values: states.append(state))
+    result = ws.train()
+    env = envs[0]
+    assert result["env_steps"] == steps and result["faults"] == 4
+    assert len(env.holds) == 2  # the link fault at once; the reset only once it failed 3 times in a row
+    assert "link fault" in env.holds[0][0] and env.holds[0][1] == "check the USB cable"
+    assert "failed 3 times in a row" in env.holds[1][0]
+    faults = read_jsonl(tmp_path / "held" / "faults.jsonl")
+    released = [f for f in faults if "released_after_s" in f]
+    assert len(released) == 2 and faults[0]["needs_operator"] is True
+    assert ws.replay.transitions_written == env.completed_steps == steps // 8
+    assert "fault" in states and states[-1] == "finished"
