@@ -2,7 +2,7 @@
 
 Parameters (``--ros-args -p name:=value`` or the launcher's YAML): agent, out, steps, seed, seed_steps,
 batch_size, eval_every, eval_episodes, checkpoint_every, image_size, crop_size, crop_magnitude, max_step_m,
-step_period_s, reset_timeout_s, reset_wait_s, fault_retries, fault_backoff_s,
+step_period_s, late_step_margin, reset_timeout_s, reset_wait_s, fault_retries, fault_backoff_s,
 mode (sync: one update per step, as the paper; async: updates in another process, see
 ``async_updates``), max_updates_per_step, device. A run directory that holds a checkpoint is resumed.
 
@@ -17,8 +17,6 @@ import json
 import signal
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from ros_nodes.node_main import exit_with_parent
 from ros_nodes.params import declare_all, refuse_unknown
@@ -48,6 +46,8 @@ PARAMETERS = {
     "fault_retries": (5, "faults in a row (failed reset, timeout, link, power) ridden through before the run stops"),
     "fault_backoff_s": (2.0, "wait after a fault, doubled for each further fault in a row (at most 60 s)"),
     "step_period_s": (0.0, "control period: moves are sent on this cycle (0: as soon as the step is ready)"),
+    "late_step_margin": (0.25, "a step is late when its period exceeds step_period_s by this fraction "
+                               "(step_period_s 0: when it takes over half of step_timeout_s)"),
     "mode": ("sync", "sync: one update per step; async: updates in another process"),
     "max_updates_per_step": (1.0, "async: bound on updates per env step"),
     "device": ("auto", "auto, cpu or cuda"),
@@ -69,6 +69,8 @@ def read_parameters(node) -> dict:
     for name in ("step_timeout_s", "reset_timeout_s", "reset_wait_s"):
         if not values[name] > 0:
             raise ValueError(f"learner: {name} must be > 0 s, got {values[name]}")
+    if not values["late_step_margin"] >= 0:
+        raise ValueError(f"learner: late_step_margin must be >= 0, got {values['late_step_margin']}")
     for name in ("image_size", "crop_size", "crop_magnitude"):
         if values[name] < 0:
             raise ValueError(f"learner: {name} must be >= 0 (0: the preset's), got {values[name]}")
@@ -120,6 +122,7 @@ def run(args: list[str] | None = None) -> dict:
         env.reset_timeout_s = p["reset_timeout_s"]
         env.reset_wait_s = p["reset_wait_s"]
         env.step_period_s = p["step_period_s"]
+        env.timing.margin = p["late_step_margin"]
         env.observation_space = type(env.observation_space)(0, 255, (6, p["image_size"], p["image_size"]),
                                                             env.observation_space.dtype)
         train_cfg = TrainConfig(env="ros:reacher", seed=p["seed"], steps=p["steps"], seed_steps=p["seed_steps"],
@@ -142,12 +145,7 @@ def run(args: list[str] | None = None) -> dict:
                 bag = bag.with_name(f"{bag.name}.from-{workspace.env_steps}")
             workspace.observers.append(recorder_for_workspace(workspace, bag, p["record_split_mb"]))
         result = workspace.train()
-        stats = dict(env.stats)
-        starts = np.diff(stats.pop("step_starts"))
-        if len(starts):  # the achieved control period (within episodes; resets excluded)
-            within = starts[starts < 3 * max(p["step_period_s"], 1e-3)]
-            stats["step_period_median_s"] = float(np.median(within)) if len(within) else None
-        result["env_stats"] = stats
+        result["env_stats"] = env.summary()  # counts, late steps, step p50 / p95, the achieved control period
         result["status_changes"] = [state for state, _ in env.status.history]
         return result
     finally:

@@ -5,6 +5,7 @@ Latched (transient-local), so an operator view that starts late sees the current
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -21,6 +22,9 @@ class LearnerStatus:
         self._msg: DiagnosticStatus | None = None
         self.history: list[tuple[str, str]] = []
         """(state, message) of every change, in order (the run's summary counts them)."""
+        self.extra: Callable[[], dict[str, Any]] | None = None
+        """Values added to every publication, read afresh each time (the env's late steps, step p50 / p95)."""
+        self._base: tuple[str, str, dict[str, Any]] | None = None
         self.pub = node.create_publisher(contract.LEARNER_STATUS.type, contract.LEARNER_STATUS.name,
                                          contract.LEARNER_STATUS.qos_pub)
         node.create_timer(1.0, self._republish)
@@ -30,12 +34,11 @@ class LearnerStatus:
             raise ValueError(f"unknown learner state {state!r}")
         values = dict(values or {})
         values.setdefault("action", "none")
-        msg = DiagnosticStatus(level=_LEVELS.get(state, DiagnosticStatus.WARN), name="learner", message=message,
-                               hardware_id="learner")
-        msg.values = [KeyValue(key="state", value=state)] + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg = self._build(state, message, values)
         with self._lock:
             changed = self._msg is None or (self._msg.message, self._msg.level) != (msg.message, msg.level)
             self._msg = msg
+            self._base = (state, message, values)
             if changed:
                 self.history.append((state, message))
         self.pub.publish(msg)
@@ -51,12 +54,23 @@ class LearnerStatus:
             else:
                 log.info(line)
 
+    def _build(self, state: str, message: str, values: dict[str, Any]) -> DiagnosticStatus:
+        values = {**values, **(self.extra() if self.extra is not None else {})}
+        msg = DiagnosticStatus(level=_LEVELS.get(state, DiagnosticStatus.WARN), name="learner", message=message,
+                               hardware_id="learner")
+        msg.values = [KeyValue(key="state", value=state)] + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        return msg
+
     def hook(self, state: str, message: str, values: dict[str, Any]) -> None:
         """Workspace.status_hooks signature."""
         self.publish(state, message, values)
 
     def _republish(self) -> None:
         with self._lock:
-            msg = self._msg
-        if msg is not None:
+            base = self._base
+        if base is not None:  # the same state, with the extra values as they are now
+            msg = self._build(*base)
+            with self._lock:
+                if self._base is base:
+                    self._msg = msg
             self.pub.publish(msg)

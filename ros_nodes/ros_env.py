@@ -24,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from ros_nodes import contract
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
+from ros_nodes.step_timing import StepTiming
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
 
@@ -35,13 +36,17 @@ class RosTimeout(EnvFault):
 
 
 _FAULT_ACTIONS = {
-    "link": "check the arm's USB cable, port and driver log; the run retries by itself",
-    "power": "switch on the arm's 12 V supply; the run retries by itself",
+    "link": "check the arm's USB cable, port and driver log",
+    "power": "switch on the arm's 12 V supply",
 }
 
 
 class ArmFault(EnvFault):
-    """The driver reported a link loss or no power for a move: the step did not happen as commanded."""
+    """The driver reported a link loss or no power for a move: the step did not happen as commanded, and no
+    retry clears it (``needs_operator``): the learner latches the arm's stop and waits for ``sslrl resume``."""
+
+    def __init__(self, message: str, action: str = "") -> None:
+        super().__init__(message, action=action, needs_operator=True)
 
 
 class RosReacherEnv(gym.Env):
@@ -71,6 +76,7 @@ class RosReacherEnv(gym.Env):
         self._reward = None
         self._paused = False  # /learner/pause: a paused step() sends nothing until resumed
         self._latched = False  # the driver's stop latch (LATCH): a step sends nothing while it is engaged
+        self._latch_engaged_seen = 0  # engaged LATCH messages received (a hold waits for one after its e-stop)
         self.latch_message = ""
         self._t = 0
         self.context = Context()
@@ -89,14 +95,19 @@ class RosReacherEnv(gym.Env):
         self.node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch,
                                       contract.LATCH.qos_sub)
         self.reset_client = self.node.create_client(contract.RESET.type, contract.RESET.name)
+        self.estop_client = self.node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name)
         self.node.create_service(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name, self._on_pause)
         self.status = LearnerStatus(self.node)
+        self.timing = StepTiming(warn=self.node.get_logger().warning)
+        """Late steps (warned at most every 10 s) and the step durations' p50 / p95; ``timing.margin`` is the
+        learner's late_step_margin."""
+        self.status.extra = self._timing_values
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
         self._spinner.start()
-        self.stats = {"steps": 0, "refused_moves": 0, "latched_waits": 0, "step_wait_s": 0.0, "late_steps": 0,
-                      "arm_faults": 0, "step_starts": []}
+        self.stats = {"steps": 0, "refused_moves": 0, "latched_waits": 0, "step_wait_s": 0.0, "arm_faults": 0,
+                      "operator_holds": 0}
 
     # --- callbacks --------------------------------------------------------------------------------------
     def _store(self, table: dict, key: str, msg) -> None:
@@ -123,6 +134,7 @@ class RosReacherEnv(gym.Env):
             elif self._latched and not engaged:
                 self.node.get_logger().warning("the arm's stop latch was released: continuing")
             self._latched = engaged
+            self._latch_engaged_seen += engaged
             self.latch_message = msg.message
             self._cond.notify_all()
 
@@ -134,13 +146,17 @@ class RosReacherEnv(gym.Env):
     def latched(self) -> bool:
         return self._latched
 
-    def _wait_while_paused(self) -> bool:
-        """Block while paused or while the stop latch is engaged; True if it had to wait."""
+    def _wait_while_paused(self, hold: tuple[str, str] | None = None) -> bool:
+        """Block while paused or while the stop latch is engaged; True if it had to wait. ``hold``: (what
+        happened, what to do) when the learner engaged the latch itself for a fault that needs a person."""
         waited = False
         with self._cond:
             while self._paused or self._latched:
                 if not waited:
-                    if self._latched:
+                    if self._latched and hold is not None:
+                        self.status.publish("latched", f"{hold[0]}; the learner engaged the arm's stop latch",
+                                            {"action": f"{hold[1]}, then `sslrl resume`"})
+                    elif self._latched:
                         self.status.publish("latched", f"the arm's stop latch is engaged: {self.latch_message}",
                                             {"action": "clear the cause, then `sslrl resume`"})
                     else:
@@ -149,8 +165,48 @@ class RosReacherEnv(gym.Env):
                 waited = True
                 self._cond.wait(0.5)  # woken by resume / release; the slice keeps Ctrl-C responsive
         if waited:
+            self.timing.restart()
             self.status.publish("running", "resumed")
         return waited
+
+    def hold_for_operator(self, reason: str, action: str) -> bool:
+        """A fault that needs a person (the workspace's call): engage the driver's latched stop (ARM_ESTOP) so
+        the arm is held, say on /learner/status what happened and what to do, and block until the latch is
+        released (``sslrl resume``). False, at once, when the driver did not confirm the stop."""
+        with self._cond:
+            seen = self._latch_engaged_seen
+        reply = self._call(self.estop_client, contract.ARM_ESTOP, self.step_timeout_s)
+        if reply is None or not reply.success:
+            detail = "did not answer" if reply is None else f"failed: {reply.message}"
+            self.status.publish("fault", f"{reason}; the arm's stop could not be engaged ({contract.ARM_ESTOP.name} "
+                                         f"{detail})", {"action": f"{action}; is the driver running?"})
+            return False
+        self.stats["operator_holds"] += 1
+        with self._cond:
+            # The latch topic shows it engaged after the e-stop: only a release after that one ends the hold.
+            self._cond.wait_for(lambda: self._latch_engaged_seen > seen, timeout=self.step_timeout_s)
+            self._latched = True  # the e-stop said so, even if its topic is late
+        self._wait_while_paused(hold=(reason, action))
+        self._next_step_at = None
+        return True
+
+    def _call(self, client, service: contract.Service, timeout_s: float):
+        """A service's response, or None when it did not appear or answer within the timeout."""
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            return None
+        future = client.call_async(service.type.Request())
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        return future.result() if done.wait(timeout_s) else None
+
+    def _timing_values(self) -> dict[str, Any]:
+        summary = self.timing.summary()
+        return {k: summary[k] for k in ("late_steps", "step_p50_s", "step_p95_s")}
+
+    def summary(self) -> dict[str, Any]:
+        """The run's env statistics: counts, and the step timing (late_steps, step_p50_s, step_p95_s,
+        step_period_median_s)."""
+        return {**self.stats, **self.timing.summary()}
 
     def _on_reward(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_reward", msg))
@@ -198,6 +254,7 @@ class RosReacherEnv(gym.Env):
                            action="none unless it repeats: then put the cube back inside the pickable area")
         self._t = 0
         self._next_step_at = None  # the cycle restarts after a reset
+        self.timing.restart()
         now = contract.stamp_to_ns(self.node.get_clock().now().to_msg())
         return self._frames_after(now, self.step_timeout_s), {"reset": response.message}
 
@@ -213,12 +270,9 @@ class RosReacherEnv(gym.Env):
             delay = self._next_step_at - time.monotonic()
             if delay > 0:
                 time.sleep(delay)  # keep the control cycle: this wait is the real-time schedule itself
-            else:
-                self.stats["late_steps"] += 1
         t0 = time.monotonic()
         if self.step_period_s > 0:
             self._next_step_at = max(t0, self._next_step_at or t0) + self.step_period_s
-            self.stats["step_starts"].append(t0)
         msg = Vector3Stamped()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = contract.BASE_FRAME
@@ -247,7 +301,9 @@ class RosReacherEnv(gym.Env):
         reward_values = self._reward_after(since)
         self._t += 1
         self.stats["steps"] += 1
-        self.stats["step_wait_s"] += time.monotonic() - t0
+        end = time.monotonic()
+        self.stats["step_wait_s"] += end - t0
+        self.timing.record(t0, end, self.step_period_s, self.step_timeout_s)
         info = {"distance_mm": float(reward_values["distance_m"]) * _MM,
                 "success": reward_values["success"] == "True",
                 "target_found": reward_values["target_found"] == "True",

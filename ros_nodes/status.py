@@ -1,5 +1,6 @@
 """``sslrl status``: which nodes run, which of the stack's topics exist, who publishes and subscribes, and
-the measured rate of each, through the rclpy graph API (no ros2 CLI needed)."""
+the measured rate of each, through the rclpy graph API (no ros2 CLI needed); then the learner's state
+(``/learner/status``) and the arm's stop latch (``/uarm/latch``), both latched topics, so their last value."""
 
 from __future__ import annotations
 
@@ -25,9 +26,14 @@ def print_status(seconds: float = 2.0) -> int:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     counts = {t.name: 0 for t in contract.TOPICS}
+    last: dict[str, object] = {}
+
+    def on_message(msg, name: str) -> None:
+        counts[name] += 1
+        last[name] = msg
+
     for topic in contract.TOPICS:
-        node.create_subscription(topic.type, topic.name, lambda _m, n=topic.name: counts.__setitem__(n, counts[n] + 1),
-                                 topic.qos_sub)
+        node.create_subscription(topic.type, topic.name, lambda m, n=topic.name: on_message(m, n), topic.qos_sub)
     try:
         end = time.monotonic() + max(seconds, 0.5)
         while time.monotonic() < end:
@@ -43,8 +49,30 @@ def print_status(seconds: float = 2.0) -> int:
         services = {name for name, _ in node.get_service_names_and_types()}
         for service in contract.SERVICES:
             print(f"{service.name:28s} service {'up' if service.name in services else 'DOWN'}")
+        print(learner_line(last.get(contract.LEARNER_STATUS.name)))
+        print(latch_line(last.get(contract.LATCH.name)))
         return 0 if names else 1
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def learner_line(msg) -> str:
+    """The learner's last /learner/status: state, what happened, what to do."""
+    if msg is None:
+        return f"learner: no {contract.LEARNER_STATUS.name} (no learner running)"
+    values = {kv.key: kv.value for kv in msg.values}
+    action = values.get("action", "none")
+    line = f"learner: {values.get('state', '?')}: {msg.message}" + (f"; operator: {action}" if action != "none" else "")
+    extra = [f"{k} {values[k]}" for k in ("env_step", "faults", "late_steps", "step_p50_s", "step_p95_s")
+             if k in values]
+    return line + (f" [{', '.join(extra)}]" if extra else "")
+
+
+def latch_line(msg) -> str:
+    """The arm's stop latch from /uarm/latch: engaged (by whom, why) or released."""
+    if msg is None:
+        return f"latch: no {contract.LATCH.name} (no driver or twin running)"
+    state = "ENGAGED" if msg.level != msg.OK else "released"
+    return f"latch: {state}: {msg.message}" + ("; `sslrl resume` releases it" if msg.level != msg.OK else "")

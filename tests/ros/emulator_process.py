@@ -2,7 +2,8 @@
 measured) shares no interpreter with the emulated arm's physics.
 
 Protocol, one line each way: ``lose`` (every reply from now on is lost) / ``clean`` (no faults) / ``power off``
-/ ``power on`` (the 12 V supply goes away or comes back, `@5`) -> ``ok``;
+/ ``power on`` (the 12 V supply goes away or comes back, `@5`) / ``vanish SECONDS`` (the port disappears, its pty
+closed, and comes back as a new device after that long) -> ``ok``;
 ``pump`` -> the emulated pump status (0 off, 1 on, 2 holding); ``quit``. The first line out is ``ready``.
 Run: ``python -m tests.ros.emulator_process LINK``.
 """
@@ -35,6 +36,8 @@ def main(argv: list[str]) -> int:
                 emulator.faults = FaultInjector(FaultConfig(), seed=0)
             elif command in ("power off", "power on"):
                 emulator.inject_power(command == "power on")
+            elif command.startswith("vanish "):
+                emulator.inject_port_vanish(float(command.split()[1]))
             elif command == "pump":
                 print(int(emulator.twin.pump_status()), flush=True)
                 continue
@@ -74,6 +77,9 @@ class EmulatorProcess:
 
     def power(self, on: bool) -> None:
         assert self._ask(f"power {'on' if on else 'off'}") == "ok"
+
+    def vanish(self, seconds: float) -> None:
+        assert self._ask(f"vanish {seconds}") == "ok"
 
     def pump_status(self) -> int:
         return int(self._ask("pump"))
