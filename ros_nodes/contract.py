@@ -141,8 +141,8 @@ LEARNER_STATES = ("running", "paused", "latched", "fault", "retrying", "finished
 LEARNER_STATUS = Topic("/learner/status", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,
                        "the learner's state, on every change and at 1 Hz: message says what happened; values state "
                        "(running, paused, latched: waiting for `sslrl resume`, fault, retrying, finished, stopped), "
-                       "action (what the operator should do), env_step, steps, faults, and retry_in_s while "
-                       "retrying; level OK running/finished, WARN paused/latched/retrying/stopped, ERROR fault")
+                       "action (what the operator should do), env_step, steps, faults, the step timing late_steps, "
+                       "step_p50_s, step_p95_s, and retry_in_s while retrying; level OK running/finished, WARN paused/latched/retrying/stopped, ERROR fault")
 
 TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_DEBUG,
           TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS,
