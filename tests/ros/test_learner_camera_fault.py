@@ -64,7 +64,8 @@ def test_a_camera_that_stops_pauses_the_run_and_it_reaches_its_step_count(tmp_pa
         wait_for(lambda: len(moves) >= 5, 240, "five moves of the first episode")
         relay.on.clear()  # the top camera stops
         try:
-            wait_for(lambda: sum(s["state"] == "retrying" for s in states) >= 2, 120, "two retries of the learner")
+            # two faults ridden through (the 1 Hz republication repeats a state: count the faults themselves)
+            wait_for(lambda: any(int(s.get("faults", 0)) >= 2 for s in states), 120, "two faults of the learner")
         except AssertionError as exc:
             raise AssertionError(f"{exc}; status {states[-5:]}; learner said:\n{stop(learner)[-3000:]}") from None
         moves_while_off = len(moves)
@@ -78,7 +79,8 @@ def test_a_camera_that_stops_pauses_the_run_and_it_reaches_its_step_count(tmp_pa
         assert faults and all("frames of top" in f["error"] for f in faults), faults
         assert faults[0]["where"] == "step" and {f["where"] for f in faults} <= {"step", "reset"}, faults
         episodes = read_jsonl(run / "train.jsonl")
-        assert episodes[0]["cut_by_fault"] and 5 <= episodes[0]["episode_length"] < 20, episodes
+        # cut at the 5th move or a later one (the 5th may still have had its frames): 4 or more completed steps
+        assert episodes[0]["cut_by_fault"] and 4 <= episodes[0]["episode_length"] < 20, episodes
         counters = load_checkpoint(run)["counters"]
         # exactly the requested steps are stored, each a completed step: none for the steps the camera missed
         assert counters["env_steps"] == 40 and counters["replay_transitions"] == 40
