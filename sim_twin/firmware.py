@@ -178,8 +178,9 @@ class FirmwareEmulation:
             self._ready_lines_sent = True
             out.extend(Output(format_event(self.dialect, line), False) for line in self.dialect.ready_lines)
         if self._planner and not self.twin.is_moving():
-            target, speed = self._planner.popleft()
+            target, speed = self._planner[0]
             self.twin.begin_move(target, speed)
+            self._planner.popleft()  # only now: is_moving() (read from other threads) never sees a gap
         released = self._pending is not None and not (self.dialect.name == "4.x" and self.suspended)
         if released and self._pending[1].ready is not None and self._pending[1].ready(now):
             request, result = self._pending
