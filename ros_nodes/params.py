@@ -61,3 +61,26 @@ def refuse_unknown(node: Node) -> None:
         known = sorted(set(node._parameters) - _BUILTIN)
         raise ValueError(f"{node.get_name()}: unknown parameter(s) {', '.join(unknown)}; "
                          f"known parameters: {', '.join(known)}")
+
+
+def declare_settings(node: Node, cls: type) -> tuple[dict[str, object], set[str]]:
+    """Declare every ROS setting of dataclass ``cls`` (``sslrl_core.settings``) with its robot default and its
+    description (help, unit, bounds); return (values by field name, with 0 / "" as None where the setting's
+    default is None; the names given explicitly). Values are checked against the declaration: a bad one is a
+    one-line ValueError naming the node and the parameter."""
+    from sslrl_core.settings import SettingError, check_value, declared, from_ros
+
+    values: dict[str, object] = {}
+    given: set[str] = set()
+    for d in declared(cls):
+        if not d.setting.ros:
+            continue
+        if d.name in node._parameter_overrides:
+            given.add(d.name)
+        value = from_ros(d, declare(node, d.name, d.ros_default, d.describe()))
+        try:
+            check_value(d, value, f"{node.get_name()}: parameter", name_flag=False)
+        except SettingError as exc:
+            raise ValueError(str(exc)) from None
+        values[d.name] = value
+    return values, given

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
@@ -26,6 +27,7 @@ from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
+from sslrl_core.settings import check_settings, setting
 
 _MM = 1000.0
 
@@ -44,21 +46,54 @@ class ArmFault(EnvFault):
     """The driver reported a link loss or no power for a move: the step did not happen as commanded."""
 
 
+@dataclass(frozen=True)
+class ReacherEnvConfig:
+    """The reacher over topics; its settings are learner parameters (``ros_nodes.learner_node``)."""
+
+    image_size: int = 100
+    """Side of the small camera frames (the run's image_size: the learner sets it from the preset)."""
+    episode_steps: int = setting(200, help="steps per episode", unit="steps", low=1, flag=None)
+    max_step_m: float = setting(0.015, help="largest relative move per axis and step", unit="m", low=0,
+                                low_open=True, high=0.1, flag=None)
+    step_timeout_s: float = setting(5.0, help="how long one step may wait for its result, frames and reward",
+                                    unit="s", low=0, low_open=True, flag=None)
+    reset_timeout_s: float = setting(120.0, help="how long one reset may take before it counts as a fault",
+                                     unit="s", low=0, low_open=True, flag=None)
+    reset_wait_s: float = setting(20.0, help="how long a reset waits for the reset service to appear before it "
+                                             "counts as a fault", unit="s", low=0, low_open=True, flag=None)
+    step_period_s: float = setting(0.0, help="control period: moves are sent on this cycle (0: as soon as the "
+                                             "step is ready)", unit="s", low=0, flag=None)
+
+    def __post_init__(self) -> None:
+        check_settings(self, "reacher env option")
+
+
+def open_node(node_name: str, args: list[str] | None = None) -> tuple[Context, Node]:
+    """A node in a context of its own, without rclpy's signal handlers: Ctrl-C reaches the training loop, which
+    checkpoints and closes the env."""
+    context = Context()
+    rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    return context, Node(node_name, context=context)
+
+
 class RosReacherEnv(gym.Env):
+    """``config`` (or keyword overrides of its fields); ``node``: the caller's node (from ``open_node``), whose
+    parameters it read the config from; else the env opens a node named ``node_name`` with ``args``."""
+
     metadata = {"render_modes": []}
 
-    def __init__(self, *, image_size: int = 100, max_step_m: float = 0.015, episode_steps: int = 200,
-                 step_timeout_s: float = 5.0, reset_timeout_s: float = 120.0, reset_wait_s: float = 20.0,
-                 step_period_s: float = 0.0,
-                 node_name: str = "learner_env",
-                 args: list[str] | None = None) -> None:
-        self.image_size = image_size
-        self.max_step_m = max_step_m
-        self.episode_steps = episode_steps
-        self.step_timeout_s = step_timeout_s
-        self.reset_timeout_s = reset_timeout_s
-        self.reset_wait_s = reset_wait_s
-        self.step_period_s = step_period_s  # > 0: moves are sent on this fixed cycle (the control period)
+    def __init__(self, config: ReacherEnvConfig | None = None, *, node: Node | None = None,
+                 node_name: str = "learner_env", args: list[str] | None = None, **overrides: Any) -> None:
+        config = replace(config or ReacherEnvConfig(), **overrides)
+        self.config = config
+        self.image_size = config.image_size
+        self.max_step_m = config.max_step_m
+        self.episode_steps = config.episode_steps
+        self.step_timeout_s = config.step_timeout_s
+        self.reset_timeout_s = config.reset_timeout_s
+        self.reset_wait_s = config.reset_wait_s
+        self.step_period_s = config.step_period_s  # > 0: moves are sent on this fixed cycle (the control period)
+        image_size = config.image_size
         self._next_step_at: float | None = None
         self.frame_stack = 1
         self.action_repeat = 1
@@ -73,10 +108,10 @@ class RosReacherEnv(gym.Env):
         self._latched = False  # the driver's stop latch (LATCH): a step sends nothing while it is engaged
         self.latch_message = ""
         self._t = 0
-        self.context = Context()
-        # No rclpy signal handlers: Ctrl-C reaches the training loop, which checkpoints and closes the env.
-        rclpy.init(args=args, context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node(node_name, context=self.context)
+        if node is None:
+            self.context, self.node = open_node(node_name, args)
+        else:
+            self.context, self.node = node.context, node
         self.move_pub = self.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
         for camera in contract.CAMERAS:
             topic = contract.image_small(camera)

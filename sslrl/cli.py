@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from sslrl.setting_flags import add_setting_flags, given_settings
 from sslrl_core.config import (
     AgentConfig,
     ConfigError,
@@ -20,39 +21,19 @@ from sslrl_core.config import (
     parse_overrides,
     validate_agent_bounds,
 )
+from sslrl_core.run_config import RunOptions, agent_for_run, train_config_for
 
 
 def _add_train(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train an agent preset on an environment",
-                       description="Train pixel SAC (+ augmentation + SSL losses) and evaluate it.")
-    p.add_argument("--env", default="dmc:cheetah-run", help="FAMILY:TASK, e.g. dmc:cheetah-run or twin:reacher")
-    p.add_argument("--agent", default="sac-aug-100", help="preset name (see `sslrl agents`) or a YAML file")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=100_000, help="environment steps (frames after action repeat)")
-    p.add_argument("--out", required=True, help="run directory (config, logs, checkpoint, replay)")
+                       description="Train pixel SAC (+ augmentation + SSL losses) and evaluate it. The run settings "
+                                   "are declared once (sslrl_core.config.TrainConfig, sslrl_core.run_config."
+                                   "RunOptions); the learner node takes the same ones as ROS parameters.")
+    add_setting_flags(p, RunOptions)
+    add_setting_flags(p, TrainConfig)
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    p.add_argument("--batch-size", type=int, help="override the preset's batch size")
-    p.add_argument("--seed-steps", type=int,
-                   help="agent steps before learning (default: the preset's seed_steps, else 1000)")
-    p.add_argument("--replay-capacity", type=int)
-    p.add_argument("--image-size", type=int,
-                   help="render size of stored frames (default: the preset's render_size, else the env's: 100 "
-                        "DMControl and twin, 84 Atari)")
-    p.add_argument("--frame-stack", type=int)
-    p.add_argument("--action-repeat", type=int)
-    p.add_argument("--fast-render", action="store_true", help="cheap shadows, no MSAA: ~3x faster CPU renders")
     p.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
                    help="extra env option, e.g. --env-arg time_limit=2 (DMControl episode length in seconds)")
-    p.add_argument("--eval-every", type=int, help="environment steps between evaluations (default 10000)")
-    p.add_argument("--eval-episodes", type=int, help="episodes per evaluation (default 10)")
-    p.add_argument("--checkpoint-every", type=int, help="environment steps between checkpoints (default 10000)")
-    p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
-    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
-    p.add_argument("--no-buffer", action="store_true", help="do not save the replay buffer with checkpoints (a "
-                   "resume then refills an empty buffer with --seed-steps new random steps before updating: not exact)")
-    p.add_argument("--record-bag", metavar="PATH", help="record every transition to a rosbag2 MCAP bag (new path)")
-    p.add_argument("--bag-split-mb", type=float, default=0.0, help="split the bag into files of this size (0: one)")
-    p.add_argument("--init-encoder", metavar="FILE", help="start from a pre-trained encoder (sslrl pretrain encoder)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an agent field, e.g. --set encoder.tanh=true --set hidden_dim=256")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -63,39 +44,27 @@ def cmd_train(args: argparse.Namespace) -> int:
     from sslrl.envs import env_factory
     from sslrl_core.workspace import Workspace
 
-    overrides = parse_overrides(args.set)
-    if args.batch_size is not None:
-        overrides["batch_size"] = args.batch_size
-    agent_cfg = load_agent(args.agent, overrides)
-    train_kwargs = {"env": args.env, "seed": args.seed, "steps": args.steps, "device": args.device,
-                    "num_threads": args.threads, "fast_render": args.fast_render, "save_buffer": not args.no_buffer,
-                    "env_kwargs": parse_overrides(args.env_arg)}
-    for arg_name, field_name in [("seed_steps", "seed_steps"), ("replay_capacity", "replay_capacity"),
-                                 ("image_size", "image_size"), ("frame_stack", "frame_stack"),
-                                 ("action_repeat", "action_repeat"), ("eval_every", "eval_every"),
-                                 ("eval_episodes", "eval_episodes"), ("checkpoint_every", "checkpoint_every")]:
-        value = getattr(args, arg_name)
-        if value is not None:
-            train_kwargs[field_name] = value
-    train_kwargs["init_encoder"] = args.init_encoder
-    if "image_size" not in train_kwargs:  # the preset's render size (116 for ELo-SACv3, 84 for DrQ), else the env's
-        train_kwargs["image_size"] = agent_cfg.render_size
-    if "seed_steps" not in train_kwargs and agent_cfg.seed_steps is not None:  # eff-rainbow: 1600
-        train_kwargs["seed_steps"] = agent_cfg.seed_steps
-    train_cfg = TrainConfig(**train_kwargs)
-    if args.init_encoder and not os.path.isfile(args.init_encoder):
-        raise FileNotFoundError(f"--init-encoder {args.init_encoder}: no such file")
-    if args.bag_split_mb < 0:
-        raise ConfigError(f"--bag-split-mb must be >= 0, got {args.bag_split_mb:g}")
+    options = RunOptions(**given_settings(args, RunOptions))
+    given = {**given_settings(args, TrainConfig), "env_kwargs": parse_overrides(args.env_arg)}
+    agent_fields = parse_overrides(args.set)
+    preset = load_agent(options.agent, agent_fields)  # the file's and --set's problems, one line each
+    train_cfg = train_config_for(given, preset)
+    agent_cfg, notes = agent_for_run(options, train_cfg.image_size, agent_fields)
+    validate_agent_bounds(agent_cfg)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
+    if train_cfg.init_encoder and not os.path.isfile(train_cfg.init_encoder):
+        raise FileNotFoundError(f"--init-encoder {train_cfg.init_encoder}: no such file")
     check_env_args(train_cfg)
-    workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), args.out, resume=args.resume,
-                          progress=not args.quiet, graceful_stop=True)
-    if args.record_bag:
+    workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), options.out, resume=args.resume,
+                          progress=not args.quiet, graceful_stop=True, async_updates=options.mode == "async",
+                          max_updates_per_step=options.max_updates_per_step)
+    if options.record_bag:
         from sslrl.recording.cli import recorder_for_workspace
 
-        workspace.observers.append(recorder_for_workspace(workspace, args.record_bag, args.bag_split_mb))
+        workspace.observers.append(recorder_for_workspace(workspace, options.record_bag, options.record_split_mb))
     result = workspace.train()
-    print(json.dumps({"out": args.out, **result}))
+    print(json.dumps({"out": options.out, **result}))
     return 0
 
 

@@ -16,6 +16,8 @@ from typing import Any
 
 import yaml
 
+from sslrl_core.settings import SettingError, check_settings, setting
+
 CONFIG_ROOT = Path(__file__).resolve().parent.parent / "config"
 AGENTS_DIR = CONFIG_ROOT / "agents"
 
@@ -190,75 +192,59 @@ class AgentConfig:
 
 @dataclass
 class TrainConfig:
-    """One training run. Step counts are environment steps (frames after action repeat) unless named agent steps."""
+    """One training run. Step counts are environment steps (frames after action repeat) unless named agent steps.
 
-    env: str = "dmc:cheetah-run"
-    seed: int = 0
-    steps: int = 100_000
-    seed_steps: int = 1000
-    """Agent steps of uniform random actions before the first update (the authors' init_steps)."""
-    replay_capacity: int = 100_000
-    image_size: int | None = None
-    """Render size of every stored frame; None: the env family's own (100 DMControl and twin, 84 Atari)."""
-    frame_stack: int | None = None
-    action_repeat: int | None = None
-    fast_render: bool = False
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Extra keyword arguments of the env family's make_env (e.g. time_limit for DMControl)."""
-    eval_every: int = 10_000
-    eval_episodes: int = 10
-    checkpoint_every: int = 10_000
-    log_every: int = 1000
-    device: str = "auto"
-    num_threads: int = 0
-    """torch CPU threads; 0 keeps torch's default."""
-    save_buffer: bool = True
-    init_encoder: str | None = None
-    """Pre-trained encoder file (``sslrl pretrain encoder``) loaded into a fresh run's encoders (Pretrain-X)."""
-    fault_retries: int = 5
-    """Environment faults (``sslrl_core.errors.EnvFault``: a failed reset, a timeout, a lost link) in a row that the
-    run rides through (each cuts its episode, checkpoints and retries after a backoff) before it stops."""
-    fault_backoff_s: float = 2.0
-    """Seconds before the first retry after a fault; doubled for each further fault in a row (at most 60 s)."""
+    Every field is a run setting (``sslrl_core.settings``): the ``sslrl train`` flags, the learner node's ROS
+    parameters and the checks on construction are generated from these declarations."""
+
+    env: str = setting("dmc:cheetah-run", help="FAMILY:TASK, e.g. dmc:cheetah-run or twin:reacher", ros=False)
+    seed: int = setting(0, help="seed of the env, the networks and the replay sampling", low=0)
+    steps: int = setting(100_000, help="environment steps (frames after action repeat)", unit="env steps", low=1)
+    seed_steps: int = setting(1000, help="agent steps of uniform random actions before the first update (the "
+                                         "authors' init_steps); not given: the preset's seed_steps, else 1000",
+                              unit="agent steps", low=0)
+    replay_capacity: int = setting(100_000, help="transitions the replay buffer holds", unit="transitions", low=1)
+    image_size: int | None = setting(None, help="render size of every stored frame", unit="px", low=1,
+                                     unset="the preset's render_size, else the env's (100 DMControl, twin and "
+                                           "robot, 84 Atari)")
+    frame_stack: int | None = setting(None, help="frames stacked per observation", low=1, ros=False,
+                                      unset="the env's (3 DMControl, 4 Atari, 1 robot)")
+    action_repeat: int | None = setting(None, help="env steps per agent action", low=1, ros=False,
+                                        unset="the env's (per DMControl task, 4 Atari, 1 robot)")
+    fast_render: bool = setting(False, help="cheap shadows, no MSAA: ~3x faster CPU renders", ros=False)
+    env_kwargs: dict[str, Any] = setting(default_factory=dict, flag=None, ros=False,
+                                         help="extra keyword arguments of the env family's make_env (--env-arg "
+                                              "KEY=VALUE, e.g. time_limit for DMControl)")
+    eval_every: int = setting(10_000, help="environment steps between evaluations (0: only at the end)",
+                              unit="env steps", low=0)
+    eval_episodes: int = setting(10, help="episodes per evaluation", unit="episodes", low=1)
+    checkpoint_every: int = setting(10_000, help="environment steps between checkpoints (taken at episode ends)",
+                                    unit="env steps", low=1, ros_default=1000)
+    log_every: int = setting(1000, help="environment steps between progress lines", unit="env steps", low=1)
+    device: str = setting("auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
+    num_threads: int = setting(0, help="torch CPU threads (0: torch's default)", low=0, flag="--threads",
+                               ros_default=1)
+    save_buffer: bool = setting(True, help="save the replay buffer with checkpoints (without it a resume refills "
+                                           "an empty buffer with seed_steps new random steps before updating: not "
+                                           "exact)", flag="--no-buffer")
+    init_encoder: str | None = setting(None, help="start from a pre-trained encoder file (sslrl pretrain encoder)",
+                                       unset="a fresh encoder")
+    fault_retries: int = setting(5, help="environment faults in a row (a failed reset, a timeout, a lost link) the "
+                                         "run rides through, each cutting its episode, checkpointing and retrying "
+                                         "after a backoff, before it stops", unit="faults", low=0)
+    fault_backoff_s: float = setting(2.0, help="wait before the first retry after a fault, doubled for each "
+                                               "further fault in a row (at most 60 s)", unit="s", low=0, high=3600)
 
     def __post_init__(self) -> None:
         validate_train_config(self)
 
 
-# Bounds of every numeric TrainConfig field: (lowest allowed, whether None is allowed). Checked on construction.
-TRAIN_BOUNDS: dict[str, tuple[int, bool]] = {
-    "seed": (0, False), "steps": (1, False), "seed_steps": (0, False), "replay_capacity": (1, False),
-    "image_size": (1, True), "frame_stack": (1, True), "action_repeat": (1, True), "eval_every": (0, False),
-    "eval_episodes": (1, False), "checkpoint_every": (1, False), "log_every": (1, False), "num_threads": (0, False),
-    "fault_retries": (0, False),
-}
-
-
 def validate_train_config(cfg: TrainConfig) -> None:
     """One-line ConfigError naming the field (and its flag) for any value a run cannot use."""
-    for name, (lowest, optional) in TRAIN_BOUNDS.items():
-        value = getattr(cfg, name)
-        flag = f"--{name.replace('_', '-')}".replace("--num-threads", "--threads")
-        if value is None and optional:
-            continue
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"train option {name} ({flag}) must be an integer, got {value!r}")
-        if value < lowest:
-            raise ConfigError(f"train option {name} ({flag}) must be >= {lowest}, got {value}")
-    backoff = cfg.fault_backoff_s
-    if isinstance(backoff, bool) or not isinstance(backoff, int | float) or not 0 <= backoff <= 3600:
-        raise ConfigError(f"train option fault_backoff_s must be a number of seconds in [0, 3600], got {backoff!r}")
-    for name in ("env", "device"):
-        value = getattr(cfg, name)
-        if not isinstance(value, str) or not value.strip():
-            raise ConfigError(f"train option {name} (--{name}) must be a non-empty string, got {value!r}")
-    for name in ("fast_render", "save_buffer"):
-        if not isinstance(getattr(cfg, name), bool):
-            raise ConfigError(f"train option {name} must be true or false, got {getattr(cfg, name)!r}")
-    if not isinstance(cfg.env_kwargs, dict):
-        raise ConfigError(f"train option env_kwargs (--env-arg) must be a mapping, got {cfg.env_kwargs!r}")
-    if cfg.init_encoder is not None and (not isinstance(cfg.init_encoder, str) or not cfg.init_encoder):
-        raise ConfigError(f"train option init_encoder (--init-encoder) must be a file path, got {cfg.init_encoder!r}")
+    try:
+        check_settings(cfg, "train option")
+    except SettingError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 # Bounds of AgentConfig fields that validate_agent_config leaves open: (lowest, highest, lowest excluded).

@@ -18,7 +18,8 @@ from tqdm import tqdm
 from sslrl.experiments.backends import Backend
 from sslrl.experiments.runs import DEFAULT_RUNNER, RunSpec, config_conflicts, execute, read_result, run_dir
 from sslrl.experiments.suites import Suite
-from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, deep_merge, from_dict, load_agent_config
+from sslrl_core.config import AgentConfig, ConfigError, deep_merge, from_dict, load_agent_config
+from sslrl_core.run_config import train_config_for
 
 MANIFEST = "grid.json"
 SUMMARY = "summary.json"
@@ -61,13 +62,9 @@ def plan_grid(suite: Suite, agents: list[str], seeds: list[int], out: str | Path
             # One torch thread per run by default: the pool runs one run per core.
             shared = {"num_threads": 1, **suite.train, **(train_overrides or {}), "env": env, "seed": seed}
             for agent, label in zip(agents, labels, strict=True):
-                # A preset owns its render size (ELo-SACv3 116, DrQ 84) unless the suite or --set-train sets one.
-                own = {}
-                if shared.get("image_size") is None:
-                    own["image_size"] = agent_cfgs[label]["render_size"]
-                if "seed_steps" not in shared and agent_cfgs[label]["seed_steps"] is not None:  # eff-rainbow: 1600
-                    own["seed_steps"] = agent_cfgs[label]["seed_steps"]
-                train = asdict(from_dict(TrainConfig, {**shared, **own}, "train"))
+                # A preset owns its render size (ELo-SACv3 116, DrQ 84) and seed steps unless the suite or
+                # --set-train sets them: the same resolution as `sslrl train` and the learner node.
+                train = asdict(train_config_for(shared, agent_cfgs[label]))
                 check_magnitudes(from_dict(AgentConfig, agent_cfgs[label]), train["image_size"], label)
                 specs.append(RunSpec(env=env, agent=agent, label=label, seed=seed,
                                      out_dir=str(run_dir(Path(out), label, env, seed)), train=train,

@@ -6,16 +6,23 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from ros_nodes.learner_node import PARAMETERS, TWIN_RENDER, learner_agent_config
+from ros_nodes.learner_node import ROBOT_TRAIN, TWIN_RENDER
+from sslrl_core.config import load_agent_config
+from sslrl_core.run_config import RunOptions, agent_for_run, train_config_for
 from tests.ros.helpers import FAST_STACK, start, stop, wait_for
 
 
-def _params(**changes) -> dict:
-    return {**{name: default for name, (default, _) in PARAMETERS.items()}, **changes}
+def learner_agent_config(image_size=None, **options):
+    """The learner's agent and frame side for these run options, as ``learner_node.run`` resolves them."""
+    opts = RunOptions(**options)
+    given = {**ROBOT_TRAIN, **({"image_size": image_size} if image_size else {})}
+    train = train_config_for(given, load_agent_config(opts.agent), fallback_image_size=TWIN_RENDER)
+    cfg, notes = agent_for_run(opts, train.image_size)
+    return cfg, train.image_size, notes
 
 
 def test_elo_sac_v3_keeps_its_magnitudes_render_and_weights():
-    cfg, image_size, notes = learner_agent_config(_params(agent="elo-sac-v3", batch_size=64, hidden_dim=256))
+    cfg, image_size, notes = learner_agent_config(agent="elo-sac-v3", batch_size=64, hidden_dim=256)
     assert image_size == 116 and notes == []
     assert (cfg.rl_aug.magnitude, cfg.ssl_aug.magnitude) == (88, 89)
     assert (cfg.rl_aug.out_size, cfg.ssl_aug.out_size) == (84, 84)
@@ -27,17 +34,18 @@ def test_elo_sac_v3_keeps_its_magnitudes_render_and_weights():
 
 
 def test_presets_without_a_render_size_get_the_twins():
-    cfg, image_size, notes = learner_agent_config(_params(agent="sac-aug-100"))
+    cfg, image_size, notes = learner_agent_config(agent="sac-aug-100")
     assert image_size == TWIN_RENDER == 100 and cfg.rl_aug.magnitude == 100 and notes == []
-    drq, size, _ = learner_agent_config(_params(agent="drq"))
+    assert (cfg.batch_size, cfg.hidden_dim) == (512, 1024)  # not given: the preset's
+    drq, size, _ = learner_agent_config(agent="drq")
     assert size == 84 and drq.rl_aug.kind == "shift"
 
 
 def test_explicit_parameters_override_and_a_smaller_render_clamps_with_a_note():
-    cfg, image_size, _ = learner_agent_config(_params(agent="elo-sac-v3", crop_magnitude=96, crop_size=80))
+    cfg, image_size, _ = learner_agent_config(agent="elo-sac-v3", crop_magnitude=96, crop_size=80)
     assert image_size == 116 and (cfg.rl_aug.magnitude, cfg.ssl_aug.magnitude) == (96, 96)
     assert cfg.rl_aug.out_size == 80
-    cfg, image_size, notes = learner_agent_config(_params(agent="elo-sac-v3", image_size=48, crop_size=40))
+    cfg, image_size, notes = learner_agent_config(image_size=48, agent="elo-sac-v3", crop_size=40)
     assert image_size == 48 and (cfg.rl_aug.magnitude, cfg.ssl_aug.magnitude) == (48, 48)
     assert len(notes) == 2 and "crop window 88 exceeds the 48 px frames" in notes[0]
 
