@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from sslrl_core.accelerator import compile_modules, configure_device
+from sslrl_core.agent_state import CheckpointedAgent
 from sslrl_core.augment import build_augmentation
 from sslrl_core.config import AgentConfig
 from sslrl_core.device_replay import PinnedFrameReplay, make_frame_replay, to_device_replay
@@ -35,7 +36,7 @@ from sslrl_core.prefetch import PrefetchSampler
 from sslrl_core.replay import Batch, FrameReplayBuffer
 
 
-class SACAgent:
+class SACAgent(CheckpointedAgent):
     def __init__(self, cfg: AgentConfig, obs_shape: tuple[int, int, int], action_dim: int,
                  device: str | torch.device = "cpu", num_frames: int = 3, seed: int = 0,
                  channels_last: bool = True, prefetch: bool | None = None, compile_mode: str | None = None,
@@ -259,42 +260,21 @@ class SACAgent:
         return {f"train/{k}": v for k, v in metrics.items()}
 
     # --- checkpoints ---------------------------------------------------------------------------------
+    STATE_PARTS = ("critic", "critic_target", "actor", "actor_opt", "critic_opt", "alpha_opt", "ssl",
+                   "ssl_encoder", "ssl_momentum_encoder", "ssl_opt", "ssl_encoder_opt")
+    STATE_GENERATORS = ("aug_generator",)
+
     def state_dict(self) -> dict[str, Any]:
         if self._sampler is not None:  # a checkpoint holds no half-drawn batch (see sslrl_core.prefetch)
             self._sampler.cancel()
-        state = {
-            "critic": self.critic.state_dict(), "critic_target": self.critic_target.state_dict(),
-            "actor": self.actor.state_dict(), "log_alpha": self.log_alpha.detach().cpu(),
-            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-            "alpha_opt": self.alpha_opt.state_dict(), "ssl": self.ssl.state_dict(),
-            "ssl_encoder": self.ssl_encoder.state_dict(),
-            "ssl_momentum_encoder": self.ssl_momentum_encoder.state_dict(),
-            "num_updates": self.num_updates, "aug_generator": self.aug_generator.get_state(),
-        }
-        if self.ssl_opt is not None:
-            state["ssl_opt"] = self.ssl_opt.state_dict()
-        if self.ssl_encoder_opt is not None:
-            state["ssl_encoder_opt"] = self.ssl_encoder_opt.state_dict()
-        return state
+        return super().state_dict()
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.critic.load_state_dict(state["critic"])
-        self.critic_target.load_state_dict(state["critic_target"])
-        self.actor.load_state_dict(state["actor"])
+    def _extra_state(self) -> dict[str, Any]:
+        return {"log_alpha": self.log_alpha.detach().cpu()}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"].to(self.device))
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
-        self.alpha_opt.load_state_dict(state["alpha_opt"])
-        self.ssl.load_state_dict(state["ssl"])
-        self.ssl_encoder.load_state_dict(state["ssl_encoder"])
-        self.ssl_momentum_encoder.load_state_dict(state["ssl_momentum_encoder"])
-        if self.ssl_opt is not None:
-            self.ssl_opt.load_state_dict(state["ssl_opt"])
-        if self.ssl_encoder_opt is not None:
-            self.ssl_encoder_opt.load_state_dict(state["ssl_encoder_opt"])
-        self.num_updates = int(state["num_updates"])
-        self.aug_generator.set_state(state["aug_generator"])
 
 
 def _unique(params: list[nn.Parameter]) -> list[nn.Parameter]:

@@ -11,12 +11,12 @@ per-sample Rainbow loss only.
 from __future__ import annotations
 
 import copy
-from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
+from sslrl_core.agent_state import CheckpointedAgent
 from sslrl_core.config import AgentConfig
 from sslrl_core.losses import LOSSES
 from sslrl_core.losses.base import LossSpec, SSLContext, momentum_copy, soft_update
@@ -32,7 +32,7 @@ SSL_PROVIDES = frozenset({"action", "reward", "next_obs"})
 """What Rainbow gives an SSL loss: no actor and no critic Q(s, a) head, so curl-w-action/-critic are refused."""
 
 
-class RainbowAgent:
+class RainbowAgent(CheckpointedAgent):
     def __init__(self, cfg: AgentConfig, obs_shape: tuple[int, int, int], num_actions: int,
                  device: str | torch.device = "cpu", num_frames: int = 4, seed: int = 0) -> None:
         self.cfg = cfg
@@ -203,25 +203,8 @@ class RainbowAgent:
         return -(target[None] * log_p_a).sum(-1).mean(0), q_mean
 
     # --- checkpoints ---------------------------------------------------------------------------------
-    def state_dict(self) -> dict[str, Any]:
-        return {
-            "online": self.online.state_dict(), "target": self.target.state_dict(),
-            "momentum_encoder": self.momentum_encoder.state_dict(), "ssl": self.ssl.state_dict(),
-            "optimizer": self.optimizer.state_dict(), "num_updates": self.num_updates,
-            "aug_generator": self.aug_generator.get_state(), "noise_generator": self.noise_generator.get_state(),
-            "eval_generator": self.eval_generator.get_state(),
-        }
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.online.load_state_dict(state["online"])
-        self.target.load_state_dict(state["target"])
-        self.momentum_encoder.load_state_dict(state["momentum_encoder"])
-        self.ssl.load_state_dict(state["ssl"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.num_updates = int(state["num_updates"])
-        self.aug_generator.set_state(state["aug_generator"])
-        self.noise_generator.set_state(state["noise_generator"])
-        self.eval_generator.set_state(state["eval_generator"])
+    STATE_PARTS = ("online", "target", "momentum_encoder", "ssl", "optimizer")
+    STATE_GENERATORS = ("aug_generator", "noise_generator", "eval_generator")
 
 
 def _unique(params: list[nn.Parameter]) -> list[nn.Parameter]:
