@@ -46,7 +46,7 @@ def _idle(arm: ArmProbe, n: int) -> list[float]:
 
 def _twin_cases(samples: int, burners: int, skip: set[str]) -> dict:
     out = {}
-    twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_mm_per_s:=5.0", "-p", "raw_rate_hz:=0.0",
+    twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_m_per_s:=0.005", "-p", "raw_rate_hz:=0.0",
                  "-p", "small_rate_hz:=2.0")
     arm = ArmProbe("bench_stop")
     try:
@@ -70,7 +70,7 @@ def _serial_cases(samples: int, burners: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         emulator = EmulatorProcess(Path(tmp) / "uarm")
         driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={emulator.link}",
-                       "-p", "command_timeout_s:=0.3", "-p", "move_timeout_s:=5.0", "-p", "speed_mm_per_s:=200.0",
+                       "-p", "command_timeout_s:=0.3", "-p", "move_timeout_s:=5.0", "-p", "speed_m_per_s:=0.2",
                        "-p", "watchdog_timeout_s:=30.0")
         arm = ArmProbe("bench_stop_serial")
         try:

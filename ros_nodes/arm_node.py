@@ -31,7 +31,7 @@ from std_msgs.msg import UInt8
 
 from ros_nodes import contract
 from ros_nodes.node_main import raise_priority
-from ros_nodes.params import declare_all
+from ros_nodes.params import declare_all, mm
 from uarm.backend import ArmBackend, ArmError, ArmRefused, MoveInterrupted
 from uarm.safety import load_safety_geometry
 from uarm.supervisor import ArmSupervisor, LatchedRefusal, SupervisorLimits
@@ -45,7 +45,7 @@ _RACE_WINDOW_S = 0.5  # a command dispatched this shortly before a stop may reac
 PARAMETERS = {
     "safety_file": ("", "safety geometry file laid over config/ros/safety.yaml ('' = the site file, if any)"),
     "max_step_m": (0.015, "largest relative move per axis, m"),
-    "speed_mm_per_s": (150.0, "tool speed of moves, mm/s"),
+    "speed_m_per_s": (0.15, "tool speed of moves, m/s"),
     "watchdog_timeout_s": (1.0, "stop a relative move when no command came for this long, s"),
     "stale_move_s": (2.0, "drop a relative move that waited longer than this in the queue, s"),
     "stale_goal_s": (20.0, "drop an absolute goal that waited longer than this in the queue, s"),
@@ -249,13 +249,14 @@ class ArmNode(Node):
         self.geometry = load_safety_geometry(p["safety_file"] or None)  # SafetyConfigError is a ValueError
         self.limits = SupervisorLimits(max_step_m=p["max_step_m"], watchdog_timeout_s=p["watchdog_timeout_s"],
                                        stale_move_s=p["stale_move_s"], pump_max_on_s=p["pump_max_on_s"])
-        self.speed_mm_per_s = p["speed_mm_per_s"]
+        speed_m_per_s = p["speed_m_per_s"]
+        self.speed_mm_per_s = mm(speed_m_per_s)  # the backends (firmware) speak mm/s
         self.stale_goal_s = p["stale_goal_s"]
         self.pump_timeout_s = p["pump_timeout_s"]
         self.pose_rate_hz = p["pose_rate_hz"]
         problems = []
-        if not 0 < self.speed_mm_per_s <= 300:
-            problems.append(f"speed_mm_per_s must be in (0, 300], got {self.speed_mm_per_s}")
+        if not 0 < speed_m_per_s <= 0.3:
+            problems.append(f"speed_m_per_s must be in (0, 0.3] m/s, got {speed_m_per_s}")
         if self.pose_rate_hz <= 0 or self.pump_timeout_s <= 0 or self.stale_goal_s <= 0:
             problems.append("pose_rate_hz, pump_timeout_s and stale_goal_s must be > 0")
         if problems:

@@ -1,7 +1,8 @@
 """Calibration service: drive the arm through the pose grid, detect the tag in each camera, fit and save the
 maps, publish them latched. At start, maps saved earlier are loaded and published.
 
-The quality gates are parameters (``quality.<name>``, defaults from ``calibration.routine.QualityThresholds``);
+The quality gates are parameters (``quality.<name>``, defaults from ``calibration.routine.QualityThresholds``,
+its mm gates in metres: ``quality.max_heldout_mean_m``), and every length is in metres (``heights_m``);
 a camera with intrinsics (``<prefix>_<camera>_intrinsics.yaml`` from ``sslrl calibrate intrinsics``) is
 fitted with its lens model. After each move the node waits ``settle_s`` and takes the first frame stamped
 after that (the camera node subtracts its latency from the stamps), so no frame shows the arm moving."""
@@ -9,6 +10,7 @@ after that (the camera node subtracts its latency from the stamps), so no frame 
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -57,6 +59,24 @@ class _DebugTap:
         return tag
 
 
+def _declare_quality(declare) -> QualityThresholds:
+    """The quality gates as ``quality.<name>`` parameters; the mm gates of ``QualityThresholds`` as metres
+    (``max_heldout_mean_mm`` -> ``quality.max_heldout_mean_m``), checked before they are converted."""
+    defaults = QualityThresholds()
+    gates = {}
+    for f in dataclasses.fields(QualityThresholds):
+        default = getattr(defaults, f.name)
+        if not f.name.endswith("_mm"):
+            gates[f.name] = declare(f"quality.{f.name}", default, f"quality gate {f.name}")
+            continue
+        name = f"quality.{f.name[:-3]}_m"
+        metres = declare(name, default / 1000.0, f"quality gate {f.name[:-3]}, m")
+        if not (math.isfinite(metres) and metres > 0):
+            raise ValueError(f"calibration: parameter {name} must be a finite number > 0 (m), got {metres!r}")
+        gates[f.name] = params.mm(metres)
+    return QualityThresholds.from_dict(gates)
+
+
 class CalibrationNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("calibration", **kwargs)
@@ -68,22 +88,19 @@ class CalibrationNode(Node):
         self.directory = Path(declare("directory", "config/calibration", "where <prefix>_<camera>.yaml live"))
         self.prefix = declare("prefix", "robot", "file name prefix (twin, robot)")
         self.tag_id = declare("tag_id", 0, "AprilTag tag36h11 id on the end effector")
-        self.tag_offset_mm = list(declare("tag_offset_mm", [0.0, 0.0, 90.0], "tag centre minus tool tip, mm"))
-        self.heights_mm = list(declare("heights_mm", [30.0, 70.0, 110.0, 150.0], "tool heights of the grid"))
+        # Metres here; calibration.routine works in mm (the arm's unit).
+        self.tag_offset_mm = params.mm(list(declare("tag_offset_m", [0.0, 0.0, 0.09], "tag centre minus tool tip, m")))
+        self.heights_mm = params.mm(list(declare("heights_m", [0.03, 0.07, 0.11, 0.15], "tool heights of the grid, m")))
         self.grid = list(declare("grid", [5, 5], "stretch x angle poses per height"))
         self.tag_upsample = declare("tag_upsample", 2, "enlarge frames before tag detection")
         self.settle = declare_settle(self)
         self.intrinsics_prefix = declare("intrinsics_prefix", "", "prefix of <prefix>_<camera>_intrinsics.yaml "
                                          "(empty: the same as prefix)") or self.prefix
-        defaults = QualityThresholds()
-        self.thresholds = QualityThresholds.from_dict({
-            f.name: declare(f"quality.{f.name}", getattr(defaults, f.name), f"quality gate {f.name}")
-            for f in dataclasses.fields(QualityThresholds)
-        })
+        self.thresholds = _declare_quality(declare)
         unknown = [c for c in self.cameras if c not in contract.CAMERAS]
         if unknown or len(self.grid) != 2 or len(self.tag_offset_mm) != 3:
             raise ValueError(f"calibration: cameras must be among {contract.CAMERAS} (got {unknown}), grid two "
-                             "integers, tag_offset_mm three numbers")
+                             "integers, tag_offset_m three numbers")
         group = ReentrantCallbackGroup()
         self.debug = _DebugTap(self, TagDetector(upsample=self.tag_upsample))
         self.arm = RosArm(self)

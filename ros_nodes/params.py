@@ -1,7 +1,11 @@
 """Node parameters, one way for every node: ``declare`` (an integer is accepted where a float is declared, and a
 wrong type is a one-line error naming the parameter) and ``refuse_unknown`` (a parameter given to a node that
 does not declare it, e.g. a misspelt ``--set twin.bogus=1``, stops the node at start, naming it and the known
-ones). ``run_node`` calls ``refuse_unknown`` after building every node."""
+ones). ``run_node`` calls ``refuse_unknown`` after building every node.
+
+Every parameter is in SI units (m, s, m/s); the plain classes behind the nodes may keep mm (the firmware speaks
+mm), converting at the node (``mm``). A parameter from before the units were SI (``RENAMED``) is refused with
+its new name and unit, both when the node declares the new one and in ``refuse_unknown``."""
 
 from __future__ import annotations
 
@@ -12,6 +16,36 @@ from rclpy.parameter import Parameter
 
 # Declared by rclpy itself, or by its QoS-override machinery.
 _BUILTIN = {"use_sim_time", "start_type_description_service"}
+
+# Old (mm) parameter name: (new SI name, its unit). One table for every node.
+RENAMED: dict[str, tuple[str, str]] = {
+    "speed_mm_per_s": ("speed_m_per_s", "m/s"),  # arm_node (twin, uarm_driver)
+    "tag_offset_mm": ("tag_offset_m", "metres"),  # calibration
+    "heights_mm": ("heights_m", "metres"),
+    "quality.max_heldout_mean_mm": ("quality.max_heldout_mean_m", "metres"),
+    "quality.max_heldout_max_mm": ("quality.max_heldout_max_m", "metres"),
+    "quality.max_on_table_mean_mm": ("quality.max_on_table_mean_m", "metres"),
+    "quality.max_on_table_max_mm": ("quality.max_on_table_max_m", "metres"),
+    "detect_pose_mm": ("detect_pose_m", "metres"),  # reset
+    "cube_size_mm": ("cube_size_m", "metres"),
+    "cube_xy_mm": ("cube_xy_m", "metres"),  # twin
+}
+_OLD_NAMES: dict[str, list[str]] = {}
+for _old, (_new, _) in RENAMED.items():
+    _OLD_NAMES.setdefault(_new, []).append(_old)
+
+
+def renamed_message(node: Node, old: str) -> str:
+    new, unit = RENAMED[old]
+    return f"{node.get_name()}: parameter {old} was renamed {new} ({unit})"
+
+
+def mm(metres):
+    """A length (or a list of lengths) in metres as mm, for the plain classes; float noise (0.11 m ->
+    110.00000000000001 mm) rounded away at 1e-6 mm."""
+    if isinstance(metres, list | tuple):
+        return [mm(v) for v in metres]
+    return round(float(metres) * 1000.0, 6)
 
 
 def _widen(default, value):
@@ -28,6 +62,9 @@ def _widen(default, value):
 def declare(node: Node, name: str, default, description: str):
     """Declare ``name`` with its default and description; return its value (the override when one was given)."""
     overrides = node._parameter_overrides  # rclpy's own table of params-file / -p values (no public accessor)
+    for old in _OLD_NAMES.get(name, ()):
+        if old in overrides:  # refused before the node acts on the new name's default
+            raise ValueError(renamed_message(node, old))
     given = overrides.get(name)
     if given is not None:
         widened = _widen(default, given.value)
@@ -55,8 +92,12 @@ def unknown_parameters(node: Node) -> list[str]:
 
 
 def refuse_unknown(node: Node) -> None:
-    """Raise ValueError naming every parameter given to ``node`` that it does not declare."""
+    """Raise ValueError naming every parameter given to ``node`` that it does not declare (an old mm name of a
+    parameter it declares: its new name and unit)."""
     unknown = unknown_parameters(node)
+    renamed = [old for old in unknown if old in RENAMED and RENAMED[old][0] in node._parameters]
+    if renamed:
+        raise ValueError("; ".join(renamed_message(node, old) for old in renamed))
     if unknown:
         known = sorted(set(node._parameters) - _BUILTIN)
         raise ValueError(f"{node.get_name()}: unknown parameter(s) {', '.join(unknown)}; "

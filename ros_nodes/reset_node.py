@@ -16,7 +16,7 @@ from rclpy.node import Node
 from ros_nodes import contract
 from ros_nodes.arm_client import ArmStopped, RosArm, declare_settle
 from ros_nodes.node_main import run_node
-from ros_nodes.params import declare_all
+from ros_nodes.params import declare_all, mm
 from uarm.reset_routine import DropResetConfig, pick_and_drop
 from uarm.safety import load_safety_geometry
 
@@ -26,9 +26,9 @@ class ResetNode(Node):
         super().__init__("reset", **kwargs)
 
         p = declare_all(self, {
-            "detect_pose_mm": ([110.0, -190.0, 150.0], "where the arm waits, out of the top camera's view of the "
-                               "cube, while it is detected (z above the table), mm"),
-            "cube_size_mm": (25.0, "cube side, mm"),
+            "detect_pose_m": ([0.11, -0.19, 0.15], "where the arm waits, out of the top camera's view of the "
+                              "cube, while it is detected (z above the table), m"),
+            "cube_size_m": (0.025, "cube side, m"),
             "detect_timeout_s": (3.0, "how long one detection may take, s"),
             "max_attempts": (4, "pick-and-drop attempts before the reset fails"),
             "seed": (0, "seed of the release points"),
@@ -38,13 +38,16 @@ class ResetNode(Node):
         geometry = load_safety_geometry(p["safety_file"] or None)
         self.table_height_mm = geometry.table_z_m * 1000.0
         self.start_mm = geometry.home_m() * 1000.0
-        self.detect_pose_mm = np.array(p["detect_pose_mm"]) + [0.0, 0.0, self.table_height_mm]
-        self.cube_size_mm = p["cube_size_mm"]
+        self.detect_pose_mm = np.array(mm(p["detect_pose_m"]))
+        self.cube_size_mm = mm(p["cube_size_m"])  # uarm.reset_routine works in mm
         self.detect_timeout_s = p["detect_timeout_s"]
         self.max_attempts = p["max_attempts"]
         seed = p["seed"]
-        if self.max_attempts < 1 or self.detect_timeout_s <= 0 or self.detect_pose_mm.shape != (3,):
-            raise ValueError("reset: max_attempts >= 1, detect_timeout_s > 0 and detect_pose_mm [x, y, z] required")
+        if self.max_attempts < 1 or self.detect_timeout_s <= 0 or self.detect_pose_mm.shape != (3,) \
+                or not self.cube_size_mm > 0:
+            raise ValueError("reset: max_attempts >= 1, detect_timeout_s > 0, cube_size_m > 0 and detect_pose_m "
+                             "[x, y, z] required")
+        self.detect_pose_mm = self.detect_pose_mm + [0.0, 0.0, self.table_height_mm]  # z was above the table
         self.settle = declare_settle(self)  # the calibration's settle step, before every detection
         self.rng = np.random.default_rng(seed)
         self.config = DropResetConfig(max_attempts=int(self.max_attempts))

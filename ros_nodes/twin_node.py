@@ -16,7 +16,7 @@ from ros_nodes import contract
 from ros_nodes.arm_node import ArmNode
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
-from ros_nodes.params import declare_all
+from ros_nodes.params import declare_all, mm
 from sim_twin import TwinConfig, UArmTwin, UnreachableError
 from sim_twin.realism import RealismConfig
 from uarm.backend import ArmError, ArmRefused, MoveInterrupted
@@ -60,6 +60,13 @@ class TwinWorld:
 
     def run(self, on_tick) -> None:
         """Physics loop. Idle: real-time pace. Moving in fast mode: as fast as the CPU allows."""
+        try:
+            self._loop(on_tick)
+        finally:
+            with self.lock:
+                self.twin.close()  # its renderers' GL contexts are this thread's: freed here, not by the GC
+
+    def _loop(self, on_tick) -> None:
         next_wall = time.monotonic()
         while not self._stop.is_set():
             if self.step_physics:
@@ -158,12 +165,12 @@ class TwinCameras:
             "small_size": (100, "side of the learner's square frames"),
             "raw_width": (640, "native width"),
             "raw_height": (480, "native height"),
-            "cube_xy_mm": ([230.0, 0.0], "where the cube rests at start, mm"),
+            "cube_xy_m": ([0.23, 0.0], "where the cube rests at start, m"),
         })
         world.real_time = p["real_time"]
         self.raw_rate_hz, self.small_rate_hz, self.small_size = p["raw_rate_hz"], p["small_rate_hz"], p["small_size"]
         self.raw_width, self.raw_height = p["raw_width"], p["raw_height"]
-        cube_xy = p["cube_xy_mm"]
+        cube_xy = mm(p["cube_xy_m"])
         start = geometry.home_m() * 1000.0  # the start pose of the safety geometry (`sslrl home`)
         if self.small_rate_hz <= 0 or self.raw_rate_hz < 0 or self.small_size < 16:
             raise ValueError("twin: small_rate_hz must be > 0, raw_rate_hz >= 0 and small_size >= 16")

@@ -15,9 +15,9 @@ parameters:
   uarm_driver:
     port: /dev/ttyACM0
     max_step_m: 0.015
-    speed_mm_per_s: 100.0
+    speed_m_per_s: 0.1
     watchdog_timeout_s: 1.0
   target: {camera: top, threshold_m: 0.03, cube_size_m: 0.025}
   calibration: {cameras: [top, front], directory: config/calibration, prefix: robot}
-  reset: {cube_size_mm: 25.0}
+  reset: {cube_size_m: 0.025}
   learner: {agent: sac-aug-100, out: runs/robot, steps: 100000, mode: async}

@@ -13,9 +13,9 @@ parameters:
   uarm_driver:
     port: /tmp/sslrl-uarm
     max_step_m: 0.015
-    speed_mm_per_s: 150.0
+    speed_m_per_s: 0.15
   target: {camera: top, threshold_m: 0.03, cube_size_m: 0.025}
-  calibration: {cameras: [top], directory: config/calibration, prefix: twin, heights_mm: [30.0, 80.0, 130.0],
+  calibration: {cameras: [top], directory: config/calibration, prefix: twin, heights_m: [0.03, 0.08, 0.13],
                 grid: [4, 4]}
-  reset: {cube_size_mm: 25.0}
+  reset: {cube_size_m: 0.025}
   learner: {agent: sac-aug-100, out: runs/twin-serial, steps: 100000, mode: sync}

@@ -22,7 +22,7 @@ def test_debug_images_and_snapshot_on_the_twin_stack(tmp_path):
     shutil.copy(ROOT / "config" / "calibration" / "twin_top.yaml", tmp_path / "twin_top.yaml")
     stack = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration", "--quiet",
                   "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", f"calibration.directory={tmp_path}",
-                  "--set", "calibration.heights_mm=[80.0]", "--set", "calibration.grid=[2,2]")
+                  "--set", "calibration.heights_m=[0.08]", "--set", "calibration.grid=[2,2]")
     probe = Probe("debug_probe")
     try:
         target_debug, calibration_debug = [], []

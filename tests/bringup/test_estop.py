@@ -33,7 +33,7 @@ def _call(probe: Probe, client, request, timeout: float = 10.0):
 @pytest.mark.slow
 def test_estop_halts_the_twin_arm_within_one_control_period_and_pauses_the_learner(tmp_path):
     stack = start("-m", "sslrl", "up", "twin", "--only", "twin", "--quiet", "--log-dir", str(tmp_path),
-                  "--set", "twin.speed_mm_per_s=5.0", "--set", "twin.watchdog_timeout_s=10.0",
+                  "--set", "twin.speed_m_per_s=0.005", "--set", "twin.watchdog_timeout_s=10.0",
                   "--set", "twin.raw_rate_hz=0.0", "--set", "twin.small_rate_hz=2.0")
     env = RosReacherEnv(node_name="learner", step_timeout_s=0.5)
     probe = Probe("estop_probe")

@@ -11,6 +11,6 @@ from tests.ros.helpers import FAST_STACK, start, stop
 def support_stack(tmp_path):
     """Twin, target, calibration (saved twin map) and reset nodes, without a learner."""
     proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--quiet",
-                 "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_mm_per_s=150.0")
+                 "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_m_per_s=0.15")
     yield proc
     stop(proc)

@@ -20,7 +20,7 @@ def test_a_saved_map_with_a_lens_is_published_and_read_back(tmp_path):
     with_lens = dataclasses.replace(saved, model=ProjectiveCameraModel(saved.model.projection, lens))
     save_calibration(with_lens, tmp_path / "robot_top.yaml")
     node = start("-m", "ros_nodes.calibration_node", "--ros-args", "-p", f"directory:={tmp_path}",
-                 "-p", "quality.max_heldout_mean_mm:=3.0", "-p", "settle_s:=0.5")
+                 "-p", "quality.max_heldout_mean_m:=0.003", "-p", "settle_s:=0.5")
     probe = Probe()
     try:
         topic = contract.calibration("top")
@@ -39,7 +39,7 @@ def test_a_saved_map_with_a_lens_is_published_and_read_back(tmp_path):
 
 
 def test_a_bad_quality_gate_is_refused_with_its_name():
-    node = start("-m", "ros_nodes.calibration_node", "--ros-args", "-p", "quality.max_heldout_mean_mm:=-1.0")
+    node = start("-m", "ros_nodes.calibration_node", "--ros-args", "-p", "quality.max_heldout_mean_m:=-1.0")
     node.wait(timeout=60)
     out = node.communicate()[0]
-    assert node.returncode != 0 and "max_heldout_mean_mm" in out, out
+    assert node.returncode != 0 and "quality.max_heldout_mean_m" in out, out

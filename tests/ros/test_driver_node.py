@@ -27,7 +27,7 @@ def test_driver_node_over_a_faulty_line(tmp_path, dialect):
                      "--no-reply-rate", "0.03")
     wait_for(link.exists, 30, "the emulated port")
     driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.6",
-                   "-p", "speed_mm_per_s:=200.0", "-p", "pose_rate_hz:=5.0")
+                   "-p", "speed_m_per_s:=0.2", "-p", "pose_rate_hz:=5.0")
     probe = Probe()
     try:
         results, statuses = [], []
@@ -98,7 +98,7 @@ def test_a_lost_link_and_no_power_are_faults_of_the_learners_env_not_steps(tmp_p
     link = tmp_path / "uarm"
     emulator = EmulatorProcess(link)
     driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.3",
-                   "-p", "move_timeout_s:=3.0", "-p", "speed_mm_per_s:=200.0", "-p", "watchdog_timeout_s:=30.0")
+                   "-p", "move_timeout_s:=3.0", "-p", "speed_m_per_s:=0.2", "-p", "watchdog_timeout_s:=30.0")
     probe = Probe()
     env = RosReacherEnv(node_name="learner_link_probe", step_timeout_s=30.0)
     try:

@@ -47,7 +47,7 @@ def stack_at_116(tmp_path):
     """Twin, target, calibration and reset nodes publishing the learner's frames at 116 px."""
     proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--quiet",
                  "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.small_size=116",  # the last wins
-                 "--set", "twin.speed_mm_per_s=150.0")
+                 "--set", "twin.speed_m_per_s=0.15")
     yield proc
     stop(proc)
 

@@ -26,7 +26,7 @@ def routine_stack(tmp_path):
             shutil.copy(source, calibrations / source.name)
     proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--quiet",
                  "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.real_time=true",
-                 "--set", "twin.speed_mm_per_s=120.0", "--set", "twin.raw_rate_hz=2.0",
+                 "--set", "twin.speed_m_per_s=0.12", "--set", "twin.raw_rate_hz=2.0",
                  "--set", f"calibration.directory={calibrations}")
     yield proc
     stop(proc)

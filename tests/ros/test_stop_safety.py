@@ -57,12 +57,12 @@ def emulator(tmp_path):
 
 def _driver(link: Path, *extra: str):
     return start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.3",
-                 "-p", "move_timeout_s:=5.0", "-p", "speed_mm_per_s:=200.0", "-p", "watchdog_timeout_s:=30.0",
+                 "-p", "move_timeout_s:=5.0", "-p", "speed_m_per_s:=0.2", "-p", "watchdog_timeout_s:=30.0",
                  *extra)
 
 
 def test_stop_answers_at_once_while_a_pump_call_is_pending_and_a_timed_out_pump_call_never_runs():
-    twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_mm_per_s:=5", "-p", "raw_rate_hz:=0.0",
+    twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_m_per_s:=0.005", "-p", "raw_rate_hz:=0.0",
                  "-p", "small_rate_hz:=2.0", "-p", "pump_timeout_s:=1.0")
     arm = ArmProbe()
     try:
@@ -251,10 +251,10 @@ def test_a_node_exits_when_its_parent_dies(tmp_path):
 
 
 def test_unknown_and_integer_parameters():
-    proc = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "bogus:=1", "-p", "speed_mm_per_s:=200")
+    proc = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "bogus:=1", "-p", "speed_m_per_s:=0.2")
     out = proc.communicate(timeout=120)[0]
     assert proc.returncode == 2, out[-2000:]
-    assert "unknown parameter(s) bogus" in out and "speed_mm_per_s" in out and "Traceback" not in out
+    assert "unknown parameter(s) bogus" in out and "speed_m_per_s" in out and "Traceback" not in out
 
 
 

@@ -70,7 +70,7 @@ def test_learner_resumes_after_a_kill(tmp_path, support_stack):
 
 @pytest.mark.slow
 def test_watchdog_stops_a_move_when_commands_stop(tmp_path):
-    twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_mm_per_s:=5.0",
+    twin = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "speed_m_per_s:=0.005",
                  "-p", "watchdog_timeout_s:=0.4", "-p", "small_rate_hz:=2.0", "-p", "raw_rate_hz:=0.0")
     probe = Probe()
     try:
@@ -126,8 +126,8 @@ def test_a_reset_fault_pauses_the_learner_and_it_carries_on_to_its_step_count(tm
     back it finishes the requested steps with every stored transition a real step."""
     run = tmp_path / "run"
     support = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration", "--quiet",
-                    "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_mm_per_s=150.0")
-    reset_args = ("-m", "ros_nodes.reset_node", "--ros-args", "-p", "cube_size_mm:=25.0")
+                    "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", "twin.speed_m_per_s=0.15")
+    reset_args = ("-m", "ros_nodes.reset_node", "--ros-args", "-p", "cube_size_m:=0.025")
     reset = start(*reset_args)
     probe = Probe()
     learner = None

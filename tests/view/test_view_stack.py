@@ -61,7 +61,7 @@ def viewed_stack(tmp_path):
     logs = tmp_path / "logs"
     fast = _without_fast_physics()
     proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset", "--view", "--view-port",
-                 "0", "--quiet", "--log-dir", str(logs), *fast, "--set", "twin.speed_mm_per_s=20.0")
+                 "0", "--quiet", "--log-dir", str(logs), *fast, "--set", "twin.speed_m_per_s=0.02")
     try:
         yield proc, logs, _port_from_log(logs, proc)
     finally:
@@ -276,7 +276,7 @@ def serial_twin(tmp_path):
     args, site = _twin_serial_safety(tmp_path, floor_below_table=True)
     proc = start("-m", "sslrl", "up", "twin-serial", "--only", "twin,uarm_driver", "--quiet",
                  "--log-dir", str(tmp_path / "logs"), "--set", f"twin.serial_link={link}",
-                 "--set", f"uarm_driver.port={link}", "--set", "uarm_driver.speed_mm_per_s=150.0", *args)
+                 "--set", f"uarm_driver.port={link}", "--set", "uarm_driver.speed_m_per_s=0.15", *args)
     yield site
     stop(proc)
 
