@@ -39,7 +39,6 @@ def _declared(context, factory, **overrides) -> set[str]:
         node.destroy_node()
 
 
-@pytest.mark.slow
 def test_every_node_parameter_is_si(context, tmp_path):
     from ros_nodes.calibration_node import CalibrationNode
     from ros_nodes.camera_node import CameraNode
