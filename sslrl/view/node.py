@@ -23,7 +23,6 @@ import numpy as np
 from foxglove.channels import CompressedImageChannel, SceneUpdateChannel
 from foxglove.messages import CompressedImage, Timestamp
 from foxglove.websocket import Capability
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -31,6 +30,7 @@ from ros_nodes import contract
 from ros_nodes.arm_client import RosArm
 from ros_nodes.images import from_msg
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare as declare_parameter
 from sslrl.view import topics
 from sslrl.view.frames import FrameEncoder
 from sslrl.view.geometry import query_driver_geometry
@@ -68,8 +68,8 @@ class ViewNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("view", **kwargs)
 
-        def declare(name, default, description):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+        def declare(name, default, description):  # the nodes' one helper: int for float, one-line type errors
+            return declare_parameter(self, name, default, description)
 
         self.host = declare("host", "127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)")
         self.port = declare("port", 8765, "WebSocket port (0: any free port, printed at start)")
