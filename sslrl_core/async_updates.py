@@ -143,6 +143,8 @@ class AsyncSACAgent:
         self._learning = False
         self._last_metrics: dict[str, float] = {}
 
+    uniform_seed_actions = True
+
     def make_replay(self, capacity: int) -> ForwardingReplay:
         return ForwardingReplay(self.local.make_replay(capacity), self.events)
 

@@ -17,8 +17,15 @@ import numpy as np
 class Agent(Protocol):
     """An agent as the workspace drives it (drqv2's verbs plus its own replay)."""
 
+    uniform_seed_actions: bool
+    """True: uniform random actions during the seed steps (SAC); false: the agent acts from the first step and only
+    the updates wait (data-efficient Rainbow's noisy network)."""
+
     def make_replay(self, capacity: int) -> Any:
         """The replay buffer this agent samples from (frame-indexed, uniform or prioritised)."""
+
+    def load_replay(self, path: Any) -> Any:
+        """A replay buffer saved by ``save`` of one ``make_replay`` made, placed where this agent samples from."""
 
     def random_action(self, rng: np.random.Generator) -> Any:
         """An action for the seed steps, drawn from ``rng`` only."""
@@ -33,6 +40,9 @@ class Agent(Protocol):
         """Networks, optimisers and generators: everything an exact resume needs."""
 
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+    def close(self) -> None:
+        """Release what the agent runs beside training (a prefetch thread, an update process)."""
 
 
 class EnvContractError(ValueError):

@@ -137,6 +137,9 @@ class SACAgent(CheckpointedAgent):
         """A host buffer on CPU; on an accelerator, the frames on the device where they fit."""
         return make_frame_replay(capacity, self.obs_shape, self.num_frames, (self.action_dim,), self.device)
 
+    uniform_seed_actions = True
+    """The seed steps take uniform random actions (the authors' init_steps)."""
+
     def load_replay(self, path) -> FrameReplayBuffer:
         return to_device_replay(FrameReplayBuffer.load(path), self.device)
 

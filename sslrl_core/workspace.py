@@ -278,7 +278,7 @@ class Workspace:
                 # Seed steps (and new ones after a --no-buffer resume, learn_from) take no updates; their actions
                 # are uniform, except for agents whose own exploration acts from the start (Rainbow's noisy net).
                 seeding = self.agent_steps < max(cfg.seed_steps, self.learn_from)
-                if seeding and getattr(self.agent, "uniform_seed_actions", True):
+                if seeding and self.agent.uniform_seed_actions:
                     action = self.agent.random_action(self.rng)
                 elif seeding:
                     action = self.agent.act(obs, self.agent_steps, eval_mode=False)
@@ -337,9 +337,7 @@ class Workspace:
             self.logger.close()
             for observer in self.observers:
                 observer.close()
-            close = getattr(self.agent, "close", None)
-            if close is not None:
-                close()
+            self.agent.close()
         return {"final_eval": self.eval_history[-1] if self.eval_history else None,
                 "env_steps": self.env_steps, "episodes": self.episode,
                 **({"faults": self.faults} if self.faults else {})}
@@ -527,9 +525,8 @@ class Workspace:
         import zipfile
         import zlib
 
-        load_replay = getattr(self.agent, "load_replay", None) or type(self.replay).load
         try:
-            return load_replay(path)
+            return self.agent.load_replay(path)
         except (zipfile.BadZipFile, EOFError, zlib.error, KeyError, OSError, ValueError) as exc:
             detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             raise CheckpointError(f"{path}: not a readable replay buffer ({detail})") from None

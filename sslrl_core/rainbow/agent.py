@@ -105,6 +105,12 @@ class RainbowAgent(CheckpointedAgent):
         rb = self.cfg.rainbow
         return PrioritizedFrameReplay(capacity, self.obs_shape, self.num_frames, rb.n_step, rb.priority_exponent)
 
+    def load_replay(self, path) -> PrioritizedFrameReplay:
+        return PrioritizedFrameReplay.load(path)
+
+    def close(self) -> None:
+        """Nothing runs beside a Rainbow update."""
+
     def priority_weight(self) -> float:
         """beta, annealed linearly from ``priority_weight`` to 1 over ``priority_weight_steps`` updates."""
         rb = self.cfg.rainbow
