@@ -30,7 +30,7 @@ def test_a_fault_that_needs_a_person_latches_the_arm_reports_it_and_the_learner_
     link = tmp_path / "uarm"
     emulator = EmulatorProcess(link)
     driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.3",
-                   "-p", "move_timeout_s:=3.0", "-p", "speed_mm_per_s:=200.0", "-p", "watchdog_timeout_s:=30.0")
+                   "-p", "move_timeout_s:=3.0", "-p", "speed_m_per_s:=0.2", "-p", "watchdog_timeout_s:=30.0")
     probe = Probe()
     env = RosReacherEnv(node_name="learner_hold_probe", step_timeout_s=20.0)
     hold = None

@@ -30,7 +30,7 @@ def test_a_silent_arm_line_latches_the_arm_and_the_learner_finishes_after_resume
                  "-p", "small_size:=48")
     wait_for(link.exists, 60, "the emulated port")
     driver = start("-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={link}", "-p", "command_timeout_s:=0.5",
-                   "-p", "move_timeout_s:=3.0", "-p", "speed_mm_per_s:=150.0")
+                   "-p", "move_timeout_s:=3.0", "-p", "speed_m_per_s:=0.15")
     support = start("-m", "sslrl", "up", "twin", "--only", "target,calibration,reset", "--quiet",
                     "--log-dir", str(tmp_path / "logs"))
     probe = Probe()
