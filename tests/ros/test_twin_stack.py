@@ -103,7 +103,7 @@ def test_watchdog_stops_a_move_when_commands_stop(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["-m", "ros_nodes.twin_node", "--ros-args", "-p", "max_step_m:=0.5"], "max_step_m"),
     (["-m", "ros_nodes.target_node", "--ros-args", "-p", "camera:=side"], "camera must be one of"),
-    (["-m", "ros_nodes.learner_node", "--ros-args", "-p", "mode:=turbo"], "mode must be sync or async"),
+    (["-m", "ros_nodes.learner_node", "--ros-args", "-p", "mode:=turbo"], "parameter mode must be one of sync, async"),
 ])
 @pytest.mark.slow
 def test_invalid_parameters_are_refused_at_start(args, message):
