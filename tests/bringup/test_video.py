@@ -36,6 +36,7 @@ def test_a_video_of_two_twin_evaluation_episodes(tiny_run):
     assert frames[0, :BANNER_HEIGHT_PX].max() > 200
 
 
+@pytest.mark.slow
 def test_a_video_of_a_recording(tiny_run):
     out = tiny_run / "bag.mp4"
     proc = sslrl("video", "--bag", str(tiny_run / "bag"), "--out", str(out), timeout=120)

@@ -113,16 +113,19 @@ def test_failed_runs_are_retried_and_reported(tmp_path):
     assert len(again.skipped) == 2 and [s.seed for s, _ in again.failed] == [1]
 
 
-def test_bench_fails_early_and_clearly(tiny_suite, local_grid, tmp_path, capsys):
+@pytest.mark.slow
+def test_bench_refuses_other_settings_for_a_grid_that_ran(tiny_suite, local_grid):
     suite = load_suite(str(tiny_suite))
     with pytest.raises(ValueError, match="other settings .*agent.hidden_dim: 32 -> 64"):
         run_grid(plan_grid(suite, TINY_AGENTS, [0], local_grid, agent_overrides={"hidden_dim": 64}),
                  InlineBackend(), progress=False)
-    with pytest.raises(ConfigError, match="magnitude 88 exceeds the stored frame size 40"):
-        plan_grid(Suite(name="x", envs=[ENV], train={"image_size": 40}), ["elo-sac-v3"], [0], tmp_path)
+
+
+def test_bench_fails_early_and_clearly(tmp_path, capsys):
     from sslrl.experiments.cli import main
 
-    capsys.readouterr()
+    with pytest.raises(ConfigError, match="magnitude 88 exceeds the stored frame size 40"):
+        plan_grid(Suite(name="x", envs=[ENV], train={"image_size": 40}), ["elo-sac-v3"], [0], tmp_path)
     code = main(["bench", "--suite", "dmc6", "--agents", "no-such-agent", "--seeds", "1",
                  "--out", str(tmp_path / "bad")])
     err = capsys.readouterr().err.strip()

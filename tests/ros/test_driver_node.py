@@ -91,6 +91,7 @@ def test_driver_node_over_a_faulty_line(tmp_path, dialect):
         stop(emulator)
 
 
+@pytest.mark.slow
 def test_a_lost_link_and_no_power_are_faults_of_the_learners_env_not_steps(tmp_path):
     """The real driver on the emulated arm: a move whose replies are lost, and a move without the arm's 12 V
     supply, come back with reason link / power, and the learner's env raises a fault (the workspace cuts the

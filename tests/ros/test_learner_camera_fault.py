@@ -53,6 +53,7 @@ def _listen(probe: Probe) -> tuple[list, list]:
     return states, moves
 
 
+@pytest.mark.slow
 def test_a_camera_that_stops_pauses_the_run_and_it_reaches_its_step_count(tmp_path, support_stack):
     run = tmp_path / "run"
     probe = Probe()

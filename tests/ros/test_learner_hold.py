@@ -22,6 +22,7 @@ from tests.ros.emulator_process import EmulatorProcess
 from tests.ros.helpers import Probe, sslrl, start, stop, wait_for
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", ["link", "power"])
 def test_a_fault_that_needs_a_person_latches_the_arm_reports_it_and_the_learner_carries_on_after_resume(
         tmp_path, fault):

@@ -120,6 +120,7 @@ def test_the_launcher_names_a_node_that_dies(tmp_path):
     assert "node 'twin' died with exit code 2" in proc.stderr
 
 
+@pytest.mark.slow
 def test_a_reset_fault_pauses_the_learner_and_it_carries_on_to_its_step_count(tmp_path):
     """The reset node goes away between two episodes (a crashed routine): the next reset is a fault, not an
     episode; the learner checkpoints, says so on /learner/status with its retry delay, and once the reset is
