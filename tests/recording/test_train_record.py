@@ -25,6 +25,7 @@ def test_recorded_run_is_the_runs_replay_buffer(recorded_run):
     assert len(list(bag.glob("*.mcap"))) > 1  # --bag-split-mb split it
 
 
+@pytest.mark.slow  # its fixture trains a recorded run; the bag round trip itself is in test_roundtrip
 def test_bag_info_summarises_episodes_and_returns(recorded_run, capsys):
     run, bag = recorded_run
     assert main(["bag", "info", str(bag), "--json"]) == 0
