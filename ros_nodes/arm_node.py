@@ -31,7 +31,8 @@ from std_msgs.msg import UInt8
 
 from ros_nodes import contract
 from ros_nodes.node_main import raise_priority
-from ros_nodes.params import declare_all, mm
+from ros_nodes.params import check_update, declare_settings, mm
+from sslrl_core.settings import setting
 from uarm.backend import ArmBackend, ArmError, ArmRefused, MoveInterrupted
 from uarm.safety import load_safety_geometry
 from uarm.supervisor import ArmSupervisor, LatchedRefusal, SupervisorLimits
@@ -42,18 +43,33 @@ _STOP_ANSWER_WAIT_S = 0.01  # a stop service waits this long for the arm's confi
 _WATCHDOG_PERIOD_S = 0.05
 _RACE_WINDOW_S = 0.5  # a command dispatched this shortly before a stop may reach the arm after it
 
-PARAMETERS = {
-    "safety_file": ("", "safety geometry file laid over config/ros/safety.yaml ('' = the site file, if any)"),
-    "max_step_m": (0.015, "largest relative move per axis, m"),
-    "speed_m_per_s": (0.15, "tool speed of moves, m/s"),
-    "watchdog_timeout_s": (1.0, "stop a relative move when no command came for this long, s"),
-    "stale_move_s": (2.0, "drop a relative move that waited longer than this in the queue, s"),
-    "stale_goal_s": (20.0, "drop an absolute goal that waited longer than this in the queue, s"),
-    "pump_timeout_s": (10.0, "a pump call not executed within this is cancelled (never executed later), s"),
-    "pump_max_on_s": (120.0, "the pump is switched off after this long on (0: no limit), s"),
-    "pose_rate_hz": (10.0, "pose publication rate while idle"),
-}
+@dataclass(frozen=True)
+class ArmNodeConfig:
+    """The parameters of every arm node (the driver, the twin, the dry run): declared once here, with units and
+    bounds; ``declare_settings`` makes the ROS parameters, their descriptions and their checks from it."""
+
+    safety_file: str | None = setting(None, help="safety geometry file laid over config/ros/safety.yaml",
+                                      unset="the site file, if any", flag=None)
+    max_step_m: float = setting(0.015, help="largest relative move per axis", unit="m", low=0, low_open=True,
+                                high=0.05, flag=None)
+    speed_m_per_s: float = setting(0.15, help="tool speed of moves", unit="m/s", low=0, low_open=True, high=0.3,
+                                   flag=None)
+    watchdog_timeout_s: float = setting(1.0, help="stop a relative move when no command came for this long",
+                                        unit="s", low=0, low_open=True, flag=None)
+    stale_move_s: float = setting(2.0, help="drop a relative move that waited longer than this in the queue",
+                                  unit="s", low=0, low_open=True, flag=None)
+    stale_goal_s: float = setting(20.0, help="drop an absolute goal that waited longer than this in the queue",
+                                  unit="s", low=0, low_open=True, flag=None)
+    pump_timeout_s: float = setting(10.0, help="a pump call not executed within this is cancelled (never executed "
+                                    "later)", unit="s", low=0, low_open=True, flag=None)
+    pump_max_on_s: float = setting(120.0, help="the pump is switched off after this long on (0: no limit)",
+                                   unit="s", low=0, flag=None)
+    pose_rate_hz: float = setting(10.0, help="pose publication rate while idle", unit="Hz", low=0, low_open=True,
+                                  flag=None)
+
+
 _FIXED = {"safety_file", "max_step_m", "watchdog_timeout_s", "stale_move_s", "stale_goal_s", "pump_max_on_s"}
+_LIVE = {"speed_m_per_s", "pump_timeout_s", "pose_rate_hz"}  # changeable while the arm runs (ros2 param set)
 
 
 @dataclass
@@ -245,30 +261,35 @@ class ArmNode(Node):
 
     # --- parameters ----------------------------------------------------------------------------------
     def _declare_parameters(self) -> None:
-        p = declare_all(self, PARAMETERS)
-        self.geometry = load_safety_geometry(p["safety_file"] or None)  # SafetyConfigError is a ValueError
+        p, _ = declare_settings(self, ArmNodeConfig)  # a bad value: a one-line ValueError naming it
+        self.geometry = load_safety_geometry(p["safety_file"])  # SafetyConfigError is a ValueError
         self.limits = SupervisorLimits(max_step_m=p["max_step_m"], watchdog_timeout_s=p["watchdog_timeout_s"],
                                        stale_move_s=p["stale_move_s"], pump_max_on_s=p["pump_max_on_s"])
-        speed_m_per_s = p["speed_m_per_s"]
-        self.speed_mm_per_s = mm(speed_m_per_s)  # the backends (firmware) speak mm/s
         self.stale_goal_s = p["stale_goal_s"]
-        self.pump_timeout_s = p["pump_timeout_s"]
-        self.pose_rate_hz = p["pose_rate_hz"]
-        problems = []
-        if not 0 < speed_m_per_s <= 0.3:
-            problems.append(f"speed_m_per_s must be in (0, 0.3] m/s, got {speed_m_per_s}")
-        if self.pose_rate_hz <= 0 or self.pump_timeout_s <= 0 or self.stale_goal_s <= 0:
-            problems.append("pose_rate_hz, pump_timeout_s and stale_goal_s must be > 0")
-        if problems:
-            raise ValueError(f"{self.get_name()}: invalid parameters: " + "; ".join(problems))
+        self._apply(p)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+
+    def _apply(self, p: dict) -> None:
+        """Take the settings that may change while the arm runs (``_LIVE``) from ``p``."""
+        if "speed_m_per_s" in p:
+            self.speed_mm_per_s = mm(p["speed_m_per_s"])  # the backends (firmware) speak mm/s
+        if "pump_timeout_s" in p:
+            self.pump_timeout_s = float(p["pump_timeout_s"])
+        if "pose_rate_hz" in p:
+            self.pose_rate_hz = float(p["pose_rate_hz"])
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        # Safety limits are fixed for the life of the node: restart it to change them.
+        # Safety limits are fixed for the life of the node: restart it to change them. The others are checked
+        # against their declaration as at start.
         for p in params:
             if p.name in _FIXED:
                 return SetParametersResult(successful=False, reason=f"{p.name} is fixed while the arm runs")
-        return SetParametersResult(successful=True)
+        reason = check_update(self, ArmNodeConfig, params)
+        return SetParametersResult(successful=not reason, reason=reason)
+
+    def _on_parameters_set(self, params) -> None:
+        self._apply({p.name: p.value for p in params if p.name in _LIVE})
 
     # --- the stop path (safety and watchdog threads) ---------------------------------------------------
     def stop_now(self, latch: bool, source: str, reason: str) -> tuple[bool, str]:
@@ -410,10 +431,9 @@ class ArmNode(Node):
 
     # --- worker thread: every backend call ----------------------------------------------------------
     def _work(self) -> None:
-        period = 1.0 / self.pose_rate_hz
         while not self._closing.is_set():
             try:
-                cmd = self._queue.get(timeout=period)
+                cmd = self._queue.get(timeout=1.0 / self.pose_rate_hz)  # read each time: it may be set live
             except queue.Empty:
                 self._publish_pose_safely()
                 continue

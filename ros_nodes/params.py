@@ -125,3 +125,20 @@ def declare_settings(node: Node, cls: type) -> tuple[dict[str, object], set[str]
             raise ValueError(str(exc)) from None
         values[d.name] = value
     return values, given
+
+
+def check_update(node: Node, cls: type, params) -> str:
+    """For an ``on_set_parameters`` callback: "" when every new value in ``params`` that ``cls`` declares is
+    allowed by its declaration, else the reason, one line naming the node and the parameter."""
+    from sslrl_core.settings import SettingError, check_value, declared, from_ros
+
+    by_name = {d.name: d for d in declared(cls) if d.setting.ros}
+    for p in params:
+        d = by_name.get(p.name)
+        if d is None:
+            continue
+        try:
+            check_value(d, from_ros(d, p.value), f"{node.get_name()}: parameter", name_flag=False)
+        except SettingError as exc:
+            return str(exc)
+    return ""

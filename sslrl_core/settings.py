@@ -46,7 +46,14 @@ class Setting:
     high: float | None = None
     """Highest allowed value (inclusive)."""
     low_open: bool = False
+    high_open: bool = False
+    """``high`` itself is not allowed."""
     choices: tuple[str, ...] = ()
+    """The allowed strings (of each item, for a list of strings)."""
+    length: int | None = None
+    """A list setting's number of items (None: any number of at least ``min_length``)."""
+    min_length: int = 1
+    """A list setting's fewest items (ROS cannot type an empty list)."""
     flag: str | None = ""
     """The ``sslrl train`` flag: "" for ``--name-with-dashes``, None for no flag (not a CLI setting)."""
     aliases: tuple[str, ...] = ()
@@ -78,6 +85,8 @@ class Declared:
     optional: bool
     default: Any
     setting: Setting
+    item: type | None = None
+    """The items' type of a list setting (``list[float]``: float); bounds and choices apply to each item."""
 
     @property
     def flag(self) -> str | None:
@@ -99,10 +108,14 @@ class Declared:
         if self.setting.unit:
             parts.append(f"[{self.setting.unit}]")
         bounds = _bounds_text(self.setting)
-        if bounds:
+        if self.type is list:
+            count = _count_text(self.setting)
+            parts.append(f"({count}, each {bounds})" if bounds else f"({count})")
+        elif bounds:
             parts.append(f"({bounds})")
         if choices and self.setting.choices:
-            parts.append(f"(one of {', '.join(self.setting.choices)})")
+            each = "each " if self.type is list else ""
+            parts.append(f"({each}one of {', '.join(self.setting.choices)})")
         text = " ".join(parts)
         if self.optional and self.setting.unset:
             text += f"; unset: {self.setting.unset}"
@@ -120,7 +133,7 @@ def declared(cls: type) -> list[Declared]:
         base, optional = _base_type(hints[f.name])
         default = f.default if f.default is not MISSING else (
             f.default_factory() if f.default_factory is not MISSING else None)
-        out.append(Declared(f.name, base, optional, default, meta))
+        out.append(Declared(f.name, base, optional, default, meta, _item_type(hints[f.name], base)))
     return out
 
 
@@ -132,13 +145,31 @@ def _base_type(tp: Any) -> tuple[type, bool]:
     return (origin or tp), False
 
 
+def _item_type(tp: Any, base: type) -> type | None:
+    if base is not list:
+        return None
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        tp = next(a for a in typing.get_args(tp) if a is not type(None))
+    args = typing.get_args(tp)
+    return args[0] if args else None
+
+
 def _bounds_text(s: Setting) -> str:
     if s.low is None and s.high is None:
         return ""
     if s.high is None:
         return f"> {s.low:g}" if s.low_open else f">= {s.low:g}"
+    high = ")" if s.high_open else "]"
+    if s.low is None:
+        return f"< {s.high:g}" if s.high_open else f"<= {s.high:g}"
     low = "(" if s.low_open else "["
-    return f"in {low}{s.low:g}, {s.high:g}]"
+    return f"in {low}{s.low:g}, {s.high:g}{high}"
+
+
+def _count_text(s: Setting) -> str:
+    if s.length is not None:
+        return f"{s.length} value{'s' if s.length != 1 else ''}"
+    return f"at least {s.min_length} value{'s' if s.min_length != 1 else ''}"
 
 
 def check_value(d: Declared, value: Any, where: str, *, name_flag: bool = True) -> None:
@@ -165,18 +196,54 @@ def check_value(d: Declared, value: Any, where: str, *, name_flag: bool = True) 
     elif d.type is dict:
         if not isinstance(value, dict):
             raise SettingError(f"{name} must be a mapping, got {value!r}")
+    elif d.type is list:
+        _check_list(d, value, name)
+        return
+    _check_scalar(d, d.type, value, name)
+
+
+def _check_scalar(d: Declared, tp: type, value: Any, name: str) -> None:
+    """Choices and bounds of a value already of type ``tp`` (one item of a list setting: ``name`` says which)."""
     s = d.setting
     if s.choices and value not in s.choices:
         raise SettingError(f"{name} must be one of {', '.join(s.choices)}, got {value!r}")
-    if d.type in (int, float):
+    if tp in (int, float):
         too_low = s.low is not None and (value <= s.low if s.low_open else value < s.low)
-        too_high = s.high is not None and value > s.high
+        too_high = s.high is not None and (value >= s.high if s.high_open else value > s.high)
         if too_low or too_high:
             raise SettingError(f"{name} must be {_bounds_text(s)}{_unit(d)}, got {value}")
 
 
+_ITEM_WORDS = {int: "integers", float: "finite numbers", str: "non-empty strings", bool: "true/false values"}
+
+
+def _item_ok(tp: type | None, item: Any) -> bool:
+    if tp is int:
+        return isinstance(item, int) and not isinstance(item, bool)
+    if tp is float:
+        return isinstance(item, int | float) and not isinstance(item, bool) and math.isfinite(item)
+    if tp is str:
+        return isinstance(item, str) and bool(item.strip())
+    if tp is bool:
+        return isinstance(item, bool)
+    return True
+
+
+def _check_list(d: Declared, value: Any, name: str) -> None:
+    s = d.setting
+    words = _ITEM_WORDS.get(d.item, "values")
+    count = s.length if s.length is not None else f"at least {s.min_length}"
+    ok = isinstance(value, list | tuple) and all(_item_ok(d.item, v) for v in value) and (
+        len(value) == s.length if s.length is not None else len(value) >= s.min_length)
+    if not ok:
+        raise SettingError(f"{name} must be a list of {count} {words}{_unit(d)}, got {value!r}")
+    for i, item in enumerate(value):
+        _check_scalar(d, d.item, item, f"{name}[{i}]")
+
+
 def _unit(d: Declared) -> str:
-    return f" ({d.setting.unit})" if d.setting.unit and d.type is float else ""
+    numbers = d.type is float or (d.type is list and d.item is float)
+    return f" ({d.setting.unit})" if d.setting.unit and numbers else ""
 
 
 def check_settings(obj: Any, where: str) -> None:
@@ -188,6 +255,11 @@ def check_settings(obj: Any, where: str) -> None:
 def from_ros(d: Declared, value: Any) -> Any:
     """A ROS parameter's value as the setting's: 0 or "" back to None for a setting whose default is None, an
     integer where a float is declared as a float."""
+    if d.type is list:  # rclpy may hand an array.array back
+        items = list(value)
+        if d.item is float:
+            items = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in items]
+        return items
     if d.optional and value in (0, "") and not isinstance(value, bool):
         return None
     if d.type is float and isinstance(value, int) and not isinstance(value, bool):
