@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -16,8 +17,9 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from ros_nodes import contract
-from ros_nodes.params import declare
+from ros_nodes.params import declare_settings
 from ros_nodes.waiting import Mailbox
+from sslrl_core.settings import setting
 from uarm.kinematics import UnreachableError
 
 _MM = 1000.0
@@ -28,14 +30,20 @@ class ArmStopped(RuntimeError):
     pose or retry. Not a ValueError, so routines that skip unreachable poses do not swallow it."""
 
 
+@dataclass(frozen=True)
+class SettleConfig:
+    """The settle step of the routines that look after a move (calibration, reset)."""
+
+    settle_s: float = setting(0.3, help="wait after each move before grabbing frames", unit="s", low=0, high=10,
+                              flag=None)
+
+
 def declare_settle(node: Node):
-    """The ``settle_s`` parameter of the routines that look after a move (calibration, reset) and the wait it
-    names: a routine runs it once the move returned (the arm stopped), then takes only frames or detections
-    stamped after it, and camera stamps are exposure times (the camera's latency subtracted), so what it sees
-    was exposed after the arm had stopped and rung out."""
-    seconds = float(declare(node, "settle_s", 0.3, "wait after each move before grabbing frames, s"))
-    if not 0.0 <= seconds <= 10.0:
-        raise ValueError(f"{node.get_name()}: settle_s must be in [0, 10] s, got {seconds}")
+    """The ``settle_s`` parameter (``SettleConfig``) and the wait it names: a routine runs it once the move
+    returned (the arm stopped), then takes only frames or detections stamped after it, and camera stamps are
+    exposure times (the camera's latency subtracted), so what it sees was exposed after the arm had stopped and
+    rung out."""
+    seconds = float(declare_settings(node, SettleConfig)[0]["settle_s"])
     return lambda: time.sleep(seconds)
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -29,6 +30,8 @@ from ros_nodes.calibration_msgs import to_camera_info
 from ros_nodes.camera_client import RosCamera
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare_settings
+from sslrl_core.settings import setting
 
 
 class _DebugTap:
@@ -59,9 +62,14 @@ class _DebugTap:
         return tag
 
 
-def _declare_quality(declare) -> QualityThresholds:
+def _declare_quality(node: Node) -> QualityThresholds:
     """The quality gates as ``quality.<name>`` parameters; the mm gates of ``QualityThresholds`` as metres
-    (``max_heldout_mean_mm`` -> ``quality.max_heldout_mean_m``), checked before they are converted."""
+    (``max_heldout_mean_mm`` -> ``quality.max_heldout_mean_m``), checked before they are converted. (Declared
+    from ``QualityThresholds``' fields, not as settings: a dataclass field cannot be named ``quality.x``.)"""
+
+    def declare(name, default, description):
+        return params.declare(node, name, default, description)  # ints accepted for floats
+
     defaults = QualityThresholds()
     gates = {}
     for f in dataclasses.fields(QualityThresholds):
@@ -77,30 +85,40 @@ def _declare_quality(declare) -> QualityThresholds:
     return QualityThresholds.from_dict(gates)
 
 
+@dataclass(frozen=True)
+class CalibrationNodeConfig:
+    """The calibration node's parameters, with units and bounds (``declare_settings`` makes and checks them);
+    the ``quality.*`` gates are declared from ``QualityThresholds`` by ``_declare_quality``."""
+
+    cameras: list[str] = setting(default_factory=lambda: ["top"], help="cameras to calibrate",
+                                 choices=contract.CAMERAS, flag=None)
+    directory: str = setting("config/calibration", help="where <prefix>_<camera>.yaml live", flag=None)
+    prefix: str = setting("robot", help="file name prefix (twin, robot)", flag=None)
+    tag_id: int = setting(0, help="AprilTag tag36h11 id on the end effector", low=0, flag=None)
+    tag_offset_m: list[float] = setting(default_factory=lambda: [0.0, 0.0, 0.09], length=3, unit="m",
+                                        help="tag centre minus tool tip (x, y, z)", flag=None)
+    heights_m: list[float] = setting(default_factory=lambda: [0.03, 0.07, 0.11, 0.15], unit="m", low=0,
+                                     low_open=True, help="tool heights of the grid", flag=None)
+    grid: list[int] = setting(default_factory=lambda: [5, 5], length=2, low=1, unit="poses",
+                              help="stretch x angle poses per height", flag=None)
+    tag_upsample: int = setting(2, help="enlarge frames before tag detection", unit="x", low=1, flag=None)
+    intrinsics_prefix: str | None = setting(None, help="prefix of <prefix>_<camera>_intrinsics.yaml",
+                                            unset="the same as prefix", flag=None)
+
+
 class CalibrationNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("calibration", **kwargs)
 
-        def declare(name, default, description):
-            return params.declare(self, name, default, description)  # ints accepted for floats
-
-        self.cameras = list(declare("cameras", ["top"], "cameras to calibrate"))
-        self.directory = Path(declare("directory", "config/calibration", "where <prefix>_<camera>.yaml live"))
-        self.prefix = declare("prefix", "robot", "file name prefix (twin, robot)")
-        self.tag_id = declare("tag_id", 0, "AprilTag tag36h11 id on the end effector")
+        p, _ = declare_settings(self, CalibrationNodeConfig)  # a bad value: a one-line ValueError naming it
+        self.cameras, self.directory, self.prefix = p["cameras"], Path(p["directory"]), p["prefix"]
+        self.tag_id, self.grid, self.tag_upsample = p["tag_id"], p["grid"], p["tag_upsample"]
         # Metres here; calibration.routine works in mm (the arm's unit).
-        self.tag_offset_mm = params.mm(list(declare("tag_offset_m", [0.0, 0.0, 0.09], "tag centre minus tool tip, m")))
-        self.heights_mm = params.mm(list(declare("heights_m", [0.03, 0.07, 0.11, 0.15], "tool heights of the grid, m")))
-        self.grid = list(declare("grid", [5, 5], "stretch x angle poses per height"))
-        self.tag_upsample = declare("tag_upsample", 2, "enlarge frames before tag detection")
+        self.tag_offset_mm = params.mm(p["tag_offset_m"])
+        self.heights_mm = params.mm(p["heights_m"])
         self.settle = declare_settle(self)
-        self.intrinsics_prefix = declare("intrinsics_prefix", "", "prefix of <prefix>_<camera>_intrinsics.yaml "
-                                         "(empty: the same as prefix)") or self.prefix
-        self.thresholds = _declare_quality(declare)
-        unknown = [c for c in self.cameras if c not in contract.CAMERAS]
-        if unknown or len(self.grid) != 2 or len(self.tag_offset_mm) != 3:
-            raise ValueError(f"calibration: cameras must be among {contract.CAMERAS} (got {unknown}), grid two "
-                             "integers, tag_offset_m three numbers")
+        self.intrinsics_prefix = p["intrinsics_prefix"] or self.prefix
+        self.thresholds = _declare_quality(self)
         group = ReentrantCallbackGroup()
         self.debug = _DebugTap(self, TagDetector(upsample=self.tag_upsample))
         self.arm = RosArm(self)

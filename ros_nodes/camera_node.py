@@ -10,20 +10,22 @@ from the stamps, so a stamp is the exposure time."""
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
+from typing import Any
 
 import cv2
 from rclpy.node import Node
 from rclpy.time import Time
 
-from ros_nodes import contract, params
+from ros_nodes import contract
 from ros_nodes.frame_grabber import CameraControls, FrameGrabber
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
+from ros_nodes.params import declare_settings
+from sslrl_core.settings import setting
 
 
 def _tristate(value: int) -> bool | None:
-    if value not in (-1, 0, 1):
-        raise ValueError(f"camera: auto controls take 1 (auto), 0 (manual) or -1 (the camera's), got {value}")
     return None if value < 0 else bool(value)
 
 
@@ -31,36 +33,53 @@ def _optional(value: float) -> float | None:
     return None if value < 0 else float(value)
 
 
+def _auto(what: str) -> Any:
+    return setting(0, help=f"{what}: 1 auto, 0 manual, -1 the camera's", low=-1, high=1, flag=None)
+
+
+def _manual(what: str, unit: str = "") -> Any:
+    return setting(-1.0, help=f"{what}; < 0: leave it", unit=unit, flag=None)
+
+
+@dataclass(frozen=True)
+class CameraNodeConfig:
+    """The camera node's parameters, with units and bounds (``declare_settings`` makes and checks them)."""
+
+    camera: str = setting("top", help="camera name: the topic namespace", choices=contract.CAMERAS, flag=None)
+    device: str = setting("0", help="device index, /dev/video* path, or a video file", flag=None)
+    width: int = setting(640, help="frame width", unit="px", low=16, flag=None)
+    height: int = setting(480, help="frame height", unit="px", low=16, flag=None)
+    fps: float = setting(30.0, help="publication rate", unit="Hz", low=0, low_open=True, high=120, flag=None)
+    small_size: int = setting(100, help="side of the learner's frames", unit="px", low=8, flag=None)
+    loop_file: bool = setting(True, help="replay a video file from the start at its end", flag=None)
+    latency_s: float = setting(0.0, help="exposure-to-read delay subtracted from the stamps", unit="s", low=0,
+                               high=2, high_open=True, flag=None)
+    fourcc: str | None = setting("MJPG", help="pixel format (MJPG, YUYV)", unset="the camera's", flag=None)
+    buffer_size: int = setting(1, help="frames the driver queues", unit="frames", low=1, flag=None)
+    exposure_auto: int = _auto("exposure")
+    exposure: float = _manual("manual exposure (V4L2 units)")
+    gain: float = _manual("gain")
+    white_balance_auto: int = _auto("white balance")
+    white_balance_k: float = _manual("manual white balance", unit="K")
+    autofocus: int = _auto("focus")
+    focus: float = _manual("manual focus")
+
+
 class CameraNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("camera", **kwargs)
 
-        def declare(name, default, description):
-            return params.declare(self, name, default, description)  # ints accepted for floats
-
-        self.camera = declare("camera", "top", "camera name: the topic namespace")
-        self.device = str(declare("device", "0", "device index, /dev/video* path, or a video file"))
-        self.width = declare("width", 640, "frame width")
-        self.height = declare("height", 480, "frame height")
-        self.fps = declare("fps", 30.0, "publication rate")
-        self.small_size = declare("small_size", 100, "side of the learner's frames")
-        self.loop_file = declare("loop_file", True, "replay a video file from the start at its end")
-        self.latency_s = float(declare("latency_s", 0.0, "exposure-to-read delay subtracted from the stamps, s"))
+        p, _ = declare_settings(self, CameraNodeConfig)  # a bad value: a one-line ValueError naming it
+        self.camera, self.device = p["camera"], p["device"]
+        self.width, self.height, self.fps, self.small_size = p["width"], p["height"], p["fps"], p["small_size"]
+        self.loop_file, self.latency_s = p["loop_file"], p["latency_s"]
         controls = CameraControls(
-            fourcc=declare("fourcc", "MJPG", "pixel format (MJPG, YUYV; empty: the camera's)"),
-            buffer_size=declare("buffer_size", 1, "frames the driver queues"),
-            exposure_auto=_tristate(declare("exposure_auto", 0, "1 auto, 0 manual, -1 the camera's")),
-            exposure=_optional(declare("exposure", -1.0, "manual exposure (V4L2 units); < 0: leave it")),
-            gain=_optional(declare("gain", -1.0, "gain; < 0: leave it")),
-            white_balance_auto=_tristate(declare("white_balance_auto", 0, "1 auto, 0 manual, -1 the camera's")),
-            white_balance_k=_optional(declare("white_balance_k", -1.0, "manual white balance, K; < 0: leave it")),
-            autofocus=_tristate(declare("autofocus", 0, "1 auto, 0 manual, -1 the camera's")),
-            focus=_optional(declare("focus", -1.0, "manual focus; < 0: leave it")),
+            fourcc=p["fourcc"] or "", buffer_size=p["buffer_size"],
+            exposure_auto=_tristate(p["exposure_auto"]), exposure=_optional(p["exposure"]),
+            gain=_optional(p["gain"]),
+            white_balance_auto=_tristate(p["white_balance_auto"]), white_balance_k=_optional(p["white_balance_k"]),
+            autofocus=_tristate(p["autofocus"]), focus=_optional(p["focus"]),
         )
-        if self.camera not in contract.CAMERAS:
-            raise ValueError(f"camera: camera must be one of {contract.CAMERAS}, got {self.camera!r}")
-        if self.width < 16 or self.height < 16 or not 0 < self.fps <= 120 or self.small_size < 8:
-            raise ValueError("camera: width/height >= 16, 0 < fps <= 120 and small_size >= 8 required")
         raw, small = contract.image_raw(self.camera), contract.image_small(self.camera)
         self.raw_pub = self.create_publisher(raw.type, raw.name, raw.qos_pub)
         self.small_pub = self.create_publisher(small.type, small.name, small.qos_pub)

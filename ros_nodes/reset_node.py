@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 import threading
+from dataclasses import dataclass
 
 import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -16,26 +17,37 @@ from rclpy.node import Node
 from ros_nodes import contract
 from ros_nodes.arm_client import ArmStopped, RosArm, declare_settle
 from ros_nodes.node_main import run_node
-from ros_nodes.params import declare_all, mm
+from ros_nodes.params import declare_settings, mm
+from sslrl_core.settings import setting
 from uarm.reset_routine import DropResetConfig, pick_and_drop
 from uarm.safety import load_safety_geometry
+
+
+@dataclass(frozen=True)
+class ResetNodeConfig:
+    """The reset node's parameters, with units and bounds (``declare_settings`` makes and checks them)."""
+
+    detect_pose_m: list[float] = setting(
+        default_factory=lambda: [0.11, -0.19, 0.15], length=3, unit="m", flag=None,
+        help="where the arm waits, out of the top camera's view of the cube, while it is detected: x, y and z "
+             "above the table")
+    cube_size_m: float = setting(0.025, help="cube side", unit="m", low=0, low_open=True, flag=None)
+    detect_timeout_s: float = setting(3.0, help="how long one detection may take", unit="s", low=0, low_open=True,
+                                      flag=None)
+    max_attempts: int = setting(4, help="pick-and-drop attempts before the reset fails", unit="attempts", low=1,
+                                flag=None)
+    seed: int = setting(0, help="seed of the release points", flag=None)
+    safety_file: str | None = setting(None, help="safety geometry file over config/ros/safety.yaml",
+                                      unset="the site file, if any", flag=None)
 
 
 class ResetNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("reset", **kwargs)
 
-        p = declare_all(self, {
-            "detect_pose_m": ([0.11, -0.19, 0.15], "where the arm waits, out of the top camera's view of the "
-                              "cube, while it is detected (z above the table), m"),
-            "cube_size_m": (0.025, "cube side, m"),
-            "detect_timeout_s": (3.0, "how long one detection may take, s"),
-            "max_attempts": (4, "pick-and-drop attempts before the reset fails"),
-            "seed": (0, "seed of the release points"),
-            "safety_file": ("", "safety geometry file over config/ros/safety.yaml ('' = the site file, if any)"),
-        })
+        p, _ = declare_settings(self, ResetNodeConfig)  # a bad value: a one-line ValueError naming it
         # The start pose and the table height are the safety geometry's (one definition for every node).
-        geometry = load_safety_geometry(p["safety_file"] or None)
+        geometry = load_safety_geometry(p["safety_file"])
         self.table_height_mm = geometry.table_z_m * 1000.0
         self.start_mm = geometry.home_m() * 1000.0
         self.detect_pose_mm = np.array(mm(p["detect_pose_m"]))
@@ -43,10 +55,6 @@ class ResetNode(Node):
         self.detect_timeout_s = p["detect_timeout_s"]
         self.max_attempts = p["max_attempts"]
         seed = p["seed"]
-        if self.max_attempts < 1 or self.detect_timeout_s <= 0 or self.detect_pose_mm.shape != (3,) \
-                or not self.cube_size_mm > 0:
-            raise ValueError("reset: max_attempts >= 1, detect_timeout_s > 0, cube_size_m > 0 and detect_pose_m "
-                             "[x, y, z] required")
         self.detect_pose_mm = self.detect_pose_mm + [0.0, 0.0, self.table_height_mm]  # z was above the table
         self.settle = declare_settle(self)  # the calibration's settle step, before every detection
         self.rng = np.random.default_rng(seed)

@@ -10,6 +10,7 @@ calibration, the cube's centroid is undistorted before it is lifted to 3-D."""
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -18,50 +19,72 @@ from rclpy.node import Node
 
 from calibration import overlays
 from calibration.reward import ReachReward
-from calibration.target import TargetDetector, TargetDetectorConfig, TargetLocator
+from calibration.target import OPENCV_HUE_MAX, TargetDetector, TargetDetectorConfig, TargetLocator
 from calibration.tracking import TargetTracker
 from ros_nodes import contract
 from ros_nodes.calibration_msgs import model_from_camera_info
 from ros_nodes.images import from_msg, to_msg
 from ros_nodes.node_main import run_node
-from ros_nodes.params import declare
+from ros_nodes.params import declare_settings
+from sslrl_core.settings import setting
 from uarm.safety import load_safety_geometry
 
 _MM = 1000.0
+
+
+_DETECTOR = TargetDetectorConfig()
+
+
+@dataclass(frozen=True)
+class TargetNodeConfig:
+    """The target node's parameters, with units and bounds (``declare_settings`` makes and checks them); the
+    detector's defaults are ``calibration.target.TargetDetectorConfig``'s."""
+
+    camera: str = setting("top", help="camera whose raw images are searched", choices=contract.CAMERAS, flag=None)
+    threshold_m: float = setting(0.03, help="success distance between tool tip and cube centre", unit="m", low=0,
+                                 low_open=True, high=0.5, high_open=True, flag=None)
+    cube_size_m: float = setting(0.025, help="cube side", unit="m", low=0, low_open=True, flag=None)
+    occlusion_radius_m: float = setting(0.06, help="hold the estimate while the tool is this close (xy) to it",
+                                        unit="m", low=0, flag=None)
+    safety_file: str | None = setting(None, help="safety geometry file over config/ros/safety.yaml",
+                                      unset="the site file, if any", flag=None)
+    hsv_hue: list[int] = setting(default_factory=lambda: list(_DETECTOR.hsv.hue), length=2, low=0,
+                                 high=OPENCV_HUE_MAX - 1, help="hue bounds, OpenCV units, may wrap ([170, 10])",
+                                 flag=None)
+    hsv_saturation: list[int] = setting(default_factory=lambda: list(_DETECTOR.hsv.saturation), length=2, low=0,
+                                        high=255, help="saturation bounds (low, high), OpenCV units", flag=None)
+    hsv_value: list[int] = setting(default_factory=lambda: list(_DETECTOR.hsv.value), length=2, low=0, high=255,
+                                   help="value bounds (low, high), OpenCV units", flag=None)
+    open_kernel_px: int = setting(_DETECTOR.open_kernel_px, help="opening kernel: removes speckle smaller than "
+                                  "this (0: off)", unit="px", low=0, flag=None)
+    close_kernel_px: int = setting(_DETECTOR.close_kernel_px, help="closing kernel: fills small holes (0: off)",
+                                   unit="px", low=0, flag=None)
+    min_area_px: int = setting(_DETECTOR.min_area_px, help="smaller blobs are noise", unit="px", low=0, flag=None)
+    max_area_px: int = setting(_DETECTOR.max_area_px, help="larger blobs are not the cube", unit="px", low=0,
+                               flag=None)
 
 
 class TargetNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("target", **kwargs)
 
-        self.camera = declare(self, "camera", "top", "camera whose raw images are searched")
-        self.threshold_m = declare(self, "threshold_m", 0.03, "success distance between tool tip and cube centre")
-        self.cube_size_m = declare(self, "cube_size_m", 0.025, "cube side")
-        self.occlusion_radius_m = declare(self, "occlusion_radius_m", 0.06, "hold the estimate while the tool is "
-                                          "this close (xy) to it")
+        p, _ = declare_settings(self, TargetNodeConfig)  # a bad value: a one-line ValueError naming it
+        self.camera = p["camera"]
+        self.threshold_m, self.cube_size_m = p["threshold_m"], p["cube_size_m"]
+        self.occlusion_radius_m = p["occlusion_radius_m"]
         # The table height and the move box drawn on the debug image come from the one safety geometry.
-        geometry = load_safety_geometry(declare(self, "safety_file", "", "safety geometry file over "
-                                                "config/ros/safety.yaml ('' = the site file, if any)") or None)
+        geometry = load_safety_geometry(p["safety_file"])
         self.table_height_m = geometry.table_z_m
         box = geometry.move_box()
         self.move_min, self.move_max = list(box.low), list(box.high)
-        defaults = TargetDetectorConfig()
-        detector_doc = {
-            "hsv": {"hue": list(declare(self, "hsv_hue", list(defaults.hsv.hue),
-                                        "hue bounds, OpenCV 0..179, may wrap")),
-                    "saturation": list(declare(self, "hsv_saturation", list(defaults.hsv.saturation), "0..255")),
-                    "value": list(declare(self, "hsv_value", list(defaults.hsv.value), "0..255"))},
-            **{name: declare(self, name, getattr(defaults, name), f"target detector {name}")
-               for name in ("open_kernel_px", "close_kernel_px", "min_area_px", "max_area_px")},
+        detector_doc = {  # the detector checks what one setting cannot (saturation low <= high, min <= max area)
+            "hsv": {"hue": p["hsv_hue"], "saturation": p["hsv_saturation"], "value": p["hsv_value"]},
+            **{name: p[name] for name in ("open_kernel_px", "close_kernel_px", "min_area_px", "max_area_px")},
         }
         try:
             self.detector_config = TargetDetectorConfig.from_dict(detector_doc)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"target: colour threshold parameters: {exc}") from exc
-        if self.camera not in contract.CAMERAS:
-            raise ValueError(f"target: camera must be one of {contract.CAMERAS}, got {self.camera!r}")
-        if not 0 < self.threshold_m < 0.5 or self.cube_size_m <= 0:
-            raise ValueError("target: threshold_m must be in (0, 0.5) m and cube_size_m > 0")
         self.reward = ReachReward(self.threshold_m * _MM)
         self.tracker: TargetTracker | None = None
         self.calibration_size: tuple[int, int] | None = None

@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from rclpy.time import Time
@@ -16,24 +17,46 @@ from ros_nodes import contract
 from ros_nodes.arm_node import ArmNode
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
-from ros_nodes.params import declare_all, mm
+from ros_nodes.params import declare_settings, mm
 from sim_twin import TwinConfig, UArmTwin, UnreachableError
 from sim_twin.realism import RealismConfig
+from sslrl_core.settings import setting
 from uarm.backend import ArmError, ArmRefused, MoveInterrupted
 from uarm.safety import SafetyGeometry
 
 _PHYSICS_CHUNK_S = 0.01
 
 
+@dataclass(frozen=True)
+class TwinRealismSettings:
+    """The twin's imperfections (both twin nodes)."""
+
+    realism: bool = setting(False, help="the realistic twin: lens distortion, sensor noise, blur, exposure, camera "
+                            "latency, arm position error and backlash, random light and cube hue", flag=None)
+    seed: int = setting(0, help="seed of the twin's random draws (the realism's)", flag=None)
+
+
+@dataclass(frozen=True)
+class TwinCameraSettings:
+    """The twin's cameras and world (both twin nodes), with units and bounds."""
+
+    real_time: bool = setting(True, help="step physics in real time (false: as fast as possible)", flag=None)
+    raw_rate_hz: float = setting(5.0, help="raw frames per second per camera (0: off)", unit="Hz", low=0,
+                                 flag=None)
+    small_rate_hz: float = setting(10.0, help="small frames per second per camera", unit="Hz", low=0,
+                                   low_open=True, flag=None)
+    small_size: int = setting(100, help="side of the learner's square frames", unit="px", low=16, flag=None)
+    raw_width: int = setting(640, help="native width", unit="px", low=16, flag=None)
+    raw_height: int = setting(480, help="native height", unit="px", low=16, flag=None)
+    cube_xy_m: list[float] = setting(default_factory=lambda: [0.23, 0.0], length=2, unit="m",
+                                     help="where the cube rests at start (x, y)", flag=None)
+
+
 def build_twin(node, geometry: SafetyGeometry, **config) -> UArmTwin:
     """The twin both twin nodes stand up: its table at the safety geometry's height, and with ``realism`` on
     the webcam and arm imperfections of ``sim_twin.realism`` (lens, noise, latency, arm error...), drawn from
     ``seed``."""
-    p = declare_all(node, {
-        "realism": (False, "the realistic twin: lens distortion, sensor noise, blur, exposure, camera latency, "
-                           "arm position error and backlash, random light and cube hue"),
-        "seed": (0, "seed of the twin's random draws (the realism's)"),
-    })
+    p, _ = declare_settings(node, TwinRealismSettings)
     realism = RealismConfig() if p["realism"] else None
     twin_config = TwinConfig(fast_render=True, table_height_mm=geometry.table_z_m * 1000.0, realism=realism,
                              **config)
@@ -158,22 +181,12 @@ class TwinCameras:
     def __init__(self, node, world: TwinWorld, geometry: SafetyGeometry) -> None:
         self.node = node
         self.world = world
-        p = declare_all(node, {
-            "real_time": (True, "step physics in real time (false: as fast as possible)"),
-            "raw_rate_hz": (5.0, "640x480 frames per second per camera (0: off)"),
-            "small_rate_hz": (10.0, "small frames per second per camera"),
-            "small_size": (100, "side of the learner's square frames"),
-            "raw_width": (640, "native width"),
-            "raw_height": (480, "native height"),
-            "cube_xy_m": ([0.23, 0.0], "where the cube rests at start, m"),
-        })
+        p, _ = declare_settings(node, TwinCameraSettings)  # a bad value: a one-line ValueError naming it
         world.real_time = p["real_time"]
         self.raw_rate_hz, self.small_rate_hz, self.small_size = p["raw_rate_hz"], p["small_rate_hz"], p["small_size"]
         self.raw_width, self.raw_height = p["raw_width"], p["raw_height"]
         cube_xy = mm(p["cube_xy_m"])
         start = geometry.home_m() * 1000.0  # the start pose of the safety geometry (`sslrl home`)
-        if self.small_rate_hz <= 0 or self.raw_rate_hz < 0 or self.small_size < 16:
-            raise ValueError("twin: small_rate_hz must be > 0, raw_rate_hz >= 0 and small_size >= 16")
         with world.lock:
             world.twin.reset(home_mm=tuple(start), cube_xy_mm=tuple(cube_xy))
         self.raw_pubs = {c: node.create_publisher(contract.image_raw(c).type, contract.image_raw(c).name,
