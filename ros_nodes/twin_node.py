@@ -178,10 +178,11 @@ class TwinArmBackend:
 class TwinCameras:
     """Both cameras' raw and small streams, rendered in the world's thread and published by a node."""
 
-    def __init__(self, node, world: TwinWorld, geometry: SafetyGeometry) -> None:
+    def __init__(self, node, world: TwinWorld, geometry: SafetyGeometry, settings: dict | None = None) -> None:
+        """``settings``: the node's ``TwinCameraSettings`` when it declared them already."""
         self.node = node
         self.world = world
-        p, _ = declare_settings(node, TwinCameraSettings)  # a bad value: a one-line ValueError naming it
+        p = settings if settings is not None else declare_settings(node, TwinCameraSettings)[0]
         world.real_time = p["real_time"]
         self.raw_rate_hz, self.small_rate_hz, self.small_size = p["raw_rate_hz"], p["small_rate_hz"], p["small_size"]
         self.raw_width, self.raw_height = p["raw_width"], p["raw_height"]
@@ -236,11 +237,13 @@ class TwinNode(ArmNode):
     def __init__(self, **kwargs) -> None:
         self.world: TwinWorld | None = None
         super().__init__(self._backend, node_name="twin", **kwargs)
-        self.cameras = TwinCameras(self, self.world, self.geometry)
+        self.cameras = TwinCameras(self, self.world, self.geometry, self._camera_settings)
         self.cameras.start()
 
     def _backend(self, node) -> TwinArmBackend:
-        """Built once the safety geometry is read: the twin's table stands at its height."""
+        """Built once the safety geometry is read: the twin's table stands at its height. The cameras' settings
+        are read here too, so a bad one stops the node before the arm's threads start."""
+        self._camera_settings = declare_settings(node, TwinCameraSettings)[0]
         self.world = TwinWorld(build_twin(node, self.geometry), real_time=True)
         return TwinArmBackend(self.world)
 
