@@ -17,6 +17,7 @@ import os
 import sys
 import threading
 import time
+from dataclasses import dataclass
 
 import foxglove
 import numpy as np
@@ -30,12 +31,13 @@ from ros_nodes import contract
 from ros_nodes.arm_client import RosArm
 from ros_nodes.images import from_msg
 from ros_nodes.node_main import run_node
-from ros_nodes.params import declare as declare_parameter
+from ros_nodes.params import declare_settings
 from sslrl.view import topics
 from sslrl.view.frames import FrameEncoder
 from sslrl.view.geometry import query_driver_geometry
 from sslrl.view.scene import Box, SceneState, scene_update
 from sslrl.view.steps import StepTracker
+from sslrl_core.settings import setting
 
 DRIVER_NODES = ("uarm_driver", "twin")
 # The arm's latched e-stop and its release (issue 13's contract); a contract without them has the plain stop.
@@ -64,31 +66,47 @@ def _header(stamp) -> dict:
     return {"stamp": {"sec": int(stamp.sec), "nanosec": int(stamp.nanosec)}, "frame_id": contract.BASE_FRAME}
 
 
+@dataclass(frozen=True)
+class ViewNodeConfig:
+    """The view node's parameters, with units and bounds (``declare_settings`` makes and checks them)."""
+
+    host: str = setting("127.0.0.1", help="address the WebSocket server binds to (0.0.0.0: every interface)",
+                        flag=None)
+    port: int = setting(8765, help="WebSocket port (0: any free port, printed at start)", low=0, high=65535,
+                        flag=None)
+    image_rate_hz: float = setting(5.0, help="most JPEG frames per second per image stream", unit="Hz", low=0,
+                                   low_open=True, high=60, flag=None)
+    camera_stream: str = setting("small", help="camera views from the learner's small frames (small: what a "
+                                 "recording holds, cheap) or the native frames (raw: 640x480)",
+                                 choices=("small", "raw"), flag=None)
+    niceness: int = setting(10, help="CPU priority below the stack's nodes (0: same), so viewing yields the CPU "
+                            "to the control loop", low=0, flag=None)
+    jpeg_quality: int = setting(80, help="JPEG quality", low=1, high=100, flag=None)
+    scene_rate_hz: float = setting(10.0, help="3-D scene updates per second", unit="Hz", low=0, low_open=True,
+                                   flag=None)
+    home_m: list[float] = setting(default_factory=lambda: [0.20, 0.0, 0.13], length=3, unit="m",
+                                  help="home pose of the home service (x, y, z)", flag=None)
+    cube_size_m: float = setting(0.025, help="cube side drawn in the scene", unit="m", low=0, low_open=True,
+                                 flag=None)
+    max_step_m: float = setting(0.015, help="the learner's max_step_m (moves -> actions in [-1, 1])", unit="m",
+                                low=0, low_open=True, flag=None)
+    call_timeout_s: float = setting(10.0, help="how long a service call may take", unit="s", low=0, low_open=True,
+                                    flag=None)
+    reset_timeout_s: float = setting(180.0, help="how long the reset service may take", unit="s", low=0,
+                                     low_open=True, flag=None)
+
+
 class ViewNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("view", **kwargs)
 
-        def declare(name, default, description):  # the nodes' one helper: int for float, one-line type errors
-            return declare_parameter(self, name, default, description)
-
-        self.host = declare("host", "127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)")
-        self.port = declare("port", 8765, "WebSocket port (0: any free port, printed at start)")
-        image_rate_hz = declare("image_rate_hz", 5.0, "most JPEG frames per second per image stream")
-        camera_stream = declare("camera_stream", "small", "camera views from the learner's small frames (small: "
-                                "what a recording holds, cheap) or the native frames (raw: 640x480)")
-        niceness = declare("niceness", 10, "CPU priority below the stack's nodes (0: same), so viewing yields "
-                           "the CPU to the control loop")
-        quality = declare("jpeg_quality", 80, "JPEG quality, 1..100")
-        scene_rate_hz = declare("scene_rate_hz", 10.0, "3-D scene updates per second")
-        self.home_m = np.array(declare("home_m", [0.20, 0.0, 0.13], "home pose of the home service, m"), float)
-        self.cube_size_m = declare("cube_size_m", 0.025, "cube side drawn in the scene, m")
-        self.max_step_m = declare("max_step_m", 0.015, "the learner's max_step_m (moves -> actions in [-1, 1])")
-        self.call_timeout_s = declare("call_timeout_s", 10.0, "how long a service call may take")
-        self.reset_timeout_s = declare("reset_timeout_s", 180.0, "how long the reset service may take")
-        if not 0 <= self.port <= 65535 or scene_rate_hz <= 0 or self.home_m.shape != (3,):
-            raise ValueError("view: port must be 0..65535, scene_rate_hz > 0, home_m [x, y, z]")
-        if camera_stream not in ("small", "raw"):
-            raise ValueError(f"view: camera_stream must be small or raw, got {camera_stream!r}")
+        p, _ = declare_settings(self, ViewNodeConfig)  # a bad value: a one-line ValueError naming it
+        self.host, self.port = p["host"], p["port"]
+        image_rate_hz, camera_stream, niceness = p["image_rate_hz"], p["camera_stream"], p["niceness"]
+        quality, scene_rate_hz = p["jpeg_quality"], p["scene_rate_hz"]
+        self.home_m = np.array(p["home_m"], float)
+        self.cube_size_m, self.max_step_m = p["cube_size_m"], p["max_step_m"]
+        self.call_timeout_s, self.reset_timeout_s = p["call_timeout_s"], p["reset_timeout_s"]
         if niceness > 0:
             os.nice(min(int(niceness), 19))
         camera_topic = contract.image_small if camera_stream == "small" else contract.image_raw

@@ -19,6 +19,7 @@ from ros_nodes.reset_node import ResetNode, ResetNodeConfig
 from ros_nodes.target_node import TargetNode, TargetNodeConfig
 from ros_nodes.twin_node import TwinCameraSettings, TwinNode, TwinRealismSettings
 from ros_nodes.twin_serial_node import TwinSerialConfig, TwinSerialNode
+from sslrl.view.node import ViewNode, ViewNodeConfig
 from sslrl_core.settings import SettingError, check_value, declared, setting
 
 _BUILTIN = {"use_sim_time", "start_type_description_service"}
@@ -74,6 +75,7 @@ def _nodes(context, tmp_path):
     quality = {n for n in calibration._parameters if n.startswith("quality.")}
     assert quality, "the calibration's quality gates"
     yield from one(calibration, (CalibrationNodeConfig, SettleConfig), quality)
+    yield from one(_build(context, ViewNode, port=0, niceness=0), (ViewNodeConfig,))
 
 
 def test_every_node_declares_exactly_its_settings_with_units_and_bounds(context, tmp_path):
@@ -90,7 +92,7 @@ def test_every_node_declares_exactly_its_settings_with_units_and_bounds(context,
                 value = node.get_parameter(d.name).value
                 assert (list(value) if d.type is list else value) == d.ros_default, (node.get_name(), d.name)
         seen.append(node.get_name())
-    assert seen == ["twin", "uarm_driver", "twin", "camera", "target", "reset", "calibration"]
+    assert seen == ["twin", "uarm_driver", "twin", "camera", "target", "reset", "calibration", "view"]
     # Units and bounds show in the descriptions (what `ros2 param describe` prints).
     speed = next(d for d in declared(ArmNodeConfig) if d.name == "speed_m_per_s")
     assert speed.describe() == "tool speed of moves [m/s] (in (0, 0.3])"
@@ -120,6 +122,8 @@ def test_every_node_declares_exactly_its_settings_with_units_and_bounds(context,
      "calibration: parameter cameras[1] must be one of top, front, got 'side'"),
     (CalibrationNode, {"grid": [5, 0]}, "calibration: parameter grid[1] must be >= 1, got 0"),
     (CalibrationNode, {"heights_m": [0.03, 0.0]}, "calibration: parameter heights_m[1] must be > 0 (m), got 0.0"),
+    (ViewNode, {"port": 70000}, "view: parameter port must be in [0, 65535], got 70000"),
+    (ViewNode, {"camera_stream": "hd"}, "view: parameter camera_stream must be one of small, raw, got 'hd'"),
 ])
 def test_a_bad_value_stops_the_node_with_one_line_naming_it(context, factory, overrides, message):
     if factory is TwinNode:
