@@ -360,7 +360,7 @@ class UArmTwin:
         if realism is None:
             renderer.update_scene(self.data, camera=camera)
             return renderer.render()
-        # The frame delivered now was exposed a latency ago, over the exposure time: render those states.
+        # The middle of the exposure of the frame delivered now was a latency ago: render the states over it.
         exposed = self.time_s - realism.frame_delay_s()
         states = [self._state_at(exposed + dt) for dt in realism.sample_offsets_s()]
         if all(np.array_equal(states[0], q) for q in states[1:]):
@@ -370,11 +370,13 @@ class UArmTwin:
         return realism.process(image, intrinsic_matrix(self.model, camera, width, height))
 
     def _state_at(self, time_s: float) -> np.ndarray:
-        """qpos at time_s: the newest recorded state not after it (the oldest one, or now, if none)."""
-        for t, qpos in reversed(self._history):
-            if t <= time_s:
-                return qpos
-        return self._history[0][1] if self._history else self.data.qpos.copy()
+        """qpos at time_s: the recorded state (one per control tick, and now) nearest to it in time, so a
+        frame shows the arm neither earlier nor later than its latency says, on average."""
+        best_t, best = self.time_s, self.data.qpos
+        for t, qpos in self._history:
+            if abs(t - time_s) < abs(best_t - time_s):
+                best_t, best = t, qpos
+        return best.copy()
 
     def _render_state(self, renderer: mujoco.Renderer, camera: str, past: np.ndarray) -> np.ndarray:
         """Render the scene with the given qpos, then restore the present one."""

@@ -25,7 +25,9 @@ class RealismConfig:
     noise_sigma: float = 2.5  # Gaussian sensor noise, 8-bit levels
     exposure_jitter: float = 0.05  # +- relative brightness, per frame
     white_balance_jitter: float = 0.03  # +- relative gain per colour channel, per frame
-    latency_s: tuple[float, float] = (0.05, 0.13)  # exposure-to-delivery delay, drawn per camera
+    # Delay from the middle of the exposure (the moment the frame shows) to delivery, drawn per camera: what
+    # the camera node's latency_s subtracts and `sslrl doctor --latency` measures.
+    latency_s: tuple[float, float] = (0.05, 0.13)
     latency_jitter_s: float = 0.01
     exposure_time_s: float = 0.02  # motion blur window
     blur_samples: int = 3
@@ -96,14 +98,14 @@ class CameraRealism:
         return LensDistortion(camera_matrix, self.dist_coeffs)
 
     def frame_delay_s(self) -> float:
-        """How long ago (simulated time) the frame delivered now was exposed."""
+        """How long ago (simulated time) the middle of the exposure of the frame delivered now was."""
         jitter = self.rng.uniform(-self.config.latency_jitter_s, self.config.latency_jitter_s)
         return max(0.0, self.latency_s + jitter)
 
     def sample_offsets_s(self) -> np.ndarray:
-        """Times within the exposure, relative to its end (0 and earlier)."""
-        n = self.config.blur_samples
-        return -np.linspace(0.0, self.config.exposure_time_s, n) if n > 1 else np.zeros(1)
+        """Times within the exposure, relative to its middle (so the blurred frame shows the arm then)."""
+        n, half = self.config.blur_samples, 0.5 * self.config.exposure_time_s
+        return np.linspace(-half, half, n) if n > 1 else np.zeros(1)
 
     def process(self, image: np.ndarray, camera_matrix: np.ndarray) -> np.ndarray:
         """Distort, vary exposure and white balance, add noise; uint8 RGB in and out."""

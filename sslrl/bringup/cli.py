@@ -27,6 +27,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     doctor.add_argument("--drift", action="store_true",
                         help="robot: move the arm to the start pose and check that the tag appears where each "
                              "calibration projects it (the twin checks always do)")
+    doctor.add_argument("--latency", action="store_true",
+                        help="measure each camera's latency instead: the arm strokes the tool tag back and forth "
+                             "while the cameras watch; prints latency_s per camera with its uncertainty (--twin: "
+                             "the realistic twin, against its true latency)")
+    doctor.add_argument("--latency-at", default=None, metavar="X,Y,Z",
+                        help="--latency: centre of the strokes in mm, where every camera sees the tag "
+                             "(default 265,-90,45)")
+    doctor.add_argument("--tag-id", type=int, default=0, help="--latency on the robot: the tool tag's id")
+    doctor.add_argument("--seed", type=int, default=0, help="--latency --twin: the realistic twin's seed")
     doctor.set_defaults(func=cmd_doctor)
 
     snapshot = sub.add_parser("snapshot", help="write the running stack's camera and debug images as PNG files",
@@ -62,12 +71,37 @@ def cmd_doctor(args: argparse.Namespace) -> int:
         print(doctor.udev_rules(), end="")
         return 0
     calibration_dir = Path(args.calibration_dir)
+    if args.latency:
+        return _doctor_latency(args)
     if args.twin:
         results = doctor.twin_checks(calibration_dir, args.camera_seconds)
     else:
         cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
         results = doctor.robot_checks(args.port, cameras, calibration_dir, args.camera_seconds, drift=args.drift)
     return doctor.report(results)
+
+
+def _doctor_latency(args: argparse.Namespace) -> int:
+    from sslrl.bringup import doctor, latency
+
+    centre = latency.CENTRE_MM
+    if args.latency_at is not None:
+        try:
+            centre = tuple(float(v) for v in args.latency_at.split(","))
+        except ValueError:
+            centre = ()
+        if len(centre) != 3:
+            raise ValueError(f"--latency-at must be X,Y,Z in mm, got {args.latency_at!r}")
+    if args.twin:
+        results, estimates = latency.twin_latency_checks(args.seed, centre)
+    else:
+        cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
+        results, estimates = latency.robot_latency_checks(args.port or doctor.default_port(), cameras, args.tag_id,
+                                                          centre)
+    code = doctor.report(results)
+    for line in latency.paste_lines(estimates, twin=args.twin):
+        print(line, flush=True)
+    return code if estimates else 1
 
 
 def cmd_snapshot(args: argparse.Namespace) -> int:
