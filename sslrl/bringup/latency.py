@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from calibration.images import to_gray
 from calibration.latency import LatencyError, LatencyEstimate, estimate_latency
 from calibration.tags import TagDetector
 
@@ -105,18 +106,20 @@ def record_twin(twin, cameras, tag_id: int, targets: np.ndarray, fps: float = 30
     return recording
 
 
-def record_robot(port: str, camera_specs: list[str], camera_names, tag_id: int, targets: np.ndarray,
-                 speed_mm_per_s: float = SPEED_MM_PER_S, pause_s: float = PAUSE_S, size=(640, 480),
+def record_robot(port: str, grabs: dict, tag_id: int, targets: np.ndarray,
+                 speed_mm_per_s: float = SPEED_MM_PER_S, pause_s: float = PAUSE_S,
                  detector: TagDetector | None = None) -> LatencyRecording:
-    """Stroke the real arm over its serial port while each camera is read in its own thread."""
-    import cv2
+    """Stroke the real arm over its serial port while each camera is read in its own thread.
 
+    ``grabs``: camera name -> function returning the camera's next frame (blocking until it comes; None when
+    the camera stops), stamped here when it returns, as the camera node stamps its reads. A grab's ``close()``,
+    where it has one, is called from the thread that read it (OpenGL and some drivers want that)."""
     from uarm import wire
     from uarm.serial_client import SerialArmBackend
 
     recording = LatencyRecording()
     lock = threading.Lock()
-    frames: dict[str, list[tuple[float, np.ndarray]]] = {name: [] for name in camera_names}
+    frames: dict[str, list[tuple[float, np.ndarray]]] = {name: [] for name in grabs}
     stop = threading.Event()
     line_bits = 10  # start + 8 data + stop bits per byte
     decimals: list[int] = []  # the dialect's, once connected
@@ -133,31 +136,34 @@ def record_robot(port: str, camera_specs: list[str], camera_names, tag_id: int, 
         with lock:
             recording.pose_t.append(now)
             recording.pose_xyz.append(np.asarray(xyz, float))
-            recording.pose_delay_s = (len(text) + 2) * line_bits / SERIAL_BAUD
+            recording.pose_delay_s = (len(text) + 2) * line_bits / SERIAL_BAUD  # the report's own transfer
 
-    def read_camera(name: str, spec: str) -> None:
-        cap = cv2.VideoCapture(int(spec) if spec.isdigit() else spec)
+    def close(name: str) -> None:
+        closer = getattr(grabs[name], "close", None)
+        if closer is not None:
+            closer()
+
+    def read_camera(name: str) -> None:
         try:
-            cap.set(cv2.CAP_PROP_FRAME_WIDTH, size[0])
-            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, size[1])
-            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
             while not stop.is_set():
-                ok, bgr = cap.read()
+                frame = grabs[name]()
                 now = time.monotonic()
-                if not ok:
+                if frame is None:
                     break
-                frames[name].append((now, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)))
+                frames[name].append((now, to_gray(frame, f"camera {name} frame")))
         finally:
-            cap.release()
+            close(name)
 
     backend = SerialArmBackend(port, reconnect_attempts=1, report_interval_s=REPORT_INTERVAL_S, on_event=on_event)
-    threads = [threading.Thread(target=read_camera, args=(n, s), daemon=True)
-               for n, s in zip(camera_names, camera_specs, strict=True)]
+    threads = {name: threading.Thread(target=read_camera, args=(name,), daemon=True) for name in grabs}
     try:
         backend.connect()
         decimals.append(wire.DECIMALS[backend.health()["dialect"]])
         backend.move_to(targets[0], speed_mm_per_s)
-        for thread in threads:
+        with lock:  # the strokes start here
+            recording.pose_t.clear()
+            recording.pose_xyz.clear()
+        for thread in threads.values():
             thread.start()
         time.sleep(0.5 + pause_s)
         for target in targets[1:]:
@@ -165,14 +171,39 @@ def record_robot(port: str, camera_specs: list[str], camera_names, tag_id: int, 
             time.sleep(pause_s)
     finally:
         stop.set()
-        for thread in threads:
-            thread.join(timeout=5.0)
+        for name, thread in threads.items():
+            if thread.ident is None:
+                close(name)  # never started: the arm failed first
+            else:
+                thread.join(timeout=5.0)
         backend.close()
     detector = detector or TagDetector(upsample=2)
     for name, taken in frames.items():
         for t, gray in taken:
             recording.add_frame(name, t, _tag_centre(detector, gray, tag_id))
     return recording
+
+
+class OpenCVCamera:
+    """The next frame of an OpenCV camera (index, /dev path or video file), one frame buffered; None at its end.
+    Grey is all the tag detector needs, so frames stay BGR."""
+
+    def __init__(self, spec: str, size=(640, 480)) -> None:
+        import cv2
+
+        self.cap = cv2.VideoCapture(int(spec) if spec.isdigit() else spec)
+        if not self.cap.isOpened():
+            raise RuntimeError(f"camera {spec} could not be opened")
+        self.cap.set(cv2.CAP_PROP_FRAME_WIDTH, size[0])
+        self.cap.set(cv2.CAP_PROP_FRAME_HEIGHT, size[1])
+        self.cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
+
+    def __call__(self):
+        ok, bgr = self.cap.read()
+        return bgr if ok else None
+
+    def close(self) -> None:
+        self.cap.release()
 
 
 def latency_checks(recording: LatencyRecording, cameras, truth_s: dict[str, float] | None = None,
@@ -218,9 +249,15 @@ def robot_latency_checks(port: str, camera_specs: list[str], tag_id: int, centre
     from sslrl.bringup.doctor import CheckResult
 
     names = tuple(CAMERAS[: len(camera_specs)])
+    grabs: dict[str, OpenCVCamera] = {}
     try:
-        recording = record_robot(port, camera_specs, names, tag_id, stroke_targets(centre_mm, strokes=strokes))
+        for name, spec in zip(names, camera_specs, strict=True):
+            grabs[name] = OpenCVCamera(spec)
+        recording = record_robot(port, grabs, tag_id, stroke_targets(centre_mm, strokes=strokes))
     except Exception as exc:  # noqa: BLE001 - any failure to move the arm or read a camera is this check's finding
+        if len(grabs) < len(names):  # record_robot closes those it was given
+            for camera in grabs.values():
+                camera.close()
         return [CheckResult("camera latency", False, f"could not record the arm and cameras: {exc}",
                             "run `sslrl doctor` without --latency first and fix what it reports")], {}
     return latency_checks(recording, names)

@@ -38,3 +38,36 @@ def test_the_realistic_twins_top_camera_latency_is_measured_within_15_ms() -> No
     assert paste_lines(estimates) == [
         "# camera latency: add to each camera node's parameters in config/ros/robot.yaml",
         f"  top_camera: {{..., latency_s: {estimate.latency_s:.3f}}}"]
+
+
+def test_the_robot_recording_takes_the_arms_reports_and_each_cameras_frames_over_the_serial_port() -> None:
+    """The robot path against the serial emulator (its twin rendered as the camera): the arm's `@3` reports
+    become the pose stream, each camera's frames are read in their own thread and the tag found in them."""
+    import threading
+
+    from sim_twin.serial_emulator import UArmSerialEmulator
+    from sslrl.bringup.latency import record_robot
+
+    lock = threading.Lock()
+    emulator = UArmSerialEmulator(dialect="4.x", twin_lock=lock).start()
+    try:
+        class TwinCamera:
+            def __call__(self):
+                with lock:
+                    return emulator.twin.render("top", 320, 240)
+
+            def close(self):  # its renderer, in the thread that made it
+                with lock:
+                    emulator.twin.close()
+
+        targets = stroke_targets(strokes=2, amplitude_mm=20.0)
+        recording = record_robot(emulator.device_path, {"top": TwinCamera()}, TAG_ID, targets, pause_s=0.2)
+    finally:
+        emulator.stop()
+    t, xyz = np.array(recording.pose_t), np.array(recording.pose_xyz)
+    assert len(t) > 20 and np.all(np.diff(t) > 0)
+    assert np.ptp(xyz[:, 0]) == pytest.approx(40.0, abs=2.0)  # the x stroke, there and back
+    assert 0.0 < recording.pose_delay_s < 0.01  # one report line at 115200 baud
+    frame_t, uv = np.array(recording.frame_t["top"]), np.array(recording.frame_uv["top"])
+    assert len(frame_t) > 5 and np.isfinite(uv[:, 0]).mean() > 0.8
+    assert frame_t[0] >= t[0] - 1.0 and frame_t[-1] <= t[-1] + 1.0  # one clock for poses and frames
