@@ -71,3 +71,13 @@ def test_the_robot_recording_takes_the_arms_reports_and_each_cameras_frames_over
     frame_t, uv = np.array(recording.frame_t["top"]), np.array(recording.frame_uv["top"])
     assert len(frame_t) > 5 and np.isfinite(uv[:, 0]).mean() > 0.8
     assert frame_t[0] >= t[0] - 1.0 and frame_t[-1] <= t[-1] + 1.0  # one clock for poses and frames
+
+
+def test_doctor_latency_says_what_stopped_it(tmp_path) -> None:
+    from tests.ros.helpers import sslrl
+
+    proc = sslrl("doctor", "--latency", "--latency-at", "1,2", timeout=120)
+    assert proc.returncode == 2 and "--latency-at must be X,Y,Z in mm, got '1,2'" in proc.stderr
+    proc = sslrl("doctor", "--latency", "--port", str(tmp_path / "ttyACM9"), "--cameras", "57", timeout=120)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "[FAIL] camera latency: could not record the arm and cameras: camera 57 could not be opened" in proc.stdout
