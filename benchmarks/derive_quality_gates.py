@@ -13,6 +13,11 @@ several mm worse there, which the figures per camera show). The 99th percentile 
 cameras and seeds, rounded up, is the proposed gate; the same gates are then applied to wrong setups, which
 must be refused: a tag offset 20 mm off (caught only on the table), a camera bumped by 2 degrees half-way
 through the collection, frames grabbed before the arm settled (each pixel from the previous pose).
+A tag offset that is wrong in z moves every point the fit sees by the same amount, so the fit is as good as a
+right one (a camera shifted with the points) and only an independent height shows it: the on-table
+``on_table_height_error_mm`` is the height at which the map puts the cube detections closest to where the arm
+placed them, minus the cube's true centre height. It is reported per camera, not gated: an oblique camera
+measures it to about 2 mm, a camera looking straight down only to about 6 mm.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import math
 
 import cv2
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from calibration.camera_model import back_projection_errors_mm
 from calibration.errors import CalibrationError
@@ -49,18 +55,24 @@ def cameras() -> dict[str, SimulatedCamera]:
     }
 
 
-def on_table_errors(model, camera: SimulatedCamera, rng, arm_sigma: float, spots: int = 12) -> np.ndarray:
-    """The arm places the cube (with its error) where it believes; the detector sees the true cube."""
+def on_table_errors(model, camera: SimulatedCamera, rng, arm_sigma: float, spots: int = 12):
+    """The arm places the cube (with its error) where it believes; the detector sees the true cube.
+    (3-D errors at the cube's height, the height the map implies for the detections minus the cube's)."""
     believed = np.array([[*random_cube_spot(rng), CUBE_CENTRE_Z] for _ in range(spots)])
     true = believed + rng.normal(0.0, arm_sigma, believed.shape) * [1, 1, 0]
     pixels = camera.project(true) + rng.normal(0.0, 0.5, (spots, 2))
-    return back_projection_errors_mm(model, believed, pixels)
+
+    def misfit(z_mm: float) -> float:
+        return float(np.sum((model.back_project_at_height(pixels, z_mm)[:, :2] - believed[:, :2]) ** 2))
+
+    implied = minimize_scalar(misfit, bounds=(-150.0, 150.0), method="bounded").x
+    return back_projection_errors_mm(model, believed, pixels), float(implied - CUBE_CENTRE_Z)
 
 
 def figures(samples: CameraSamples, camera, rng, arm_sigma, seed, thresholds=OPEN, tag_offset=TAG_OFFSET):
     cal = fit_camera_calibration(samples, 0, tag_offset, thresholds, seed=seed)
     q = cal.quality
-    table = on_table_errors(cal.model, camera, rng, arm_sigma)
+    table, height_error = on_table_errors(cal.model, camera, rng, arm_sigma)
     return {
         "reprojection_rms_px": q.reprojection_px.rms,
         "outlier_fraction": q.outliers_rejected / max(1, q.points_used + q.outliers_rejected),
@@ -69,6 +81,7 @@ def figures(samples: CameraSamples, camera, rng, arm_sigma, seed, thresholds=OPE
         "heldout_max_mm": q.heldout_mm.max,
         "on_table_mean_mm": float(table.mean()),
         "on_table_max_mm": float(table.max()),
+        "on_table_height_error_mm": abs(height_error),  # reported, not gated (see the module docstring)
     }
 
 
@@ -96,8 +109,10 @@ def wrong_setups(camera: SimulatedCamera, rng, arm_sigma: float, seed: int) -> d
     second, _ = simulate_samples(bumped_camera, tags[half:], rng, arm_sigma, 0.3)
     bumped = CameraSamples("top", good.image_size, first.points_mm + second.points_mm, first.pixels + second.pixels)
     lagging = CameraSamples("top", good.image_size, good.points_mm[1:], good.pixels[:-1])
-    return {"tag_offset_20mm_off": (good, TAG_OFFSET + [0.0, 0.0, 20.0]), "camera_bumped_2deg": (bumped, TAG_OFFSET),
-            "arm_not_settled": (lagging, TAG_OFFSET)}
+    # The routine's points are the reported tip plus the offset it was given: all 20 mm too high.
+    wrong_offset = CameraSamples("top", good.image_size, [p + [0.0, 0.0, 20.0] for p in good.points_mm], good.pixels)
+    return {"tag_offset_20mm_off": (wrong_offset, TAG_OFFSET + [0.0, 0.0, 20.0]),
+            "camera_bumped_2deg": (bumped, TAG_OFFSET), "arm_not_settled": (lagging, TAG_OFFSET)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -136,7 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         for seed in range(5):
             rng = np.random.default_rng(1000 + seed)
             for setup, (samples, offset) in wrong_setups(camera, rng, args.arm_sigma, seed).items():
-                entry = wrong.setdefault(setup, {"refused": 0, "runs": 0, "worst_on_table_mean_mm": 0.0})
+                entry = wrong.setdefault(setup, {"refused": 0, "runs": 0, "worst_on_table_mean_mm": 0.0,
+                                                 "least_height_error_mm": {}})
                 entry["runs"] += 1
                 try:
                     fig = figures(samples, camera, rng, args.arm_sigma, seed, tag_offset=offset)
@@ -146,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
                 entry["refused"] += int(not passes(fig, gates, on_table=name.endswith("_top")))
                 worst = max(entry["worst_on_table_mean_mm"], fig["on_table_mean_mm"])
                 entry["worst_on_table_mean_mm"] = round(worst, 2)
+                least = entry["least_height_error_mm"].get(name, math.inf)
+                entry["least_height_error_mm"][name] = round(min(least, fig["on_table_height_error_mm"]), 2)
     defaults = QualityThresholds()
     accepted = sum(passes(fig, defaults, on_table=name.endswith("_top")) for name, fig in all_runs)
     result = {
