@@ -16,8 +16,8 @@ through the collection, frames grabbed before the arm settled (each pixel from t
 A tag offset that is wrong in z moves every point the fit sees by the same amount, so the fit is as good as a
 right one (a camera shifted with the points) and only an independent height shows it: the on-table
 ``on_table_height_error_mm`` is the height at which the map puts the cube detections closest to where the arm
-placed them, minus the cube's true centre height. It is reported per camera, not gated: an oblique camera
-measures it to about 2 mm, a camera looking straight down only to about 6 mm.
+placed them, minus the cube's true centre height (an oblique camera measures it to about 2 mm, a camera
+looking straight down to about 6 mm), gated like the other on-table figures.
 """
 
 from __future__ import annotations
@@ -81,13 +81,14 @@ def figures(samples: CameraSamples, camera, rng, arm_sigma, seed, thresholds=OPE
         "heldout_max_mm": q.heldout_mm.max,
         "on_table_mean_mm": float(table.mean()),
         "on_table_max_mm": float(table.max()),
-        "on_table_height_error_mm": abs(height_error),  # reported, not gated (see the module docstring)
+        "on_table_height_error_mm": abs(height_error),
     }
 
 
 def passes(fig: dict, gates: QualityThresholds, on_table: bool = True) -> bool:
     table_ok = not on_table or (
         fig["on_table_mean_mm"] <= gates.max_on_table_mean_mm and fig["on_table_max_mm"] <= gates.max_on_table_max_mm
+        and fig["on_table_height_error_mm"] <= gates.max_on_table_height_error_mm
     )
     return table_ok and (
         fig["reprojection_rms_px"] <= gates.max_reprojection_rms_px
@@ -145,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         max_heldout_max_mm=float(math.ceil(p99["heldout_max_mm"])),
         max_on_table_mean_mm=math.ceil(p99["on_table_mean_mm"] * 2) / 2,
         max_on_table_max_mm=float(math.ceil(p99["on_table_max_mm"])),
+        max_on_table_height_error_mm=float(math.ceil(p99["on_table_height_error_mm"])),
     )
     wrong: dict[str, dict[str, object]] = {}
     for name, camera in cameras().items():

@@ -21,6 +21,8 @@ from calibration.routine import (
     fit_camera_calibration,
     gate_on_table,
     measure_on_table,
+    measure_on_table_points,
+    on_table_height_error_mm,
 )
 from calibration.storage import CalibrationQuality, CameraCalibration, load_calibration, save_calibration
 from calibration.tags import TagDetection, TagDetector
@@ -68,6 +70,8 @@ __all__ = [
     "load_calibration",
     "load_intrinsics",
     "measure_on_table",
+    "measure_on_table_points",
+    "on_table_height_error_mm",
     "reach_reward",
     "save_calibration",
     "save_intrinsics",

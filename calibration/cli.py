@@ -31,7 +31,8 @@ from calibration.routine import (
     fit_camera_calibration,
     format_quality_report,
     gate_on_table,
-    measure_on_table,
+    measure_on_table_points,
+    on_table_height_error_mm,
 )
 from calibration.storage import CameraCalibration, save_calibration
 from calibration.tags import TagDetector
@@ -104,10 +105,14 @@ def run_twin_calibration(
             if name == on_table_camera and on_table_spots > 0:
                 calibration = run.calibrations.pop(name)
                 locator = TargetLocator.for_cube(calibration.model, twin.table_height_mm, twin.cube_size_mm)
-                errors = measure_on_table(
+                believed, located = measure_on_table_points(
                     TwinCubePlacer(twin), sources[name], locator, on_table_spots_for(on_table_spots, seed + 7)
                 )
-                run.calibrations[name] = gate_on_table(calibration, errors, thresholds or QualityThresholds())
+                errors = np.linalg.norm(located - believed, axis=1)
+                errors = np.where(np.isfinite(errors), errors, np.inf)
+                height = (on_table_height_error_mm(calibration.model, believed, located)
+                          if np.isfinite(errors).all() else None)
+                run.calibrations[name] = gate_on_table(calibration, errors, thresholds or QualityThresholds(), height)
         except CalibrationError as exc:
             run.refused[name] = str(exc)
     return run

@@ -108,6 +108,8 @@ class QualityThresholds:
     max_heldout_rejected_fraction: float = 0.2  # held-out points beyond ransac_threshold_px
     max_on_table_mean_mm: float = 3.5  # detector error at the cube's height, cube placed by the arm
     max_on_table_max_mm: float = 7.0
+    # The height the map implies for the on-table detections, minus the cube's: a tag offset wrong in z.
+    max_on_table_height_error_mm: float = 15.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -309,23 +311,54 @@ class CubePlacer(Protocol):
     def place_cube_at(self, x_mm: float, y_mm: float) -> np.ndarray: ...
 
 
+def measure_on_table_points(
+    placer: CubePlacer, camera: CameraSource | Callable[[], np.ndarray], locator: TargetLocator, spots: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) where the arm believes it placed the cube, (N, 3) where the detector located it (NaN: not found)."""
+    source = as_camera_source(camera)
+    believed, located = [], []
+    for x, y in np.asarray(spots, dtype=float).reshape(-1, 2):
+        believed.append(np.asarray(placer.place_cube_at(float(x), float(y)), dtype=float).reshape(3))
+        location = locator.locate(check_rgb_image(source.grab(), "on-table check frame"))
+        located.append(np.asarray(location.point_mm, float) if location.found else np.full(3, np.nan))
+    return np.asarray(believed).reshape(-1, 3), np.asarray(located).reshape(-1, 3)
+
+
 def measure_on_table(
     placer: CubePlacer, camera: CameraSource | Callable[[], np.ndarray], locator: TargetLocator, spots: np.ndarray
 ) -> np.ndarray:
     """Detector error (mm, 3-D) at each spot; inf where the cube was not found."""
-    source = as_camera_source(camera)
-    errors = []
-    for x, y in np.asarray(spots, dtype=float).reshape(-1, 2):
-        believed = np.asarray(placer.place_cube_at(float(x), float(y)), dtype=float).reshape(3)
-        location = locator.locate(check_rgb_image(source.grab(), "on-table check frame"))
-        errors.append(float(np.linalg.norm(location.point_mm - believed)) if location.found else float("inf"))
-    return np.asarray(errors)
+    believed, located = measure_on_table_points(placer, camera, locator, spots)
+    errors = np.linalg.norm(located - believed, axis=1)
+    return np.where(np.isfinite(errors), errors, np.inf)
+
+
+def on_table_height_error_mm(model, believed_mm: np.ndarray, located_mm: np.ndarray) -> float:
+    """How far from the cube's height the map puts the on-table detections: the height at which their pixels
+    back-project closest (least squares, in x and y) to where the arm placed the cube, minus that height.
+
+    A tag offset wrong in z moves every calibration point by the same amount, so the fit is as good as a right
+    one; this height is what shows it, offset by about the error (an oblique camera measures it to ~2 mm, a
+    camera looking straight down to ~6 mm: it sees heights only through the scale of the scene).
+    """
+    from scipy.optimize import minimize_scalar
+
+    believed, located = np.asarray(believed_mm, float).reshape(-1, 3), np.asarray(located_mm, float).reshape(-1, 3)
+    pixels = model.project(located)
+    z0 = float(believed[:, 2].mean())
+
+    def misfit(z_mm: float) -> float:
+        return float(np.sum((model.back_project_at_height(pixels, z_mm)[:, :2] - believed[:, :2]) ** 2))
+
+    return float(minimize_scalar(misfit, bounds=(z0 - 150.0, z0 + 150.0), method="bounded").x - z0)
 
 
 def gate_on_table(
-    calibration: CameraCalibration, errors_mm: np.ndarray, thresholds: QualityThresholds = QualityThresholds()
+    calibration: CameraCalibration, errors_mm: np.ndarray, thresholds: QualityThresholds = QualityThresholds(),
+    height_error_mm: float | None = None,
 ) -> CameraCalibration:
-    """The calibration with its on-table figures, or CalibrationError when they miss the bar."""
+    """The calibration with its on-table figures, or CalibrationError when they miss the bar.
+    ``height_error_mm``: :func:`on_table_height_error_mm` of the same spots, gated when given."""
     errors = np.asarray(errors_mm, dtype=float)
     stats = ResidualStats.from_errors(errors)
     name = calibration.camera
@@ -349,6 +382,12 @@ def gate_on_table(
             f"camera {name!r}: cube located with error mean {stats.mean:.2f} mm / max {stats.max:.2f} mm at "
             f"{errors.size} spots, over {thresholds.max_on_table_mean_mm} / {thresholds.max_on_table_max_mm} "
             f"mm; the limit is {limit}"
+        )
+    if height_error_mm is not None and not abs(height_error_mm) <= thresholds.max_on_table_height_error_mm:
+        raise CalibrationError(
+            f"camera {name!r}: the map puts the cube on the table {height_error_mm:+.1f} mm off its height "
+            f"(over {thresholds.max_on_table_height_error_mm} mm), although it finds it within "
+            f"{stats.mean:.2f} mm: check the tag offset's z (the tag centre above the tool tip) and the table height"
         )
     return dataclasses.replace(calibration, quality=dataclasses.replace(calibration.quality, on_table_mm=stats))
 

@@ -124,3 +124,32 @@ def test_radial_estimate_stays_monotonic() -> None:
     samples, _ = simulate_samples(camera, _tags(2), np.random.default_rng(2), 1.0, 0.3)
     lens = fit_camera_calibration(samples, 0, TAG_OFFSET, seed=2).model.lens
     assert _radial_is_monotonic(*lens.dist_coeffs[:2])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_tag_offset_20_mm_off_in_z_is_refused_by_the_on_table_height(seed: int) -> None:
+    """A wrong z offset moves every calibration point alike: the fit and the held-out figures are as good as a
+    right one, the cube is found within a few mm, and only the height the map implies for it shows the error."""
+    from calibration.routine import on_table_height_error_mm
+
+    camera = webcam_top_camera(-0.3)
+    rng = np.random.default_rng(seed)
+    good, _ = simulate_samples(camera, _tags(seed), rng, arm_sigma_mm=1.5, pixel_sigma=0.3)
+    wrong = CameraSamples(good.camera, good.image_size, [p + [0.0, 0.0, 20.0] for p in good.points_mm], good.pixels)
+    believed = np.array([[*random_cube_spot(rng), 12.5] for _ in range(8)])
+    seen = camera.project(believed + rng.normal(0.0, 1.5, believed.shape) * [1, 1, 0])  # the arm's error
+    figures = {}
+    for name, samples, offset in (("good", good, TAG_OFFSET), ("wrong", wrong, (0.0, 0.0, 110.0))):
+        calibration = fit_camera_calibration(samples, 0, offset, seed=seed)
+        located = calibration.model.back_project_at_height(seen, 12.5)
+        errors = np.linalg.norm(located - believed, axis=1)
+        figures[name] = (calibration, errors, on_table_height_error_mm(calibration.model, believed, located))
+    calibration, errors, height = figures["good"]
+    assert abs(height) < 8.0
+    assert gate_on_table(calibration, errors, height_error_mm=height).quality.on_table_mm.count == 8
+    calibration, errors, height = figures["wrong"]
+    assert height == pytest.approx(20.0, abs=8.0)
+    assert calibration.quality.heldout_mm.mean < 3.0 and errors.mean() < 8.0  # nothing else looks wrong
+    with pytest.raises(CalibrationError, match=r"\+\d+\.\d mm off its height .* check the tag offset's z"):
+        gate_on_table(calibration, errors, QualityThresholds(max_on_table_mean_mm=8.0, max_on_table_max_mm=20.0),
+                      height_error_mm=height)
