@@ -35,7 +35,7 @@ test-fast: venv
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -m "not slow" -q
 
 bench: venv
-	for b in core twin calibration ros rainbow recording experiments serial stop view; do \
+	for b in core twin calibration latency ros rainbow recording experiments serial stop view; do \
 		MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_$$b.py || exit 1; done
 
 # Learning evidence a CPU affords (about 45 min on 2 free cores; BENCH_LEARNING_ARGS="--budget reduced" for less).
