@@ -24,11 +24,14 @@ from pathlib import Path
 def _train_args(extra: list[str]) -> argparse.Namespace:
     """The passthrough options read as `sslrl train` reads them (one parser, one meaning)."""
     from sslrl.cli import build_parser
+    from sslrl.setting_flags import fill_defaults
+    from sslrl_core.config import TrainConfig
+    from sslrl_core.run_config import RunOptions
 
     args, unknown = build_parser().parse_known_args(["train", *extra, "--out", "-"])
     if unknown:
         raise ValueError(f"unrecognized train options: {' '.join(unknown)}")
-    return args
+    return fill_defaults(fill_defaults(args, TrainConfig), RunOptions)
 
 
 def _train(extra: list[str], *stage: str) -> None:
