@@ -30,9 +30,10 @@ run: venv
 test: venv
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest
 
-# The edit loop: everything but the tests marked slow (real stacks, kill/resume, training smoke runs).
+# The edit loop: everything but the tests marked slow (real stacks, kill/resume, training smoke runs), in two
+# workers (one test file stays in one worker; each worker its own ROS domain). About 80 s on 2 quiet cores.
 test-fast: venv
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -m "not slow" -q
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -m "not slow" -q -n 2 --dist loadfile
 
 bench: venv
 	for b in core twin calibration latency ros rainbow recording experiments serial stop view; do \

@@ -20,6 +20,7 @@ def test_strokes_go_back_and_forth_around_the_centre() -> None:
         (0,), (1,), (2,)}
 
 
+@pytest.mark.slow  # renders the realistic twin for seconds; the estimator's fast tests are synthetic
 def test_the_realistic_twins_top_camera_latency_is_measured_within_15_ms() -> None:
     twin = UArmTwin(TwinConfig(fast_render=True, realism=RealismConfig()), seed=11)
     try:
@@ -40,6 +41,7 @@ def test_the_realistic_twins_top_camera_latency_is_measured_within_15_ms() -> No
         f"  top_camera: {{..., latency_s: {estimate.latency_s:.3f}}}"]
 
 
+@pytest.mark.slow  # renders the realistic twin for seconds; the estimator's fast tests are synthetic
 def test_the_robot_recording_takes_the_arms_reports_and_each_cameras_frames_over_the_serial_port() -> None:
     """The robot path against the serial emulator (its twin rendered as the camera): the arm's `@3` reports
     become the pose stream, each camera's frames are read in their own thread and the tag found in them."""
