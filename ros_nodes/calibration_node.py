@@ -15,15 +15,25 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from calibration import overlays
 from calibration.errors import CalibrationError, CalibrationFileError
 from calibration.intrinsics import intrinsics_path, load_intrinsics
-from calibration.routine import PoseGrid, QualityThresholds, collect_tag_samples, fit_camera_calibration
+from calibration.routine import (
+    PoseGrid,
+    QualityThresholds,
+    collect_tag_samples,
+    fit_camera_calibration,
+    gate_on_table,
+    measure_on_table_points,
+    on_table_height_error_mm,
+)
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
+from calibration.target import TargetLocator
 from ros_nodes import contract, params
 from ros_nodes.arm_client import ArmStopped, RosArm, declare_settle
 from ros_nodes.calibration_msgs import to_camera_info
@@ -32,6 +42,11 @@ from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_settings
 from sslrl_core.settings import setting
+from uarm.cube_placer import ArmCubePlacer, CubePlacementError, on_table_spots
+from uarm.kinematics import UnreachableError
+from uarm.safety import load_safety_geometry
+
+ON_TABLE_CAMERA = "top"  # the camera that finds the cube (the target node's)
 
 
 class _DebugTap:
@@ -104,6 +119,16 @@ class CalibrationNodeConfig:
     tag_upsample: int = setting(2, help="enlarge frames before tag detection", unit="x", low=1, flag=None)
     intrinsics_prefix: str | None = setting(None, help="prefix of <prefix>_<camera>_intrinsics.yaml",
                                             unset="the same as prefix", flag=None)
+    on_table_spots: int = setting(6, help="cube spots of the on-table check of the top camera, after its fit (0: no "
+                                  "check, the saved map has no on-table figure)", unit="spots", low=0, flag=None)
+    on_table_seed: int = setting(0, help="seed of the on-table spots (inside the reset's accepted box)", flag=None)
+    cube_size_m: float = setting(0.025, help="cube side", unit="m", low=0, low_open=True, flag=None)
+    detect_pose_m: list[float] = setting(
+        default_factory=lambda: [0.11, -0.19, 0.15], length=3, unit="m", flag=None,
+        help="where the arm waits, out of the top camera's view of the cube, while it is located: x, y and z above "
+             "the table (as the reset's)")
+    safety_file: str | None = setting(None, help="safety geometry file over config/ros/safety.yaml (table height)",
+                                      unset="the site file, if any", flag=None)
 
 
 class CalibrationNode(Node):
@@ -118,6 +143,10 @@ class CalibrationNode(Node):
         self.heights_mm = params.mm(p["heights_m"])
         self.settle = declare_settle(self)
         self.intrinsics_prefix = p["intrinsics_prefix"] or self.prefix
+        self.on_table_spots, self.on_table_seed = p["on_table_spots"], p["on_table_seed"]
+        self.cube_size_mm = params.mm(p["cube_size_m"])
+        self.table_height_mm = load_safety_geometry(p["safety_file"]).table_z_m * 1000.0
+        self.detect_pose_mm = np.array(params.mm(p["detect_pose_m"])) + [0.0, 0.0, self.table_height_mm]
         self.thresholds = _declare_quality(self)
         group = ReentrantCallbackGroup()
         self.debug = _DebugTap(self, TagDetector(upsample=self.tag_upsample))
@@ -181,13 +210,49 @@ class CalibrationNode(Node):
                                                  source=f"ros {self.get_name()}")
             if intrinsics is not None:
                 calibration = dataclasses.replace(calibration, camera_id=intrinsics.camera_id)
+            if camera == ON_TABLE_CAMERA and self.on_table_spots > 0:
+                calibration = self._check_on_table(calibration)  # refused: CalibrationError, nothing saved
             self.directory.mkdir(parents=True, exist_ok=True)
             save_calibration(calibration, self._path(camera))
             self.pubs[camera].publish(to_camera_info(calibration, self.get_clock().now().to_msg()))
             q = calibration.quality
+            on_table = ("" if q.on_table_mm is None else
+                        f", on the table ({q.on_table_mm.count} cube spots) mean {q.on_table_mm.mean:.2f} mm, "
+                        f"max {q.on_table_mm.max:.2f} mm")
             lines.append(f"{camera}: {q.points_used} points, held-out mean {q.heldout_mm.mean:.2f} mm, "
-                         f"max {q.heldout_mm.max:.2f} mm")
+                         f"max {q.heldout_mm.max:.2f} mm{on_table}")
+            self.get_logger().info(f"saved {self._path(camera)}: {lines[-1]}")
         return "; ".join(lines)
+
+    def _check_on_table(self, calibration):
+        """The arm places the cube at ``on_table_spots`` spots; the new map locates it at the cube's height;
+        ``gate_on_table`` (and the height error) decide. A cube that cannot be found or picked refuses the
+        calibration: the reward depends on exactly this figure (``on_table_spots:=0`` skips the check)."""
+        camera = calibration.camera
+        locator = TargetLocator.for_cube(calibration.model, self.table_height_mm, self.cube_size_mm)
+        source = self.sources[camera]
+
+        def locate_cube():
+            location = locator.locate(source.grab())
+            return location.point_mm if location.found else None
+
+        placer = ArmCubePlacer(self.arm, locate_cube, self.table_height_mm, self.cube_size_mm, self.detect_pose_mm,
+                               settle=self.settle)
+        spots = on_table_spots(self.on_table_spots, self.on_table_seed)
+        self.get_logger().info(f"{camera}: on-table check at {len(spots)} cube spots")
+        try:
+            believed, located = measure_on_table_points(placer, source, locator, spots)
+        except (CubePlacementError, UnreachableError) as exc:
+            raise CalibrationError(f"camera {camera!r}: on-table check failed, nothing saved: {exc} "
+                                   "(place the cube in the camera's view, or on_table_spots:=0 to skip)") from exc
+        errors = np.linalg.norm(located - believed, axis=1)
+        errors = np.where(np.isfinite(errors), errors, np.inf)
+        height = on_table_height_error_mm(calibration.model, believed, located) if np.isfinite(errors).all() else None
+        self.get_logger().info(
+            f"{camera}: cube placed at {np.round(believed, 1).tolist()} mm (the arm's belief), located at "
+            f"{np.round(located, 1).tolist()} mm: errors {np.round(errors, 2).tolist()} mm"
+            + ("" if height is None else f", height error {height:+.1f} mm"))
+        return gate_on_table(calibration, errors, self.thresholds, height)
 
 
 def main(args: list[str] | None = None) -> None:

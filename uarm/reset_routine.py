@@ -115,7 +115,7 @@ def pick_and_drop(
             break
         attempts = attempt
         try:
-            grabbed = _pick(arm, cube, table_height_mm, cube_size_mm, config)
+            grabbed = pick_cube(arm, cube, table_height_mm, cube_size_mm, config)
         except UnreachableError as error:
             reason = str(error)
             failed.append(reason)
@@ -141,14 +141,15 @@ def pick_and_drop(
     return DropResult(False, attempts, cube, reason, tuple(failed))
 
 
-def _pick(
+def pick_cube(
     arm: PickAndDropArm,
     cube: np.ndarray,
     table_height_mm: float,
     cube_size_mm: float,
     config: DropResetConfig,
 ) -> bool:
-    """Approach, descend, pump on and lift; True when the pump reports holding the cube."""
+    """Approach, descend, pump on and lift; True when the pump reports holding the cube (else the pump is off).
+    Shared by the reset and ``uarm.cube_placer`` (the calibration's on-table check)."""
     top = float(cube[2]) + cube_size_mm / 2.0
     above = np.array([cube[0], cube[1], top + config.approach_clearance_mm])
     arm.move_to(above, config.travel_speed_mm_per_s)
