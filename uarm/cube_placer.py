@@ -36,9 +36,10 @@ def on_table_spots(count: int, seed: int, box: Box = _RESET.accepted_xy) -> np.n
 
 
 class ArmCubePlacer:
-    """``place_cube_at(x, y)``: the first call picks the cube where ``locate_cube`` finds it (after moving to
-    ``detect_pose_mm`` and ``settle``), later calls where the last one put it down. After the release the arm
-    waits at ``detect_pose_mm`` and ``settle`` runs, so the next frame shows the cube at rest and no arm."""
+    """``place_cube_at(x, y)`` picks the cube where ``locate_cube`` finds it from ``detect_pose_mm`` after
+    ``settle`` (where the last call put it down when it is not seen), and sets it down at (x, y). After the
+    release the arm waits at ``detect_pose_mm`` and ``settle`` runs, so the next frame shows the cube at rest
+    and no arm."""
 
     def __init__(self, arm: PlacingArm, locate_cube: Callable[[], np.ndarray | None], table_height_mm: float,
                  cube_size_mm: float, detect_pose_mm: np.ndarray, settle: Callable[[], None] | None = None,
@@ -47,7 +48,8 @@ class ArmCubePlacer:
         self.table_height_mm, self.cube_size_mm = float(table_height_mm), float(cube_size_mm)
         self.detect_pose_mm = np.asarray(detect_pose_mm, float).reshape(3)
         self.settle = settle
-        self.cube_mm: np.ndarray | None = None  # where the arm last put it (None: locate it first)
+        self.cube_mm: np.ndarray | None = None  # where the arm believes it last put the cube
+        self._aside = False  # the arm waits, settled, at the detect pose
 
     def _watch_from_aside(self) -> None:
         self.arm.move_to(self.detect_pose_mm, self.config.travel_speed_mm_per_s)
@@ -56,12 +58,17 @@ class ArmCubePlacer:
 
     def place_cube_at(self, x_mm: float, y_mm: float) -> np.ndarray:
         c = self.config
-        cube = self.cube_mm
-        if cube is None:
+        if not self._aside:
             self._watch_from_aside()
-            cube = self.locate_cube()
-            if cube is None:
-                raise CubePlacementError("the cube was not found on the table before the on-table check")
+        # Picked where it is seen, not where it was believed put: the cup holds the cube off-centre by the
+        # pick's error and sets it down off by as much again, so picking at the belief adds every placement's
+        # error to the next (on the realistic twin 2, 4, ... 11 mm after six spots instead of about 1 mm).
+        cube = self.locate_cube()
+        if cube is None:
+            cube = self.cube_mm  # not seen: where the last placement left it
+        if cube is None:
+            raise CubePlacementError("the cube was not found on the table before the on-table check")
+        self._aside = False
         cube = np.asarray(cube, float).reshape(3)
         if not c.pickable_xy.contains(cube):
             raise CubePlacementError(f"the cube at ({cube[0]:.0f}, {cube[1]:.0f}) mm is outside the pickable area")
@@ -80,4 +87,5 @@ class ArmCubePlacer:
         believed = tip - np.array([0.0, 0.0, self.cube_size_mm / 2.0 - c.press_mm])
         self.cube_mm = believed
         self._watch_from_aside()
+        self._aside = True  # the next placement locates the cube from here without moving
         return believed

@@ -82,7 +82,7 @@ def test_the_node_checks_the_new_map_on_the_table_with_the_cube_the_arm_placed(t
     on_table = saved.quality.on_table_mm
     assert on_table is not None and on_table.count == 3
     assert on_table.mean <= 2.0 and on_table.max <= 4.0, on_table  # the clean twin: the map's own error
-    assert "on-table errors" in out and "Traceback" not in out, out[-3000:]
+    assert "(the arm's belief), located at" in out and "Traceback" not in out, out[-3000:]
 
 
 def test_an_on_table_error_over_the_gate_refuses_the_calibration_with_the_figures(tmp_path):

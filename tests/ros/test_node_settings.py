@@ -12,7 +12,7 @@ from rclpy.parameter import Parameter
 
 from ros_nodes.arm_client import SettleConfig
 from ros_nodes.arm_node import ArmNodeConfig
-from ros_nodes.calibration_node import CalibrationNode, CalibrationNodeConfig
+from ros_nodes.calibration_node import CalibrationNode, CalibrationNodeConfig, CubeDetectorSettings
 from ros_nodes.camera_node import CameraNode, CameraNodeConfig
 from ros_nodes.driver_node import DriverNode, SerialDriverConfig
 from ros_nodes.reset_node import ResetNode, ResetNodeConfig
@@ -74,7 +74,7 @@ def _nodes(context, tmp_path):
     calibration = _build(context, CalibrationNode, directory=str(tmp_path))
     quality = {n for n in calibration._parameters if n.startswith("quality.")}
     assert quality, "the calibration's quality gates"
-    yield from one(calibration, (CalibrationNodeConfig, SettleConfig), quality)
+    yield from one(calibration, (CalibrationNodeConfig, SettleConfig, CubeDetectorSettings), quality)
     yield from one(_build(context, ViewNode, port=0, niceness=0), (ViewNodeConfig,))
 
 

@@ -30,7 +30,7 @@ def test_the_cube_is_placed_at_each_spot_and_the_arm_believes_where_it_is(fresh_
         np.testing.assert_allclose(believed, cube, atol=1.5)  # and the arm knows it
         assert abs(cube[2] - fresh_twin.cube_size_mm / 2.0) < 1.0  # on the table, not tipped over
         np.testing.assert_allclose(fresh_twin.position_mm(), DETECT_MM, atol=1.0)  # out of the top camera's view
-    assert len(located) == 1, "later spots pick the cube where the arm put it"
+    assert len(located) == len(spots), "each pick is where the cube is seen (picking at the belief adds up errors)"
     assert fresh_twin.pump_status() == PUMP_OFF
 
 
