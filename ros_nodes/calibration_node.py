@@ -5,7 +5,12 @@ The quality gates are parameters (``quality.<name>``, defaults from ``calibratio
 its mm gates in metres: ``quality.max_heldout_mean_m``), and every length is in metres (``heights_m``);
 a camera with intrinsics (``<prefix>_<camera>_intrinsics.yaml`` from ``sslrl calibrate intrinsics``) is
 fitted with its lens model. After each move the node waits ``settle_s`` and takes the first frame stamped
-after that (the camera node subtracts its latency from the stamps), so no frame shows the arm moving."""
+after that (the camera node subtracts its latency from the stamps), so no frame shows the arm moving.
+
+After the top camera's fit, the on-table check (``on_table_spots``, 0: off): the arm places the cube at spots of
+the reset's accepted box (``uarm.cube_placer.ArmCubePlacer``), the new map locates it at the cube's height, and
+``quality.max_on_table_*`` and the height error gate the difference from the arm's belief. A refused check, or
+a cube that cannot be found or picked, refuses the calibration and saves nothing: the reward depends on it."""
 
 from __future__ import annotations
 

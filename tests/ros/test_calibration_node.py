@@ -97,3 +97,17 @@ def test_an_on_table_error_over_the_gate_refuses_the_calibration_with_the_figure
     assert "over 0.01 / 7.0 mm" in response.message, response.message
     assert not (tmp_path / "twin_top.yaml").exists(), "a refused calibration is not saved"
     assert "Traceback" not in out, out[-3000:]
+
+
+def test_a_cube_the_check_cannot_find_refuses_the_calibration_in_one_line(tmp_path):
+    # Colour thresholds that match nothing in the scene (a cyan cube that is not there).
+    twin, node = _twin_and_calibration(tmp_path, "-p", "hsv_hue:=[88, 92]", "-p", "hsv_saturation:=[250, 255]")
+    try:
+        response = _calibrate()
+    finally:
+        out = stop(node)
+        stop(twin)
+    assert not response.success and "\n" not in response.message, response.message
+    assert "on-table check failed, nothing saved: the cube was not found" in response.message, response.message
+    assert not (tmp_path / "twin_top.yaml").exists()
+    assert "Traceback" not in out, out[-3000:]

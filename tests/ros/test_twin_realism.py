@@ -44,6 +44,8 @@ def test_the_realistic_twin_stack_calibrates_with_the_default_gates_and_resets(t
     assert reset.success, reset.message + "\n" + (logs / "reset.log").read_text()[-3000:]
     calibration = load_calibration(tmp_path / "twin_top.yaml", camera="top", image_size=(640, 480))
     assert calibration.quality.heldout_mm.max <= 5.0
+    # The node's on-table check ran through the arm (6 spots by default) and passed the default gates.
+    assert calibration.quality.on_table_mm is not None and calibration.quality.on_table_mm.count == 6
     for log in logs.glob("*.log"):
         assert "Traceback" not in log.read_text(), log.name
 
