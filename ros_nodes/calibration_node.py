@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-import typing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,7 +38,7 @@ from calibration.routine import (
 )
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
-from calibration.target import TargetDetector, TargetDetectorConfig, TargetLocator
+from calibration.target import TargetDetector, TargetLocator
 from ros_nodes import contract, params
 from ros_nodes.arm_client import ArmStopped, RosArm, declare_settle
 from ros_nodes.calibration_msgs import to_camera_info
@@ -47,30 +46,13 @@ from ros_nodes.camera_client import RosCamera
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_settings
-from ros_nodes.target_node import TargetNodeConfig
+from ros_nodes.target_node import CubeDetectorSettings
 from sslrl_core.settings import setting
 from uarm.cube_placer import ArmCubePlacer, CubePlacementError, on_table_spots
 from uarm.kinematics import UnreachableError
 from uarm.safety import load_safety_geometry
 
 ON_TABLE_CAMERA = "top"  # the camera that finds the cube (the target node's)
-_DETECTOR_SETTINGS = ("hsv_hue", "hsv_saturation", "hsv_value", "open_kernel_px", "close_kernel_px", "min_area_px",
-                      "max_area_px")
-
-
-def _copy(f: dataclasses.Field) -> dataclasses.Field:
-    return dataclasses.field(default=f.default, default_factory=f.default_factory, metadata=f.metadata)
-
-
-# The target node's colour thresholds and blob limits, the same names, defaults and bounds: the on-table check
-# finds the cube as the target node does (give both nodes the values `sslrl target tune` proposed).
-CubeDetectorSettings = dataclasses.make_dataclass(
-    "CubeDetectorSettings",
-    [(f.name, typing.get_type_hints(TargetNodeConfig)[f.name], _copy(f)) for f in dataclasses.fields(TargetNodeConfig)
-     if f.name in _DETECTOR_SETTINGS],
-    frozen=True)
-
-
 class _DebugTap:
     """Between the routine and its cameras and detector: every tag detection is drawn and published on
     CALIBRATION_DEBUG, labelled with the camera whose frame it came from."""
@@ -169,13 +151,8 @@ class CalibrationNode(Node):
         self.cube_size_mm = params.mm(p["cube_size_m"])
         self.table_height_mm = load_safety_geometry(p["safety_file"]).table_z_m * 1000.0
         self.detect_pose_mm = np.array(params.mm(p["detect_pose_m"])) + [0.0, 0.0, self.table_height_mm]
-        d, _ = declare_settings(self, CubeDetectorSettings)
-        detector_doc = {"hsv": {"hue": d["hsv_hue"], "saturation": d["hsv_saturation"], "value": d["hsv_value"]},
-                        **{name: d[name] for name in _DETECTOR_SETTINGS if not name.startswith("hsv_")}}
-        try:
-            self.cube_detector = TargetDetectorConfig.from_dict(detector_doc)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"calibration: colour threshold parameters: {exc}") from exc
+        d, _ = declare_settings(self, CubeDetectorSettings)  # the target node's, so both find the cube alike
+        self.cube_detector = CubeDetectorSettings(**d).detector_config("calibration")
         self.thresholds = _declare_quality(self)
         group = ReentrantCallbackGroup()
         self.debug = _DebugTap(self, TagDetector(upsample=self.tag_upsample))

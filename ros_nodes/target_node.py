@@ -48,6 +48,13 @@ class TargetNodeConfig:
                                         unit="m", low=0, flag=None)
     safety_file: str | None = setting(None, help="safety geometry file over config/ros/safety.yaml",
                                       unset="the site file, if any", flag=None)
+
+
+@dataclass(frozen=True)
+class CubeDetectorSettings:
+    """The cube's colour thresholds and blob limits, declared once: the target node and the calibration node's
+    on-table check take the same parameters (give both the values `sslrl target tune` proposed)."""
+
     hsv_hue: list[int] = setting(default_factory=lambda: list(_DETECTOR.hsv.hue), length=2, low=0,
                                  high=OPENCV_HUE_MAX - 1, help="hue bounds, OpenCV units, may wrap ([170, 10])",
                                  flag=None)
@@ -63,6 +70,16 @@ class TargetNodeConfig:
     max_area_px: int = setting(_DETECTOR.max_area_px, help="larger blobs are not the cube", unit="px", low=0,
                                flag=None)
 
+    def detector_config(self, node_name: str) -> TargetDetectorConfig:
+        """The detector's config; it checks what one setting cannot (saturation low <= high, min <= max area)."""
+        doc = {"hsv": {"hue": self.hsv_hue, "saturation": self.hsv_saturation, "value": self.hsv_value},
+               **{name: getattr(self, name) for name in ("open_kernel_px", "close_kernel_px", "min_area_px",
+                                                         "max_area_px")}}
+        try:
+            return TargetDetectorConfig.from_dict(doc)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{node_name}: colour threshold parameters: {exc}") from exc
+
 
 class TargetNode(Node):
     def __init__(self, **kwargs) -> None:
@@ -77,14 +94,8 @@ class TargetNode(Node):
         self.table_height_m = geometry.table_z_m
         box = geometry.move_box()
         self.move_min, self.move_max = list(box.low), list(box.high)
-        detector_doc = {  # the detector checks what one setting cannot (saturation low <= high, min <= max area)
-            "hsv": {"hue": p["hsv_hue"], "saturation": p["hsv_saturation"], "value": p["hsv_value"]},
-            **{name: p[name] for name in ("open_kernel_px", "close_kernel_px", "min_area_px", "max_area_px")},
-        }
-        try:
-            self.detector_config = TargetDetectorConfig.from_dict(detector_doc)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"target: colour threshold parameters: {exc}") from exc
+        d, _ = declare_settings(self, CubeDetectorSettings)
+        self.detector_config = CubeDetectorSettings(**d).detector_config("target")
         self.reward = ReachReward(self.threshold_m * _MM)
         self.tracker: TargetTracker | None = None
         self.calibration_size: tuple[int, int] | None = None

@@ -12,11 +12,11 @@ from rclpy.parameter import Parameter
 
 from ros_nodes.arm_client import SettleConfig
 from ros_nodes.arm_node import ArmNodeConfig
-from ros_nodes.calibration_node import CalibrationNode, CalibrationNodeConfig, CubeDetectorSettings
+from ros_nodes.calibration_node import CalibrationNode, CalibrationNodeConfig
 from ros_nodes.camera_node import CameraNode, CameraNodeConfig
 from ros_nodes.driver_node import DriverNode, SerialDriverConfig
 from ros_nodes.reset_node import ResetNode, ResetNodeConfig
-from ros_nodes.target_node import TargetNode, TargetNodeConfig
+from ros_nodes.target_node import CubeDetectorSettings, TargetNode, TargetNodeConfig
 from ros_nodes.twin_node import TwinCameraSettings, TwinNode, TwinRealismSettings
 from ros_nodes.twin_serial_node import TwinSerialConfig, TwinSerialNode
 from sslrl.view.node import ViewNode, ViewNodeConfig
@@ -69,7 +69,7 @@ def _nodes(context, tmp_path):
         _close(serial_twin)
     yield from one(_build(context, TwinNode, **TWIN_RATES), (ArmNodeConfig, TwinRealismSettings, TwinCameraSettings))
     yield from one(_build(context, CameraNode, device=str(tmp_path / "no-such-video.avi")), (CameraNodeConfig,))
-    yield from one(_build(context, TargetNode), (TargetNodeConfig,))
+    yield from one(_build(context, TargetNode), (TargetNodeConfig, CubeDetectorSettings))
     yield from one(_build(context, ResetNode), (ResetNodeConfig, SettleConfig))
     calibration = _build(context, CalibrationNode, directory=str(tmp_path))
     quality = {n for n in calibration._parameters if n.startswith("quality.")}
