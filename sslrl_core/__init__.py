@@ -25,6 +25,14 @@ _EXPORTS: dict[str, str] = {
     "available_agents": "sslrl_core.config",
     "load_agent_config": "sslrl_core.config",
     "parse_overrides": "sslrl_core.config",
+    # run settings: one declaration each, from which the CLI flags and the learner's ROS parameters are made
+    "RunOptions": "sslrl_core.run_config",
+    "train_config_for": "sslrl_core.run_config",
+    "agent_for_run": "sslrl_core.run_config",
+    "Setting": "sslrl_core.settings",
+    "setting": "sslrl_core.settings",
+    "declared": "sslrl_core.settings",
+    "CheckpointedAgent": "sslrl_core.agent_state",
     # contracts
     "Agent": "sslrl_core.protocols",
     "check_pixel_env": "sslrl_core.protocols",
