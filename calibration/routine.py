@@ -389,7 +389,9 @@ def gate_on_table(
             f"(over {thresholds.max_on_table_height_error_mm} mm), although it finds it within "
             f"{stats.mean:.2f} mm: check the tag offset's z (the tag centre above the tool tip) and the table height"
         )
-    return dataclasses.replace(calibration, quality=dataclasses.replace(calibration.quality, on_table_mm=stats))
+    quality = dataclasses.replace(calibration.quality, on_table_mm=stats,
+                                  on_table_height_error_mm=None if height_error_mm is None else float(height_error_mm))
+    return dataclasses.replace(calibration, quality=quality)
 
 
 def format_quality_report(calibration: CameraCalibration) -> str:
@@ -415,5 +417,7 @@ def format_quality_report(calibration: CameraCalibration) -> str:
             if q.on_table_mm is None
             else f"\n  on the table ({q.on_table_mm.count} cube spots): error mean {q.on_table_mm.mean:.3f} mm, "
             f"max {q.on_table_mm.max:.3f} mm"
+            + ("" if q.on_table_height_error_mm is None
+               else f", height {q.on_table_height_error_mm:+.1f} mm off the cube's")
         )
     )

@@ -40,6 +40,8 @@ class CalibrationQuality:
     heldout_mm: ResidualStats  # pixel + true height -> 3-D point, against the robot's own coordinates
     # Detector error at the cube's height, the cube placed by the arm at known spots (None: not checked).
     on_table_mm: ResidualStats | None = None
+    # How far off the cube's height the map puts those detections (a tag offset wrong in z; None: not checked).
+    on_table_height_error_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -225,11 +227,12 @@ def _quality_to_dict(quality: CalibrationQuality) -> dict:
         if value is None:
             out[f.name] = None
         else:
-            out[f.name] = _stats_to_dict(value) if isinstance(value, ResidualStats) else int(value)
+            out[f.name] = (_stats_to_dict(value) if isinstance(value, ResidualStats)
+                           else float(value) if isinstance(value, float) else int(value))
     return out
 
 
-_OPTIONAL_QUALITY = ("on_table_mm",)
+_OPTIONAL_QUALITY = ("on_table_mm", "on_table_height_error_mm")
 
 
 def _quality_from_dict(doc: dict, where: str) -> CalibrationQuality:
@@ -245,6 +248,11 @@ def _quality_from_dict(doc: dict, where: str) -> CalibrationQuality:
         raw = doc[f.name]
         if f.type in ("int", int):
             values[f.name] = _require(doc, f.name, int, where + " quality")
+            continue
+        if f.type in ("float | None", float):
+            if isinstance(raw, bool) or not isinstance(raw, int | float):
+                raise CalibrationFileError(f"{where}: quality {f.name!r} must be a number, got {raw!r}")
+            values[f.name] = float(raw)
             continue
         if not isinstance(raw, dict):
             raise CalibrationFileError(f"{where}: quality {f.name!r} must be a mapping of statistics")

@@ -260,6 +260,10 @@ def quality_problems(calibration) -> list[str]:
     if q.on_table_mm is not None and (q.on_table_mm.mean > gates.max_on_table_mean_mm
                                       or q.on_table_mm.max > gates.max_on_table_max_mm):
         problems.append(f"on-table error {q.on_table_mm.mean:.3g} / {q.on_table_mm.max:.3g} mm is over the gates")
+    height = q.on_table_height_error_mm
+    if height is not None and not abs(height) <= gates.max_on_table_height_error_mm:  # NaN fails too
+        problems.append(f"the map puts the cube {height:+.3g} mm off its height on the table (gate "
+                        f"{gates.max_on_table_height_error_mm} mm): check the tag offset's z")
     return problems
 
 

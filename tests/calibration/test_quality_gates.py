@@ -103,6 +103,26 @@ def test_on_table_gate_and_its_figures_are_saved(tmp_path) -> None:
     assert load_calibration(save_calibration(calibration, tmp_path / "plain.yaml")).quality.on_table_mm is None
     with pytest.raises(CalibrationError, match="cube located with error mean .* the limit is"):
         gate_on_table(calibration, np.array([9.0, 12.0, 15.0]))
+
+
+def test_the_on_table_height_figure_is_saved_and_doctor_refuses_a_bad_one(tmp_path) -> None:
+    import dataclasses
+
+    from sslrl.bringup.doctor import quality_problems
+
+    camera = twin_like_top_camera()
+    samples, _ = simulate_samples(camera, _tags(0), np.random.default_rng(0), 0.5, 0.2)
+    calibration = fit_camera_calibration(samples, 0, TAG_OFFSET, seed=0)
+    checked = gate_on_table(calibration, np.array([0.8, 1.2, 2.0]), height_error_mm=-3.25)
+    loaded = load_calibration(save_calibration(checked, tmp_path / "top.yaml"))
+    assert loaded.quality.on_table_height_error_mm == pytest.approx(-3.25)
+    assert quality_problems(loaded) == []
+    assert load_calibration(save_calibration(calibration, tmp_path / "plain.yaml")).quality \
+        .on_table_height_error_mm is None
+    for height in (20.0, float("nan")):  # past the 15 mm gate, or not a number: a file edited or from a bad fit
+        bad = dataclasses.replace(loaded, quality=dataclasses.replace(loaded.quality, on_table_height_error_mm=height))
+        (problem,) = quality_problems(load_calibration(save_calibration(bad, tmp_path / "bad.yaml")))
+        assert "off its height on the table" in problem and "tag offset's z" in problem
     with pytest.raises(CalibrationError, match="not found at 1 of 2"):
         gate_on_table(calibration, np.array([1.0, np.inf]))
 
