@@ -35,6 +35,7 @@ from calibration.routine import (
     gate_on_table,
     measure_on_table_points,
     on_table_height_error_mm,
+    on_table_height_warning,
 )
 from calibration.storage import load_calibration, save_calibration
 from calibration.tags import TagDetector
@@ -228,6 +229,10 @@ class CalibrationNode(Node):
             lines.append(f"{camera}: {q.points_used} points, held-out mean {q.heldout_mm.mean:.2f} mm, "
                          f"max {q.heldout_mm.max:.2f} mm{on_table}")
             self.get_logger().info(f"saved {self._path(camera)}: {lines[-1]}")
+            warning = on_table_height_warning(calibration, self.thresholds)
+            if warning is not None:
+                lines.append(f"warning: {warning}")
+                self.get_logger().warning(warning)
         return "; ".join(lines)
 
     def _check_on_table(self, calibration):

@@ -261,9 +261,8 @@ def quality_problems(calibration) -> list[str]:
                                       or q.on_table_mm.max > gates.max_on_table_max_mm):
         problems.append(f"on-table error {q.on_table_mm.mean:.3g} / {q.on_table_mm.max:.3g} mm is over the gates")
     height = q.on_table_height_error_mm
-    if height is not None and not abs(height) <= gates.max_on_table_height_error_mm:  # NaN fails too
-        problems.append(f"the map puts the cube {height:+.3g} mm off its height on the table (gate "
-                        f"{gates.max_on_table_height_error_mm} mm): check the tag offset's z")
+    if height is not None and not math.isfinite(height):
+        problems.append("on_table_height_error_mm not a valid number")
     return problems
 
 
@@ -310,6 +309,12 @@ def check_calibration(directory: Path, prefix: str, camera: str, device: str | N
                                f"swap the cameras back, or fit this camera: `sslrl calibrate intrinsics --camera "
                                f"{camera}` then {calibrate}")
         detail += f", camera {current or recorded or 'identity not recorded'}"
+    from calibration.routine import on_table_height_warning
+
+    warning = on_table_height_warning(calibration)
+    if warning is not None:  # not a failure: the on-table gates bound what the reward sees
+        return CheckResult(name, False, f"{detail}; {warning}", f"check the tag's mount, then {calibrate}",
+                           required=False)
     return CheckResult(name, True, detail)
 
 

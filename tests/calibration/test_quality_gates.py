@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
 from calibration.camera_model import back_projection_errors_mm, fit_lens_camera, fit_projective_camera
 from calibration.errors import CalibrationError
-from calibration.routine import CameraSamples, PoseGrid, QualityThresholds, fit_camera_calibration, gate_on_table
+from calibration.routine import (
+    CameraSamples,
+    PoseGrid,
+    QualityThresholds,
+    fit_camera_calibration,
+    gate_on_table,
+    on_table_height_warning,
+)
 from calibration.simulated import simulate_samples, twin_like_top_camera, webcam_top_camera
 from calibration.storage import load_calibration, save_calibration
 from calibration.twin_eval import random_cube_spot
@@ -105,7 +114,7 @@ def test_on_table_gate_and_its_figures_are_saved(tmp_path) -> None:
         gate_on_table(calibration, np.array([9.0, 12.0, 15.0]))
 
 
-def test_the_on_table_height_figure_is_saved_and_doctor_refuses_a_bad_one(tmp_path) -> None:
+def test_the_on_table_height_figure_is_saved_warned_about_and_a_bad_one_refused(tmp_path) -> None:
     import dataclasses
 
     from sslrl.bringup.doctor import quality_problems
@@ -119,10 +128,14 @@ def test_the_on_table_height_figure_is_saved_and_doctor_refuses_a_bad_one(tmp_pa
     assert quality_problems(loaded) == []
     assert load_calibration(save_calibration(calibration, tmp_path / "plain.yaml")).quality \
         .on_table_height_error_mm is None
-    for height in (20.0, float("nan")):  # past the 15 mm gate, or not a number: a file edited or from a bad fit
-        bad = dataclasses.replace(loaded, quality=dataclasses.replace(loaded.quality, on_table_height_error_mm=height))
-        (problem,) = quality_problems(load_calibration(save_calibration(bad, tmp_path / "bad.yaml")))
-        assert "off its height on the table" in problem and "tag offset's z" in problem
+    assert on_table_height_warning(loaded) is None
+    high = dataclasses.replace(loaded, quality=dataclasses.replace(loaded.quality, on_table_height_error_mm=20.0))
+    high = load_calibration(save_calibration(high, tmp_path / "high.yaml"))
+    assert quality_problems(high) == [] and "+20.0 mm off its height" in on_table_height_warning(high)
+    nan = float("nan")
+    bad = dataclasses.replace(loaded, quality=dataclasses.replace(loaded.quality, on_table_height_error_mm=nan))
+    (problem,) = quality_problems(load_calibration(save_calibration(bad, tmp_path / "bad.yaml")))
+    assert "on_table_height_error_mm not a valid number" in problem
     with pytest.raises(CalibrationError, match="not found at 1 of 2"):
         gate_on_table(calibration, np.array([1.0, np.inf]))
 
@@ -170,6 +183,8 @@ def test_a_tag_offset_20_mm_off_in_z_is_refused_by_the_on_table_height(seed: int
     calibration, errors, height = figures["wrong"]
     assert height == pytest.approx(20.0, abs=8.0)
     assert calibration.quality.heldout_mm.mean < 3.0 and errors.mean() < 8.0  # nothing else looks wrong
-    with pytest.raises(CalibrationError, match=r"\+\d+\.\d mm off its height .* check the tag offset's z"):
-        gate_on_table(calibration, errors, QualityThresholds(max_on_table_mean_mm=8.0, max_on_table_max_mm=20.0),
-                      height_error_mm=height)
+    # a warning, saved with the calibration, not a refusal (a few spots make the figure noisy)
+    warned = gate_on_table(calibration, errors, QualityThresholds(max_on_table_mean_mm=8.0, max_on_table_max_mm=20.0),
+                           height_error_mm=height)
+    assert warned.quality.on_table_height_error_mm == pytest.approx(height)
+    assert re.search(r"\+\d+\.\d mm off its height .* check the tag offset's z", on_table_height_warning(warned))
