@@ -6,8 +6,6 @@ checked against the same declaration and take effect."""
 from __future__ import annotations
 
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from ros_nodes.arm_client import SettleConfig
@@ -24,14 +22,6 @@ from sslrl_core.settings import SettingError, check_value, declared, setting
 
 _BUILTIN = {"use_sim_time", "start_type_description_service"}
 TWIN_RATES = {"raw_rate_hz": 0.0, "small_rate_hz": 1.0, "small_size": 16, "real_time": False}
-
-
-@pytest.fixture()
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def _build(context, factory, **overrides):

@@ -7,8 +7,6 @@ import re
 import subprocess
 
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -16,14 +14,6 @@ from ros_nodes.params import RENAMED, refuse_unknown
 from tests.ros.helpers import start, stop
 
 NOT_SI = re.compile(r"(_mm|_deg|_ms|mm_per_s)$")
-
-
-@pytest.fixture()
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def _declared(context, factory, **overrides) -> set[str]:
