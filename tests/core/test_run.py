@@ -134,3 +134,12 @@ def test_the_tools_that_read_runs_say_it_in_one_line_and_exit_2(tmp_path, capsys
     code = main(["analysis", "metrics", "--checkpoint", str(empty), "--dataset", str(tmp_path)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and err.splitlines() == [err]
+
+
+def test_float_settings_take_exponents_without_a_dot():
+    """PyYAML reads `1e-3` as a string (YAML 1.1); `--set alpha_lr=1e-3` must still mean 0.001."""
+    from sslrl_core.config import load_agent_config, parse_overrides
+
+    assert load_agent_config("sac-aug-100", parse_overrides(["alpha_lr=1e-3"])).alpha_lr == 0.001
+    with pytest.raises(ConfigError, match="alpha_lr: expected float, got 'abc'"):
+        load_agent_config("sac-aug-100", parse_overrides(["alpha_lr=abc"]))
