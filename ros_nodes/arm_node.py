@@ -253,7 +253,15 @@ class ArmNode(Node):
         self._stopper = _Stopper(self)
         self.safety = _SafetyServer(self)
         self.safety.start()  # stops are served from here on, even while the backend connects
-        self.backend.connect()
+        try:
+            self.backend.connect()
+        except BaseException:
+            # The node is not returned: end its threads here, or the safety executor would still be spinning
+            # when rclpy shuts down (a C++ abort, "terminate called without an active exception").
+            self._stopper.close()
+            self.safety.close()
+            self.backend.close()
+            raise
         self._worker = threading.Thread(target=self._work, name=f"{node_name}-arm", daemon=True)
         self._worker.start()
         self._watchdog = threading.Thread(target=self._watch, name=f"{node_name}-watchdog", daemon=True)

@@ -306,9 +306,10 @@ class Stack:
                 if name in mains and code == 0:
                     print(f"sslrl up: {name} finished; stopping the stack", file=sys.stderr)
                     return 0
-                print(f"sslrl up: node {name!r} died with exit code {code}; stopping the stack "
+                what = "refused its input (exit code 2)" if code == 2 else f"died with exit code {code}"
+                print(f"sslrl up: node {name!r} {what}; stopping the stack "
                       f"(log: {self.log_dir / (name + '.log')})", file=sys.stderr)
-                return 1
+                return 2 if code == 2 else 1  # a refused parameter or device is an input error, as the node's
             time.sleep(0.2)
 
 

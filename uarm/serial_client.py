@@ -18,11 +18,13 @@ Faults and what the caller sees:
 - moves: 3.x answers when the move is queued, then `M2200` is polled (a lost poll is asked again) until the
   arm says twice that it stopped; 4.x answers when the arm is idle, and when that reply is lost the encoders
   (`P2220`) are read; an arm that never started is sent the (absolute) move again. A move fails only when the
-  arm is measured not to have arrived by its deadline, the move's own time plus `move_margin_s`;
+  arm is measured not to have arrived by its deadline, the move's own time plus `move_margin_s` counted from the
+  send that the board accepted (3.x: its reply; 4.x: the last send, a move re-sent after a loss runs from then);
 - duplicated or late replies and repeated ready lines: ignored (counted), they never satisfy a later request;
 - board reset (banner, or a ready line without one mid-session): waiting calls fail with `ArmError`; the next
   call waits for the ready line and re-initialises (motors, suction mode, reports, pump state). `@5 V1` is a
-  power event, and repeats the set-up only when power had been seen to go away;
+  power event, and repeats the set-up only when power had been seen to go away; the first one after a boot
+  (within `boot_timeout_s`) belongs to that boot even when it comes after the set-up, never a reset;
 - connecting: set-up replies that are lost are asked again on the same port, and the board is probed when its
   ready line is lost. The port is opened without a DTR pulse where the platform allows (Windows: DTR/RTS low
   before open; POSIX: HUPCL cleared, so later re-opens keep DTR up) and re-opened only when it is gone;
@@ -59,6 +61,7 @@ from uarm.kinematics import (
     min_radius_mm,
     segment_clears_base,
 )
+from uarm.port_holders import port_holders
 
 T = TypeVar("T")
 
@@ -77,6 +80,9 @@ _MOVE_RESENDS = 2  # 4.x: times a move that never started is sent again
 _MAX_BACKOFF_S = 2.0
 _MAX_LINE_BYTES = 1024  # a "line" longer than any reply is noise without a terminator
 _RECENT_IDS = 64
+# The fastest tool speed each firmware is given: 3.x F10000 mm/min, the highest feed of the SDK's defaults and the
+# official ROS node; 4.x F200, the top of the protocol PDF's "F = 0~200" (reference 1.0). Faster is clamped.
+MAX_SPEED_MM_PER_S = {"3.x": 10000.0 / 60.0, "4.x": 200.0}
 _REFUSAL_CODES = {"3.x": (22, 26), "4.x": (22,)}  # V3 E26 = path through the base ("routine unavailable")
 
 
@@ -190,6 +196,8 @@ class SerialArmBackend:
         self._booting = False
         self._banner_seen = False
         self._opened_at = 0.0
+        self._boot_at = 0.0  # monotonic time the last boot began (open, banner, reset seen)
+        self._boot_power_seen = True  # whether that boot's `@5 V1` came
         self._needs_init = True
         self._init_started = False
         self._wanted_open = False
@@ -227,11 +235,13 @@ class SerialArmBackend:
                 "board_resets",
                 "resets_on_open",
                 "power_restored",
+                "boot_power_reports",
                 "power_lost",
                 "link_faults",
                 "reconnects",
                 "refusals",
                 "firmware_refusals",
+                "speeds_clamped",
                 "moves",
                 "interrupted_moves",
                 "stops",
@@ -290,6 +300,7 @@ class SerialArmBackend:
             self._ensure_ready()
             dialect = self._require_dialect()
             self._check_target(target, dialect)
+            speed = self._clamped_speed(speed, dialect)
             self._last_speed_mm_per_s = speed
             if self._motion_unsettled:
                 self._halt()  # never queue a move behind one that may still be running
@@ -418,7 +429,7 @@ class SerialArmBackend:
         deadline = started + min(self.move_timeout_s, own_time + self.move_margin_s)
         try:
             if dialect == "3.x":
-                pose = self._move_v3(target, command, generation, deadline)
+                pose = self._move_v3(target, command, generation, own_time, deadline)
             else:
                 pose = self._move_v4(target, command, generation, start, own_time, started, deadline)
         except MoveInterrupted:
@@ -448,13 +459,17 @@ class SerialArmBackend:
             )
         self._raise_for_error(reply, command)
 
-    def _move_v3(self, target: np.ndarray, command: str, generation: int, deadline: float) -> np.ndarray:
+    def _move_v3(
+        self, target: np.ndarray, command: str, generation: int, own_time: float, deadline: float
+    ) -> np.ndarray:
         """3.x: `ok` means queued; then poll `M2200` until two answers in a row say stopped, and measure."""
         # Absolute: asking again cannot double it.
         reply = self._request(command, gate_generation=generation, validate=_no_payload)
         self._refused(reply, target, command, "3.x")
         with self._lock:
             self._v3_commanded = target.copy()
+        # The reply says the move was queued: it runs from now at the latest, not from a first send that was lost.
+        deadline = max(deadline, time.monotonic() + min(self.move_timeout_s, own_time + self.move_margin_s))
         stopped_answers = 0
         while time.monotonic() < deadline:
             interrupted = self._stop_generation != generation
@@ -494,6 +509,7 @@ class SerialArmBackend:
             self._move_pending = pending  # stop() wakes this wait
         try:
             self._transmit(pending, generation)
+            deadline = max(deadline, time.monotonic() + min(self.move_timeout_s, own_time + self.move_margin_s))
             check_at = started + own_time + self.retry_interval_s
             previous: np.ndarray | None = None
             resends = 0
@@ -536,7 +552,10 @@ class SerialArmBackend:
                     with self._lock:
                         self._counts["lost_moves_resent"] += 1
                     self._transmit(pending, generation)  # lost before the board: it never ran
-                    check_at = time.monotonic() + own_time + self.retry_interval_s
+                    sent_at = time.monotonic()
+                    # The move runs from this send: its deadline does too (the lost send's time is not its own).
+                    deadline = sent_at + min(self.move_timeout_s, own_time + self.move_margin_s)
+                    check_at = sent_at + own_time + self.retry_interval_s
                     previous = None
                     continue
                 if interrupted or not never_started:
@@ -684,6 +703,19 @@ class SerialArmBackend:
             raise ArmRefused(f"target {xyz_mm!r} is not a finite (x, y, z) triple in mm")
         return np.array([wire.wire_value(v) for v in xyz])
 
+    def _clamped_speed(self, speed: float, dialect: str) -> float:
+        """`speed` within the firmware's fastest; a faster one is clamped, counted and said in `last_error`."""
+        fastest = MAX_SPEED_MM_PER_S[dialect]
+        if speed <= fastest:
+            return speed
+        with self._lock:
+            self._counts["speeds_clamped"] += 1
+            self._last_error = (
+                f"speed {speed:g} mm/s is above firmware {dialect}'s fastest ({fastest:.1f} mm/s): moved at "
+                f"{fastest:.1f} mm/s"
+            )
+        return fastest
+
     def _speed_unit(self, dialect: str | None) -> str:
         if self.speed_units != "auto":
             return self.speed_units
@@ -743,6 +775,7 @@ class SerialArmBackend:
             self._booting = True  # until a ready line or an answer: the open may have reset the board
             self._banner_seen = False
             self._opened_at = time.monotonic()
+            self._boot_started_locked()  # the open may reset the board
             self._needs_init = True
             self._init_started = False
             self._ready.clear()
@@ -761,6 +794,13 @@ class SerialArmBackend:
         try:
             port.open()
         except (serial.SerialException, OSError, ValueError) as exc:
+            if "exclusively lock" in str(exc):  # pyserial's flock: another program has the port open
+                holders = port_holders(self.port)
+                raise _SetupRefused(
+                    f"{self.port}: the serial port is held by another program: "
+                    f"{', '.join(holders) if holders else f'not visible to this user (try: fuser -v {self.port})'};"
+                    " stop it (uArm Studio, a terminal, another driver node) and start again"
+                ) from exc
             raise ArmError(
                 f"{self.port}: cannot open the serial port ({exc}). Check that the arm is plugged in and "
                 f"switched on, that the path exists (ls -l {self.port}), that you may open it (dialout group), "
@@ -1130,6 +1170,7 @@ class SerialArmBackend:
                     self._ready.clear()
                 elif not self._banner_seen:
                     self._counts["resets_on_open"] += 1  # the open itself reset the board (DTR)
+                    self._boot_started_locked()
                 self._banner_seen = True
             return
         with self._lock:
@@ -1198,8 +1239,13 @@ class SerialArmBackend:
     def _ready_line_locked(self, event: wire.Event) -> None:
         power = event.code == 5
         power_was = self._power
+        boots_power = False
         if power:
             self._power = True
+            # The first power report after a boot belongs to that boot, whenever it comes: 3.x checks power once
+            # a second and may answer (a probe, the whole set-up) before it reports; 4.x reports it after `@1`.
+            boots_power = not self._boot_power_seen and time.monotonic() - self._boot_at <= self.boot_timeout_s
+            self._boot_power_seen = True
         if self._booting:
             self._booting = False  # the ready line of the boot we are waiting for (3.x: `@5 V1`)
         elif self._needs_init and not self._init_started:
@@ -1207,15 +1253,20 @@ class SerialArmBackend:
         elif power and power_was is False:
             self._counts["power_restored"] += 1  # power came back without a reset: motors need re-attaching
             self._needs_init = True
-        elif power and self._dialect != "3.x":
-            return  # 4.x reports power right after its ready line: nothing changed, power never went away
+        elif power and (boots_power or self._dialect != "3.x"):
+            # The boot's own report (late, after the set-up began), or 4.x reporting power after its ready line:
+            # nothing changed, power never went away.
+            self._counts["boot_power_reports"] += 1
+            return
         else:
             # `@1`, or 3.x `@5 V1` while power was on, whose banner was lost: the board did reset.
             self._board_reset_locked(event.text)
+            self._boot_power_seen = power  # this `@5 V1` was that boot's report
         self._ready.set()
 
     def _board_reset_locked(self, line: str) -> None:
         self._counts["board_resets"] += 1
+        self._boot_started_locked()
         self._needs_init = True
         self._init_started = False
         self._v3_commanded = None
@@ -1223,6 +1274,11 @@ class SerialArmBackend:
         self._motion_unsettled = False  # the reset stopped the motion and emptied the queue
         self._last_error = f"board reset detected ({line!r})"
         self._fail_pending_locked(f"{self.port}: the board reset ({line!r}); it is re-initialised on the next call")
+
+    def _boot_started_locked(self) -> None:
+        """A boot began now (the open's reset, a banner, a reset seen): its power report is still to come."""
+        self._boot_at = time.monotonic()
+        self._boot_power_seen = False
 
 
 def _no_payload(tokens: tuple[str, ...]) -> None:

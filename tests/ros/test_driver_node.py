@@ -4,14 +4,20 @@ the workspace or the arm's reach is ever sent."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+import serial
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 
 from ros_nodes import contract
+from ros_nodes.launcher import NodeSpec, Stack
 from ros_nodes.ros_env import ArmFault, RosReacherEnv
 from tests.ros.emulator_process import EmulatorProcess
-from tests.ros.helpers import Probe, start, stop, wait_for
+from tests.ros.helpers import ROOT, Probe, stack_env, start, stop, wait_for
 
 
 def _values(result) -> dict[str, str]:
@@ -124,3 +130,26 @@ def test_a_lost_link_and_no_power_are_faults_of_the_learners_env_not_steps(tmp_p
         probe.close()
         stop(driver)
         emulator.stop()
+
+
+def test_a_port_held_by_another_program_is_one_line_naming_it_and_exit_2():
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    holder = serial.Serial(path, exclusive=True)  # this test process holds the port, as uArm Studio would
+    try:
+        proc = subprocess.run([sys.executable, "-m", "ros_nodes.driver_node", "--ros-args", "-p", f"port:={path}"],
+                              capture_output=True, text=True, timeout=60, env=stack_env(), cwd=ROOT)
+    finally:
+        holder.close()
+        os.close(slave)
+        os.close(master)
+    assert proc.returncode == 2, proc.stderr  # not an abort of the node's threads (-6)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "held by another program" in lines[0], proc.stderr
+    assert f"pid {os.getpid()} " in lines[0]
+
+
+def test_the_launcher_exits_2_when_a_node_refuses_a_parameter(tmp_path):
+    spec = NodeSpec("uarm_driver", "ros_nodes.driver_node", parameters={"max_step_m": 5.0})  # above its bound
+    assert Stack([spec], log_dir=tmp_path, echo=False, estop=False).run() == 2
+    assert "max_step_m" in (tmp_path / "uarm_driver.log").read_text()

@@ -523,3 +523,77 @@ def test_stop_ends_a_move_whose_reply_is_lost_at_once_and_never_sends_it_again(r
     with rig.emulator._twin_lock:
         np.testing.assert_allclose(error.position_mm, rig.twin.position_mm(), atol=1.0)
     assert not any(" G0 " in f" {line} " for line in rig.received_since(mark))  # a stopped move is not re-sent
+
+
+# ---------------------------------------------------------------------------------------------- edge cases
+def test_4x_a_long_move_lost_and_resent_runs_its_deadline_from_the_resend(rigs) -> None:
+    # 60 mm at 40 mm/s (1.5 s) with a 0.8 s margin: the lost send, noticed after the move's own time, and the
+    # resend take longer than own time + margin from the first send, while the arm is travelling as it should.
+    scripted = ScriptedFaults()
+    rig = rigs("4.x", scripted=scripted, move_margin_s=0.8)
+    scripted.lose_before["G0 "] = 1
+    target = np.array([200.0, 0.0, 90.0])
+    started = time.monotonic()
+    assert np.linalg.norm(rig.backend.move_to(target, 40.0) - target) < 1.0
+    assert time.monotonic() - started > 1.5 + 0.8  # past the first send's deadline: it was not the one that ran
+    assert rig.count("lost_moves_resent") == 1 and scripted.counts["command_lost"] == 1
+
+
+def test_3x_a_late_boot_power_report_is_not_a_board_reset(rigs) -> None:
+    # 3.x checks power once a second: its boot's `@5 V1` may come after the board answered the probe and the
+    # set-up, even in the middle of the first move. Here the ready line is lost, the probe answers, and the
+    # boot's power report arrives during a move.
+    scripted = ScriptedFaults()
+    scripted.drop_events["@5 V1"] = 1
+    rig = rigs("3.x", scripted=scripted, boot_timeout_s=5.0)
+    outcome, mover = _start_slow_move_down(rig)
+    rig.emulator.inject_power(True)  # `@5 V1`, power never went away
+    mover.join(timeout=8.0)
+    assert "result" in outcome, outcome  # not failed by a "board reset"
+    assert rig.count("boot_power_reports") == 1
+    assert rig.count("board_resets") == 0 and rig.count("power_restored") == 0
+    assert sum(line.endswith("M17") for line in rig.received) == 1  # the set-up was not repeated
+    # After the boot's report, `@5 V1` without a banner on 3.x is a reset whose banner was lost, as before.
+    rig.emulator.inject_power(True)
+    wait_until(lambda: rig.count("board_resets") == 1, 3.0, "a second `@5 V1` to count as a reset")
+
+
+class _LateBootPowerReport(ScriptedFaults):
+    """Holds the boot's `@5 V1` back and sends it just before the first reply: a busy host began the set-up
+    between the ready line and the power report (4.x prints them back to back)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.held: bytes | None = None
+
+    def outgoing(self, line: bytes, is_reply: bool) -> list[bytes]:
+        if not is_reply and self.held is None and line.startswith(b"@5 V1"):
+            self.held = line
+            return []
+        if is_reply and self.held:
+            held, self.held = self.held, b""
+            return [held, *super().outgoing(line, is_reply)]
+        return super().outgoing(line, is_reply)
+
+
+def test_a_boot_power_report_after_the_setup_began_is_not_a_reset(rigs, dialect: str) -> None:
+    # The flaky failure of the configured-dialect test under load, made deterministic.
+    other = "4.x" if dialect == "3.x" else "3.x"
+    rig = rigs(dialect, connect=False, scripted=_LateBootPowerReport(), dialect=other, reconnect_attempts=1)
+    with pytest.raises(ArmError, match=f"dialect='{other}' was configured"):
+        rig.backend.connect()
+    assert rig.count("board_resets") == 0
+    correct = rigs(dialect, scripted=_LateBootPowerReport(), dialect=dialect, reconnect_attempts=1)
+    assert correct.backend.health()["state"] == "ready" and correct.count("board_resets") == 0
+
+
+def test_a_speed_above_the_firmware_maximum_is_clamped_and_said(rig: Rig, dialect: str) -> None:
+    target = np.array([210.0, 10.0, 140.0])
+    mark = len(rig.received)
+    assert np.linalg.norm(rig.backend.move_to(target, 1e9) - target) < 1.0
+    move = next(line for line in rig.received_since(mark) if " G0 " in f" {line} ")
+    assert move.endswith("F10000.00" if dialect == "3.x" else "F200.00"), move
+    health = rig.backend.health()
+    assert health["speeds_clamped"] == "1" and "above firmware" in health["last_error"]
+    rig.backend.move_to(HOME, 100.0)
+    assert rig.count("speeds_clamped") == 1
