@@ -31,9 +31,10 @@ from std_msgs.msg import UInt8
 
 from ros_nodes import contract
 from ros_nodes.node_main import raise_priority
-from ros_nodes.params import check_update, declare_settings, mm
+from ros_nodes.params import check_update, declare_settings, mm, motion_setting
 from sslrl_core.settings import setting
 from uarm.backend import ArmBackend, ArmError, ArmRefused, MoveInterrupted
+from uarm.motion_limits import MAX_STEP_M, SPEED_M_PER_S
 from uarm.safety import load_safety_geometry
 from uarm.supervisor import ArmSupervisor, LatchedRefusal, SupervisorLimits
 
@@ -50,10 +51,8 @@ class ArmNodeConfig:
 
     safety_file: str | None = setting(None, help="safety geometry file laid over config/ros/safety.yaml",
                                       unset="the site file, if any", flag=None)
-    max_step_m: float = setting(0.015, help="largest relative move per axis", unit="m", low=0, low_open=True,
-                                high=0.05, flag=None)
-    speed_m_per_s: float = setting(0.15, help="tool speed of moves", unit="m/s", low=0, low_open=True, high=0.3,
-                                   flag=None)
+    max_step_m: float = motion_setting(MAX_STEP_M, help="largest relative move per axis", flag=None)
+    speed_m_per_s: float = motion_setting(SPEED_M_PER_S, flag=None)
     watchdog_timeout_s: float = setting(1.0, help="stop a relative move when no command came for this long",
                                         unit="s", low=0, low_open=True, flag=None)
     stale_move_s: float = setting(2.0, help="drop a relative move that waited longer than this in the queue",

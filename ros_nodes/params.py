@@ -14,6 +14,9 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from sslrl_core.settings import setting
+from uarm.motion_limits import MotionLimit
+
 # Declared by rclpy itself, or by its QoS-override machinery.
 _BUILTIN = {"use_sim_time", "start_type_description_service"}
 
@@ -142,3 +145,9 @@ def check_update(node: Node, cls: type, params) -> str:
         except SettingError as exc:
             return str(exc)
     return ""
+
+
+def motion_setting(limit: MotionLimit, help: str | None = None, **kwargs):
+    """A ``setting`` field for one of ``uarm.motion_limits``: its default, unit and bound, declared there once."""
+    return setting(limit.default, help=help or limit.help, unit=limit.unit, low=0, low_open=True, high=limit.high,
+                   **kwargs)

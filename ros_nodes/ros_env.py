@@ -25,10 +25,12 @@ from rclpy.signals import SignalHandlerOptions
 from ros_nodes import contract
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
+from ros_nodes.params import motion_setting
 from ros_nodes.step_timing import StepTiming
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
 from sslrl_core.settings import check_settings, setting
+from uarm.motion_limits import MAX_STEP_M
 
 _MM = 1000.0
 
@@ -58,8 +60,7 @@ class ReacherEnvConfig:
     image_size: int = 100
     """Side of the small camera frames (the run's image_size: the learner sets it from the preset)."""
     episode_steps: int = setting(200, help="steps per episode", unit="steps", low=1, flag=None)
-    max_step_m: float = setting(0.015, help="largest relative move per axis and step", unit="m", low=0,
-                                low_open=True, high=0.1, flag=None)
+    max_step_m: float = motion_setting(MAX_STEP_M, flag=None)  # the driver's bound: it refuses larger steps
     step_timeout_s: float = setting(5.0, help="how long one step may wait for its result, frames and reward",
                                     unit="s", low=0, low_open=True, flag=None)
     reset_timeout_s: float = setting(120.0, help="how long one reset may take before it counts as a fault",

@@ -32,7 +32,7 @@ from pathlib import Path
 from sim_twin.arm import UArmTwin
 from sim_twin.config import TwinConfig
 from sim_twin.firmware import FirmwareEmulation, Output
-from sim_twin.serial_faults import FaultConfig, FaultInjector
+from sim_twin.serial_faults import FaultConfig, FaultInjector, add_fault_flags, fault_config_from
 from sim_twin.serial_protocol import DIALECTS
 
 _POLL_S = 0.005
@@ -311,45 +311,15 @@ def build_arg_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=None, help="seed of the twin and of the fault injector")
     parser.add_argument("--link", default=None, help="stable symlink to the (changing) device path")
     parser.add_argument("--boot-delay", type=float, default=0.3, help="seconds of boot after a reset")
-    parser.add_argument("--drop-rate", type=float, default=0.0, help="probability an output line is lost")
-    parser.add_argument(
-        "--duplicate-rate", type=float, default=0.0, help="probability an output line repeats"
-    )
-    parser.add_argument(
-        "--garble-rate", type=float, default=0.0, help="probability an output line is corrupted"
-    )
-    parser.add_argument(
-        "--no-reply-rate", type=float, default=0.0, help="probability a command runs but its reply is lost"
-    )
-    parser.add_argument(
-        "--command-loss-rate", type=float, default=0.0, help="probability a command is lost before the board"
-    )
-    parser.add_argument(
-        "--burst-rate", type=float, default=0.0, help="probability an output line starts a burst of lost lines"
-    )
-    parser.add_argument("--burst-lines", type=int, default=4, help="lines lost in one burst")
+    add_fault_flags(parser)
     parser.add_argument("--time-scale", type=float, default=1.0, help="simulated seconds per wall second")
-    parser.add_argument("--reset-every", type=float, default=None, help="board reset period in seconds")
-    parser.add_argument("--vanish-every", type=float, default=None, help="port vanishing period in seconds")
-    parser.add_argument("--vanish-for", type=float, default=1.0, help="seconds the port stays away")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_arg_parser().parse_args(argv)
     try:
-        faults = FaultConfig(
-            drop_rate=args.drop_rate,
-            duplicate_rate=args.duplicate_rate,
-            garble_rate=args.garble_rate,
-            no_reply_rate=args.no_reply_rate,
-            command_loss_rate=args.command_loss_rate,
-            burst_rate=args.burst_rate,
-            burst_lines=args.burst_lines,
-            reset_every_s=args.reset_every,
-            vanish_every_s=args.vanish_every,
-            vanish_for_s=args.vanish_for,
-        )
+        faults = fault_config_from(args)
     except ValueError as error:
         print(f"twin-serial: {error}", file=sys.stderr)
         return 2

@@ -11,8 +11,10 @@ same traffic.
 
 from __future__ import annotations
 
+import argparse
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 # Debug text that V4 builds with UART_DEBUG print in front of replies (reference 1.2).
 _DEBUG_NOISE = (b"value:512      value2:498", b"\x00\xff", b"#@!")
@@ -22,21 +24,33 @@ GARBLE_KINDS = ("truncate", "digit", "noise", "bytes")
 _RATES = ("drop_rate", "duplicate_rate", "garble_rate", "burst_rate", "command_loss_rate", "no_reply_rate")
 
 
+def _option(default: Any, help: str, flag: str = "", **argparse_kwargs: Any) -> Any:
+    """A FaultConfig field declared with its `sslrl twin-serial` flag (`flag`: "" for --name-with-dashes).
+    sim_twin may not import sslrl_core, so this is the `setting()` pattern in the small: one declaration, the
+    flags generated from it (`add_fault_flags`, `fault_config_from`)."""
+    return field(default=default, metadata={"help": help, "flag": flag, "argparse": argparse_kwargs})
+
+
 @dataclass(frozen=True)
 class FaultConfig:
     """Rates are probabilities per line in [0, 1]; periods in seconds (None = never)."""
 
-    drop_rate: float = 0.0  # an outgoing line (reply or event) is lost on the way to the host
-    duplicate_rate: float = 0.0  # an outgoing line arrives twice
-    garble_rate: float = 0.0  # an outgoing line is corrupted, in one of `garble_kinds`
-    garble_kinds: tuple[str, ...] = GARBLE_KINDS
-    burst_rate: float = 0.0  # an outgoing line starts a burst: it and the next `burst_lines - 1` are lost
-    burst_lines: int = 4
-    command_loss_rate: float = 0.0  # a request is lost before the board: not executed, no reply
-    no_reply_rate: float = 0.0  # a request is executed but its reply is lost after it
-    reset_every_s: float | None = None  # the board resets (banner again, state cleared, pose kept)
-    vanish_every_s: float | None = None  # the port disappears (pty closed) ...
-    vanish_for_s: float = 1.0  # ... and comes back as a new device after this long
+    drop_rate: float = _option(0.0, "probability an output line (reply or event) is lost on the way to the host")
+    duplicate_rate: float = _option(0.0, "probability an output line arrives twice")
+    garble_rate: float = _option(0.0, "probability an output line is corrupted, in one of --garble-kinds")
+    garble_kinds: tuple[str, ...] = _option(GARBLE_KINDS, "how a garbled line is corrupted", nargs="+",
+                                            choices=GARBLE_KINDS)
+    burst_rate: float = _option(0.0, "probability an output line starts a burst: it and the next burst_lines - 1 "
+                                     "are lost")
+    burst_lines: int = _option(4, "lines lost in one burst")
+    command_loss_rate: float = _option(0.0, "probability a command is lost before the board: not run, no reply")
+    no_reply_rate: float = _option(0.0, "probability a command runs but its reply is lost after it")
+    reset_every_s: float | None = _option(None, "board reset period in seconds (banner again, state cleared, pose "
+                                                "kept)", flag="--reset-every")
+    vanish_every_s: float | None = _option(None, "port vanishing period in seconds (the pty closes ...)",
+                                           flag="--vanish-every")
+    vanish_for_s: float = _option(1.0, "... and comes back as a new device after this many seconds",
+                                  flag="--vanish-for")
 
     def __post_init__(self) -> None:
         for name in _RATES:
@@ -54,6 +68,25 @@ class FaultConfig:
                 raise ValueError(f"{name} must be > 0 seconds or None, got {value}")
         if self.vanish_for_s < 0:
             raise ValueError(f"vanish_for_s must be >= 0, got {self.vanish_for_s}")
+
+
+def add_fault_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per FaultConfig field, generated from its declaration."""
+    for f in fields(FaultConfig):
+        meta = f.metadata
+        kwargs = dict(meta["argparse"])
+        if "nargs" not in kwargs:
+            kwargs["type"] = int if f.type in ("int", int) else float
+        default = f" (default: {' '.join(f.default) if isinstance(f.default, tuple) else f.default})"
+        parser.add_argument(meta["flag"] or "--" + f.name.replace("_", "-"), dest=f.name, default=f.default,
+                            help=meta["help"] + default, **kwargs)
+
+
+def fault_config_from(args: argparse.Namespace) -> FaultConfig:
+    """The FaultConfig of parsed flags (ValueError naming the bad one)."""
+    values = {f.name: getattr(args, f.name) for f in fields(FaultConfig)}
+    values["garble_kinds"] = tuple(values["garble_kinds"])
+    return FaultConfig(**values)
 
 
 class FaultInjector:

@@ -31,6 +31,7 @@ import numpy as np
 
 from uarm.backend import ArmRefused
 from uarm.kinematics import UnreachableError, forward_kinematics, inverse_kinematics
+from uarm.motion_limits import MAX_STEP_M
 from uarm.safety import SafetyGeometry
 
 _MM = 1000.0
@@ -43,15 +44,16 @@ class LatchedRefusal(ArmRefused):
 
 @dataclass(frozen=True)
 class SupervisorLimits:
-    max_step_m: float = 0.015  # largest relative move per axis
+    max_step_m: float = MAX_STEP_M.default  # largest relative move per axis (uarm.motion_limits)
     watchdog_timeout_s: float = 1.0  # a relative move running this long without a new command is stopped
     stale_move_s: float = 2.0  # a relative move older than this when its turn comes is dropped
     pump_max_on_s: float = 60.0  # the pump is switched off after this long on (0: no limit)
 
     def __post_init__(self) -> None:
         problems = []
-        if not (math.isfinite(self.max_step_m) and 0 < self.max_step_m <= 0.05):
-            problems.append(f"max_step_m must be in (0, 0.05] m, got {self.max_step_m}")
+        step_problem = MAX_STEP_M.problem("max_step_m", self.max_step_m)
+        if step_problem is not None:
+            problems.append(step_problem)
         if not (math.isfinite(self.watchdog_timeout_s) and self.watchdog_timeout_s > 0):
             problems.append(f"watchdog_timeout_s must be > 0, got {self.watchdog_timeout_s}")
         if not (math.isfinite(self.stale_move_s) and self.stale_move_s > 0):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from uarm.motion_limits import MAX_STEP_M
+
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     view = sub.add_parser("view", help="serve the running stack to the Foxglove app (WebSocket, localhost)",
@@ -19,7 +21,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     view.add_argument("--camera-stream", choices=["small", "raw"], default="small",
                       help="camera views from the learner's small frames (default; what a recording holds) or the "
                            "native 640x480 frames (more CPU and bandwidth)")
-    view.add_argument("--max-step-m", type=float, default=0.015, help="the learner's max_step_m (to draw actions)")
+    view.add_argument("--max-step-m", type=float, default=MAX_STEP_M.default,
+                      help="the learner's max_step_m (to draw actions)")
     view.set_defaults(func=cmd_view)
 
     jog = sub.add_parser("jog", help="step the arm by millimetres (sslrl jog z -5), or touch off the table",

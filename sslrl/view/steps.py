@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from uarm.motion_limits import MAX_STEP_M
+
 
 @dataclass
 class StepEvent:
@@ -20,7 +22,7 @@ class StepEvent:
 
 @dataclass
 class StepTracker:
-    max_step_m: float = 0.015
+    max_step_m: float = MAX_STEP_M.default
     steps: int = 0
     episodes: int = 0
     refused: int = 0
@@ -31,6 +33,11 @@ class StepTracker:
     last_move_ns: int | None = None
     step_period_s: float | None = None
     _waiting_since_ns: int | None = None
+
+    def __post_init__(self) -> None:
+        problem = MAX_STEP_M.problem("max_step_m", self.max_step_m)  # the learner could not have sent more
+        if problem is not None:
+            raise ValueError(problem)
 
     def on_move(self, stamp_ns: int, vector_m: tuple[float, float, float]) -> float | None:
         """A move left the learner; returns the step period (seconds since the previous move) when known."""

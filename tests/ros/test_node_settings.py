@@ -85,13 +85,13 @@ def test_every_node_declares_exactly_its_settings_with_units_and_bounds(context,
     assert seen == ["twin", "uarm_driver", "twin", "camera", "target", "reset", "calibration", "view"]
     # Units and bounds show in the descriptions (what `ros2 param describe` prints).
     speed = next(d for d in declared(ArmNodeConfig) if d.name == "speed_m_per_s")
-    assert speed.describe() == "tool speed of moves [m/s] (in (0, 0.3])"
+    assert speed.describe() == "tool speed of moves [m/s] (in (0, 0.2])"
     pose = next(d for d in declared(ResetNodeConfig) if d.name == "detect_pose_m")
     assert pose.describe().endswith("[m] (3 values)")
 
 
 @pytest.mark.parametrize("factory, overrides, message", [
-    (DriverNode, {"speed_m_per_s": 0.5}, "uarm_driver: parameter speed_m_per_s must be in (0, 0.3] (m/s), got 0.5"),
+    (DriverNode, {"speed_m_per_s": 0.5}, "uarm_driver: parameter speed_m_per_s must be in (0, 0.2] (m/s), got 0.5"),
     (DriverNode, {"pose_rate_hz": 0.0}, "uarm_driver: parameter pose_rate_hz must be > 0 (Hz), got 0.0"),
     (DriverNode, {"max_step_m": 0.06}, "uarm_driver: parameter max_step_m must be in (0, 0.05] (m), got 0.06"),
     (DriverNode, {"dialect": "5.x"}, "uarm_driver: parameter dialect must be one of auto, 3.x, 4.x, got '5.x'"),
@@ -128,7 +128,7 @@ def test_the_arm_s_live_parameters_are_checked_as_at_start_and_take_effect(conte
     try:
         refused = twin.set_parameters([Parameter("speed_m_per_s", value=0.5)])[0]
         assert not refused.successful
-        assert refused.reason == "twin: parameter speed_m_per_s must be in (0, 0.3] (m/s), got 0.5"
+        assert refused.reason == "twin: parameter speed_m_per_s must be in (0, 0.2] (m/s), got 0.5"
         assert twin.speed_mm_per_s == 150.0 and twin.get_parameter("speed_m_per_s").value == 0.15
         fixed = twin.set_parameters([Parameter("max_step_m", value=0.01)])[0]
         assert not fixed.successful and fixed.reason == "max_step_m is fixed while the arm runs"

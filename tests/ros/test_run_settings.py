@@ -107,7 +107,7 @@ def test_ros_and_cli_resolve_a_preset_to_the_same_train_config(ros_node):
     ({"steps": -5}, "learner: parameter steps must be >= 1, got -5"),
     ({"fault_backoff_s": 5000.0}, "learner: parameter fault_backoff_s must be in [0, 3600] (s), got 5000.0"),
     ({"mode": "fast"}, "learner: parameter mode must be one of sync, async, got 'fast'"),
-    ({"max_step_m": 0.5}, "learner: parameter max_step_m must be in (0, 0.1] (m), got 0.5"),
+    ({"max_step_m": 0.5}, "learner: parameter max_step_m must be in (0, 0.05] (m), got 0.5"),
     ({"batch_size": 1}, "learner: parameter batch_size must be >= 2, got 1"),
     ({"step_timeout_s": "soon"}, "learner: parameter step_timeout_s must be a float"),
 ])

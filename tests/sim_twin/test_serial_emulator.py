@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import serial
 
-from sim_twin.serial_emulator import UArmSerialEmulator, main
-from sim_twin.serial_faults import FaultConfig, FaultInjector
+from sim_twin.serial_emulator import UArmSerialEmulator, build_arg_parser, main
+from sim_twin.serial_faults import FaultConfig, FaultInjector, fault_config_from
 
 
 def read_until(
@@ -232,6 +232,17 @@ def test_main_prints_the_device_path_and_stops_on_sigterm(tmp_path: Path) -> Non
         process.terminate()
         assert process.wait(timeout=10) == 0
     assert callable(main)
+
+
+def test_the_fault_flags_are_generated_from_fault_config(capsys: pytest.CaptureFixture[str]) -> None:
+    parser = build_arg_parser()
+    assert fault_config_from(parser.parse_args([])) == FaultConfig()  # every default is the declaration's
+    args = parser.parse_args(["--drop-rate", "0.1", "--garble-kinds", "truncate", "digit", "--burst-lines", "3",
+                              "--reset-every", "5", "--vanish-for", "0.5", "--command-loss-rate", "0.02"])
+    assert fault_config_from(args) == FaultConfig(drop_rate=0.1, garble_kinds=("truncate", "digit"), burst_lines=3,
+                                                  reset_every_s=5.0, vanish_for_s=0.5, command_loss_rate=0.02)
+    assert main(["--no-reply-rate", "1.5"]) == 2  # refused before a pty is opened, one line naming it
+    assert capsys.readouterr().err.strip() == "twin-serial: no_reply_rate must be in [0, 1], got 1.5"
 
 
 # ------------------------------------------------------------------------------------- faults of a real line
