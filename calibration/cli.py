@@ -3,8 +3,8 @@
 ``--realism`` calibrates the realistic twin; intrinsics saved in ``--out`` (``sslrl calibrate intrinsics
 --twin``) give the lens model; every quality gate is an option (``--max-heldout-mean-mm`` ...).
 
-The lead's ``sslrl`` console script forwards its arguments to ``calibrate_twin_main``. The twin is imported
-inside the function so that ``calibration`` itself never depends on ``sim_twin``.
+The ``sslrl`` console script forwards its arguments to ``calibrate_twin_main`` with a ``TwinFactory``
+(``sim_twin.calibration_twin``): ``calibration`` imports nothing of the project's, the twin included.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 
 from calibration.camera_model import LensDistortion
 from calibration.errors import CalibrationError, CalibrationFileError
-from calibration.interfaces import TwinCamera
+from calibration.interfaces import TwinCamera, TwinFactory
 from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import (
     PoseGrid,
@@ -197,8 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def calibrate_twin_main(argv: list[str] | None = None) -> int:
-    """Run the routine against a fresh twin; 0 when every camera was calibrated and saved, else 1."""
+def calibrate_twin_main(argv: list[str] | None, make_twin: TwinFactory) -> int:
+    """Run the routine against a fresh twin from ``make_twin``; 0 when every camera was calibrated and saved,
+    else 1."""
     args = build_parser().parse_args(argv)
     if args.tag_upsample < 1:
         print("--tag-upsample must be >= 1", file=sys.stderr)
@@ -207,12 +208,7 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
         print("--stretch and --angle take two numbers: min,max", file=sys.stderr)
         return 2
     cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
-    import sim_twin  # lazy: calibration must not depend on the twin
-    from sim_twin.realism import RealismConfig
-
-    realism = RealismConfig() if args.realism else None
-    twin = sim_twin.UArmTwin(config=sim_twin.TwinConfig(fast_render=args.fast_render, realism=realism),
-                             seed=args.seed)
+    twin, tag_id, tag_offset_mm = make_twin(args.fast_render, args.realism, args.seed)
     unknown = [c for c in cameras if c not in twin.camera_names]
     if unknown:
         print(f"the twin has no camera(s) {unknown}; it has {list(twin.camera_names)}", file=sys.stderr)
@@ -244,8 +240,8 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
         twin,
         cameras,
         grid,
-        sim_twin.TAG_ID,
-        np.asarray(sim_twin.TAG_OFFSET_MM, float),
+        tag_id,
+        np.asarray(tag_offset_mm, float),
         args.width,
         args.height,
         args.seed,
@@ -276,6 +272,3 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
                 print(f"  kept the {len(points)} collected samples in {samples_path}")
     return 0 if not run.refused else 1
 
-
-if __name__ == "__main__":
-    raise SystemExit(calibrate_twin_main())

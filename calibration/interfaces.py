@@ -62,3 +62,8 @@ def as_camera_source(camera: CameraSource | Callable[[], np.ndarray]) -> CameraS
     if callable(camera):
         return CallableCamera(camera)
     raise TypeError(f"a camera must have grab() or be callable, got {type(camera).__name__}")
+
+
+TwinFactory = Callable[[bool, bool, int], tuple[Any, int, np.ndarray]]
+"""``(fast_render, realistic, seed) -> (twin, its AprilTag id, the tag's offset from the tool tip in mm)``: how the
+caller (``sslrl``, with ``sim_twin.calibration_twin``) gives this package a twin without it importing one."""

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from calibration.errors import CalibrationError
+from calibration.interfaces import TwinFactory
 from calibration.intrinsics import (
     BoardDetector,
     BoardView,
@@ -108,13 +109,11 @@ def _device_frames(device: str, width: int, height: int, timeout_s: float) -> It
 
 
 def _twin_frames(
-    camera: str, spec: CharucoSpec, width: int, height: int, seed: int, count: int
+    camera: str, spec: CharucoSpec, width: int, height: int, seed: int, count: int, make_twin: TwinFactory
 ) -> Iterator[np.ndarray]:
-    import sim_twin  # lazy: calibration must not depend on the twin
     from calibration.simulated import random_board_poses, render_board_view
-    from sim_twin.realism import RealismConfig
 
-    twin = sim_twin.UArmTwin(sim_twin.TwinConfig(fast_render=True, realism=RealismConfig()), seed=seed)
+    twin = make_twin(True, True, seed)[0]  # the realistic twin: its lens is what the views go through
     lens = twin.camera_lens(camera, width, height)
     rng = np.random.default_rng(seed)
     ppm = 3.0
@@ -161,7 +160,8 @@ def collect_views(frames: Iterator[np.ndarray], detector: BoardDetector, image_s
     return accepted, coverage
 
 
-def intrinsics_main(argv: list[str] | None = None) -> int:
+def intrinsics_main(argv: list[str] | None = None, make_twin: TwinFactory | None = None) -> int:
+    """``make_twin``: the twin for ``--twin`` (``sim_twin.calibration_twin``, given by ``sslrl``)."""
     parser = argparse.ArgumentParser(prog="sslrl calibrate intrinsics",
                                      description="Fit a camera's matrix and lens distortion from ChArUco views.")
     parser.add_argument("--camera", required=True, help="camera name (top, front)")
@@ -188,7 +188,12 @@ def intrinsics_main(argv: list[str] | None = None) -> int:
     detector = BoardDetector(spec)
     try:
         if args.twin:
-            frames, identity = _twin_frames(args.camera, spec, *size, args.seed, 4 * args.views), "twin"
+            if make_twin is None:
+                print("sslrl calibrate intrinsics: --twin needs the twin: run it as `sslrl calibrate intrinsics "
+                      "--twin`", file=sys.stderr)
+                return 2
+            frames = _twin_frames(args.camera, spec, *size, args.seed, 4 * args.views, make_twin)
+            identity = "twin"
         else:
             device = args.device or (f"/dev/cam_{args.camera}" if Path(f"/dev/cam_{args.camera}").exists() else "0")
             frames, identity = _device_frames(device, *size, args.timeout), camera_identity(device)

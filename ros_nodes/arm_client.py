@@ -7,7 +7,6 @@ another thread (a MultiThreadedExecutor) because every call here blocks until a 
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass
 
@@ -18,6 +17,7 @@ from rclpy.node import Node
 
 from ros_nodes import contract
 from ros_nodes.params import declare_settings
+from ros_nodes.service_call import call_service
 from ros_nodes.waiting import Mailbox
 from sslrl_core.settings import setting
 from uarm.kinematics import UnreachableError
@@ -141,13 +141,7 @@ class RosArm:
     def set_pump(self, on: bool) -> None:
         if on:
             self.check_not_latched()
-        request = contract.PUMP.type.Request(data=bool(on))
-        future = self.pump_client.call_async(request)
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(self.timeout_s):
-            raise TimeoutError(f"{contract.PUMP.name} did not answer in {self.timeout_s} s")
-        response = future.result()
+        response = call_service(self.pump_client, contract.PUMP.type.Request(data=bool(on)), self.timeout_s)
         if not response.success:
             if "EMERGENCY STOP" in response.message or response.message.startswith("dropped"):
                 raise ArmStopped(f"pump {'on' if on else 'off'} refused: {response.message}")

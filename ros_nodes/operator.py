@@ -20,6 +20,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from ros_nodes import contract
 from ros_nodes.launcher import stack_environment
+from ros_nodes.service_call import call_or_none
 
 DONE, FAILED, NO_ANSWER = 0, 1, 3
 
@@ -49,14 +50,7 @@ class OperatorClient:
         timeout = self.timeout_s if timeout_s is None else timeout_s
         client = self.node.create_client(service.type, service.name)
         try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                return None
-            done = threading.Event()
-            future = client.call_async(request)
-            future.add_done_callback(lambda _f: done.set())
-            if not done.wait(timeout):
-                return None
-            return future.result()
+            return call_or_none(client, request, timeout)
         finally:
             self.node.destroy_client(client)
 

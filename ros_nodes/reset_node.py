@@ -18,6 +18,7 @@ from ros_nodes import contract
 from ros_nodes.arm_client import ArmStopped, RosArm, declare_settle
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_settings, mm
+from ros_nodes.service_call import ServiceUnavailable, call_service
 from sslrl_core.settings import setting
 from uarm.reset_routine import DropResetConfig, pick_and_drop
 from uarm.safety import load_safety_geometry
@@ -70,13 +71,11 @@ class ResetNode(Node):
         failed attempt (logged with each reset)."""
 
     def _forget_target(self) -> None:
-        if not self.forget_client.wait_for_service(timeout_sec=5.0):
-            raise TimeoutError(f"{contract.TARGET_FORGET.name} is not available: is the target node running?")
-        future = self.forget_client.call_async(contract.TARGET_FORGET.type.Request())
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())  # the executor's other threads complete it
-        if not done.wait(5.0):
-            raise TimeoutError(f"{contract.TARGET_FORGET.name} did not answer in 5 s")
+        try:  # the executor's other threads complete the call (the service group is reentrant)
+            call_service(self.forget_client, contract.TARGET_FORGET.type.Request(), 5.0)
+        except ServiceUnavailable:
+            raise TimeoutError(f"{contract.TARGET_FORGET.name} is not available: is the target node running?") \
+                from None
 
     def locate_cube(self) -> np.ndarray | None:
         """(The routine has moved the arm out of the way and let it settle.) Forget the old estimate and wait

@@ -26,6 +26,7 @@ from ros_nodes import contract
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
 from ros_nodes.params import motion_setting
+from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none, call_service
 from ros_nodes.step_timing import StepTiming
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
@@ -231,12 +232,7 @@ class RosReacherEnv(gym.Env):
 
     def _call(self, client, service: contract.Service, timeout_s: float):
         """A service's response, or None when it did not appear or answer within the timeout."""
-        if not client.wait_for_service(timeout_sec=timeout_s):
-            return None
-        future = client.call_async(service.type.Request())
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        return future.result() if done.wait(timeout_s) else None
+        return call_or_none(client, service.type.Request(), timeout_s)
 
     def _timing_values(self) -> dict[str, Any]:
         summary = self.timing.summary()
@@ -280,14 +276,13 @@ class RosReacherEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._wait_while_paused()  # the reset moves the arm too
-        if not self.reset_client.wait_for_service(timeout_sec=self.reset_wait_s):
-            raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?")
-        future = self.reset_client.call_async(contract.RESET.type.Request())
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(self.reset_timeout_s):
-            raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s")
-        response = future.result()
+        try:
+            response = call_service(self.reset_client, contract.RESET.type.Request(), self.reset_timeout_s,
+                                    wait_s=self.reset_wait_s)
+        except ServiceUnavailable:
+            raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?") from None
+        except ServiceTimeout:
+            raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s") from None
         if not response.success:
             raise EnvFault(f"the reset failed: {response.message}",  # the workspace retries it after a backoff
                            action="none unless it repeats: then put the cube back inside the pickable area")

@@ -138,13 +138,20 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         from calibration.intrinsics_cli import board_main, intrinsics_main
 
         rest = args.extra[1:] + (["--twin"] if args.twin else [])
-        return board_main(rest) if args.extra[0] == "board" else intrinsics_main(rest)
+        if args.extra[0] == "board":
+            return board_main(rest)
+        if "--twin" not in rest:
+            return intrinsics_main(rest)  # a real camera: no MuJoCo loaded
+        from sim_twin.calibration_twin import calibration_twin
+
+        return intrinsics_main(rest, calibration_twin)
     if not args.twin:
         raise ValueError("on the robot the calibration runs as the calibration node's service "
                          "(`sslrl up robot`, then call /calibration/run); use --twin to calibrate the twin here")
     from calibration.cli import calibrate_twin_main
+    from sim_twin.calibration_twin import calibration_twin
 
-    return calibrate_twin_main(args.extra)
+    return calibrate_twin_main(args.extra, calibration_twin)
 
 
 def _add_target(sub: argparse._SubParsersAction) -> None:

@@ -6,7 +6,6 @@ themselves (``workspace_min/max``, ``move_min/max``)."""
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -54,10 +53,8 @@ def _from_safety(driver: str, safety_file: str) -> DriverGeometry:
 
 
 def _keep_out_of_default_geometry() -> list[tuple[str, np.ndarray, np.ndarray]]:
-    try:
-        from uarm.safety import load_safety_geometry
-    except ImportError:
-        return []
+    from uarm.safety import load_safety_geometry
+
     return [(n, np.array(b.low), np.array(b.high)) for n, b in load_safety_geometry().keep_out_boxes()]
 
 
@@ -65,6 +62,8 @@ def query_driver_geometry(node, timeout_s: float = 10.0) -> DriverGeometry | Non
     """Ask the running driver (rclpy ``node`` spun by another thread); None if none answers in ``timeout_s``."""
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import GetParameters
+
+    from ros_nodes.service_call import call_or_none
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:  # discovery of a fresh process takes a moment
@@ -76,11 +75,9 @@ def query_driver_geometry(node, timeout_s: float = 10.0) -> DriverGeometry | Non
                     continue
                 values = {}
                 for wanted in _NAMES:  # one by one: a name the driver does not declare fails the whole request
-                    future = client.call_async(GetParameters.Request(names=[wanted]))
-                    done = threading.Event()
-                    future.add_done_callback(lambda _f, d=done: d.set())
-                    if done.wait(5.0) and future.result() is not None and len(future.result().values) == 1:
-                        values[wanted] = future.result().values[0]
+                    response = call_or_none(client, GetParameters.Request(names=[wanted]), 5.0, wait_s=0.0)
+                    if response is not None and len(response.values) == 1:
+                        values[wanted] = response.values[0]
                 if not values:
                     continue
                 if "safety_file" in values and values["safety_file"].type == ParameterType.PARAMETER_STRING:

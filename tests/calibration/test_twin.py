@@ -15,6 +15,7 @@ from calibration.storage import load_calibration  # noqa: E402
 from calibration.tags import TagDetector  # noqa: E402
 from calibration.target import TargetLocator  # noqa: E402
 from calibration.twin_eval import count_false_detections, measure_localisation  # noqa: E402
+from sim_twin.calibration_twin import calibration_twin  # noqa: E402
 
 # The CLI's default grid (5 x 5 x 4 heights): the front camera sees the flat tag at a grazing angle and
 # detects it in only about 40% of the poses, so a smaller grid leaves it under the minimum point count.
@@ -89,12 +90,12 @@ def test_cli_writes_loadable_calibrations(tmp_path: Path, capsys) -> None:
         "30,90,150",
         "--fast-render",
     ]
-    assert calibrate_twin_main(argv) == 0
+    assert calibrate_twin_main(argv, calibration_twin) == 0
     out = capsys.readouterr().out
     assert "camera top" in out and "held-out" in out and "points used" in out
     loaded = load_calibration(tmp_path / "twin_top.yaml", camera="top", image_size=(640, 480))
     assert loaded.quality.heldout_mm.max <= 5.0
-    assert calibrate_twin_main(["--cameras", "side", "--out", str(tmp_path)]) == 2
+    assert calibrate_twin_main(["--cameras", "side", "--out", str(tmp_path)], calibration_twin) == 2
 
 
 @pytest.mark.slow
@@ -104,10 +105,11 @@ def test_realistic_twin_calibrates_through_its_fitted_lens(tmp_path: Path) -> No
     from calibration.intrinsics_cli import intrinsics_main
     from sim_twin.realism import RealismConfig
 
-    assert intrinsics_main(["--camera", "top", "--twin", "--views", "10", "--out", str(tmp_path)]) == 0
+    argv = ["--camera", "top", "--twin", "--views", "10", "--out", str(tmp_path)]
+    assert intrinsics_main(argv, calibration_twin) == 0
     argv = ["--cameras", "top", "--out", str(tmp_path), "--grid", "4x3", "--heights", "30,90,150", "--fast-render",
             "--realism"]
-    assert calibrate_twin_main(argv) == 0
+    assert calibrate_twin_main(argv, calibration_twin) == 0
     calibration = load_calibration(tmp_path / "twin_top.yaml", camera="top", image_size=(640, 480))
     q = calibration.quality
     assert calibration.model.lens is not None and q.on_table_mm is not None

@@ -14,7 +14,6 @@ import serial
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 
 from ros_nodes import contract
-from ros_nodes.launcher import NodeSpec, Stack
 from ros_nodes.ros_env import ArmFault, RosReacherEnv
 from tests.ros.emulator_process import EmulatorProcess
 from tests.ros.helpers import ROOT, Probe, stack_env, start, stop, wait_for
@@ -148,8 +147,3 @@ def test_a_port_held_by_another_program_is_one_line_naming_it_and_exit_2():
     assert len(lines) == 1 and "held by another program" in lines[0], proc.stderr
     assert f"pid {os.getpid()} " in lines[0]
 
-
-def test_the_launcher_exits_2_when_a_node_refuses_a_parameter(tmp_path):
-    spec = NodeSpec("uarm_driver", "ros_nodes.driver_node", parameters={"max_step_m": 5.0})  # above its bound
-    assert Stack([spec], log_dir=tmp_path, echo=False, estop=False).run() == 2
-    assert "max_step_m" in (tmp_path / "uarm_driver.log").read_text()

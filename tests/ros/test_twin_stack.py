@@ -116,8 +116,8 @@ def test_invalid_parameters_are_refused_at_start(args, message):
 @pytest.mark.slow
 def test_the_launcher_names_a_node_that_dies(tmp_path):
     proc = sslrl("up", "twin", "--quiet", "--log-dir", str(tmp_path), "--set", "twin.max_step_m=0.5", timeout=120)
-    assert proc.returncode == 1
-    assert "node 'twin' died with exit code 2" in proc.stderr
+    assert proc.returncode == 2  # a refused parameter is an input error, for the launcher as for the node
+    assert "node 'twin' refused its input (exit code 2)" in proc.stderr
 
 
 @pytest.mark.slow
