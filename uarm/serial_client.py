@@ -35,6 +35,7 @@ Faults and what the caller sees:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import threading
@@ -96,6 +97,39 @@ class _Pending:
     arrived: threading.Event = field(default_factory=threading.Event)
     error: ArmError | None = None
     garbled: int = 0  # corrupted replies received for it
+
+
+@dataclass
+class SerialCounters:
+    """What the line did to this client, counted since it was made; `health()` reports each by its name."""
+
+    timeouts: int = 0  # commands that got no usable reply within command_timeout_s
+    retries: int = 0  # commands asked again (unanswered past retry_interval_s)
+    garbled_lines: int = 0  # corrupted replies or events rejected by the strict parser
+    duplicate_lines: int = 0  # lines that arrived twice (a repeated ready line, report or banner)
+    disagreeing_readings: int = 0  # readings that the next one contradicted (a changed digit)
+    lost_moves_resent: int = 0  # 4.x moves the board never got, sent again
+    moves_confirmed_by_polling: int = 0  # 4.x moves whose reply was lost, confirmed from the encoders
+    junk_lines: int = 0  # lines that are no reply, event or banner (debug text, noise)
+    duplicate_replies: int = 0  # replies to a request already answered
+    late_replies: int = 0  # replies to a request that had given up
+    board_resets: int = 0  # resets seen after the connect (banner, `@1`, a 3.x `@5 V1` without a banner)
+    resets_on_open: int = 0  # resets caused by opening the port (DTR)
+    power_restored: int = 0  # `@5 V1` after a power loss (motors re-attached)
+    boot_power_reports: int = 0  # a boot's own `@5 V1` that came after its set-up began (not a reset)
+    power_lost: int = 0  # `@5 V0` events
+    link_faults: int = 0  # the port failed (vanished, read or write error)
+    reconnects: int = 0  # the port re-opened after the first connect
+    refusals: int = 0  # moves refused (host check or firmware)
+    firmware_refusals: int = 0  # moves the firmware refused (E22, 3.x E26)
+    speeds_clamped: int = 0  # moves sent at the firmware's fastest instead of the asked speed
+    moves: int = 0  # move_to calls that reached the wire
+    interrupted_moves: int = 0  # moves ended by stop()
+    stops: int = 0  # stop() calls
+    stop_failures: int = 0  # stops not delivered or not confirmed
+    unknown_commands: int = 0  # 3.x `echo:Unknown command` lines
+    report_fallbacks: int = 0  # 3.x poses read from joint angles because no `@3` report came
+    reader_errors: int = 0  # bugs caught in the reader thread (the line was dropped, the reader kept running)
 
 
 class _SetupRefused(ArmError):
@@ -220,38 +254,7 @@ class SerialArmBackend:
         self._power: bool | None = None
         self._last_error = ""
         self._recent_lines: deque[str] = deque(maxlen=8)
-        self._counts = dict.fromkeys(
-            (
-                "timeouts",
-                "retries",
-                "garbled_lines",
-                "duplicate_lines",
-                "disagreeing_readings",
-                "lost_moves_resent",
-                "moves_confirmed_by_polling",
-                "junk_lines",
-                "duplicate_replies",
-                "late_replies",
-                "board_resets",
-                "resets_on_open",
-                "power_restored",
-                "boot_power_reports",
-                "power_lost",
-                "link_faults",
-                "reconnects",
-                "refusals",
-                "firmware_refusals",
-                "speeds_clamped",
-                "moves",
-                "interrupted_moves",
-                "stops",
-                "stop_failures",
-                "unknown_commands",
-                "report_fallbacks",
-                "reader_errors",
-            ),
-            0,
-        )
+        self._counts = SerialCounters()
 
     # ================================================================== ArmBackend
     def connect(self) -> None:
@@ -313,7 +316,7 @@ class SerialArmBackend:
                 raise
             except MoveInterrupted:
                 with self._lock:
-                    self._counts["interrupted_moves"] += 1
+                    self._counts.interrupted_moves += 1
                     self._v3_commanded = None
                 raise
             except ArmError:
@@ -350,7 +353,7 @@ class SerialArmBackend:
         with self._gate:
             self._stop_generation += 1
         with self._lock:
-            self._counts["stops"] += 1
+            self._counts.stops += 1
         try:
             self._deliver_stop()
         finally:
@@ -364,7 +367,7 @@ class SerialArmBackend:
         if link is None or not link.alive:
             if self._wanted_open:
                 with self._lock:
-                    self._counts["stop_failures"] += 1
+                    self._counts.stop_failures += 1
                     self._last_error = (
                         f"{self.port}: stop not delivered, the serial link is down "
                         f"({link.reason if link else 'not open'}); re-opening the port resets the board, "
@@ -381,8 +384,13 @@ class SerialArmBackend:
                 if not link.alive:
                     break
         with self._lock:
-            self._counts["stop_failures"] += 1
+            self._counts.stop_failures += 1
             self._last_error = f"stop not confirmed: {problem}"
+
+    def counters(self) -> SerialCounters:
+        """A copy of the counters (``health()`` carries them too, as strings)."""
+        with self._lock:
+            return dataclasses.replace(self._counts)
 
     def health(self) -> dict[str, str]:
         with self._lock:
@@ -413,14 +421,14 @@ class SerialArmBackend:
                 "last_report_age_s": report_age,
                 "last_error": self._last_error,
             }
-            values.update({name: str(count) for name, count in self._counts.items()})
+            values.update({name: str(count) for name, count in dataclasses.asdict(self._counts).items()})
         return values
 
     # ================================================================== moves
     def _execute_move(self, target: np.ndarray, command: str, dialect: str, generation: int) -> np.ndarray:
         started = time.monotonic()
         with self._lock:
-            self._counts["moves"] += 1
+            self._counts.moves += 1
             start = None if self._last_pose is None else self._last_pose.copy()
         if start is None:  # the move's own time, and whether it ever started, are measured from here
             start = self._confirmed_pose(after=started)
@@ -450,8 +458,8 @@ class SerialArmBackend:
     def _refused(self, reply: wire.Reply, target: np.ndarray, command: str, dialect: str) -> None:
         if reply.error_code in _REFUSAL_CODES[dialect]:
             with self._lock:
-                self._counts["firmware_refusals"] += 1
-                self._counts["refusals"] += 1
+                self._counts.firmware_refusals += 1
+                self._counts.refusals += 1
             raise ArmRefused(
                 f"{self.port}: firmware {self._firmware} refused the move to {_mm(target)}: {reply.describe_error()};"
                 " its reachability check disagrees with the host's at the workspace boundary, choose a target "
@@ -537,7 +545,7 @@ class SerialArmBackend:
                     continue
                 if not interrupted and wire.poses_agree(reading, target, self.arrival_tolerance_mm):
                     with self._lock:
-                        self._counts["moves_confirmed_by_polling"] += 1
+                        self._counts.moves_confirmed_by_polling += 1
                     return self._confirmed_pose(after=time.monotonic(), expect=target, first=reading)
                 still = previous is not None and wire.poses_agree(reading, previous, self.pose_tolerance_mm)
                 previous = reading
@@ -550,7 +558,7 @@ class SerialArmBackend:
                 if never_started and not interrupted and resends < _MOVE_RESENDS:
                     resends += 1
                     with self._lock:
-                        self._counts["lost_moves_resent"] += 1
+                        self._counts.lost_moves_resent += 1
                     self._transmit(pending, generation)  # lost before the board: it never ran
                     sent_at = time.monotonic()
                     # The move runs from this send: its deadline does too (the lost send's time is not its own).
@@ -602,7 +610,7 @@ class SerialArmBackend:
             if fresh:
                 assert self._report is not None
                 return self._report[1].copy()
-            self._counts["report_fallbacks"] += 1
+            self._counts.report_fallbacks += 1
         return forward_kinematics(self._query("P2200", lambda tokens: wire.parse_angles(tokens, decimals)))
 
     def _confirmed_pose(
@@ -621,7 +629,7 @@ class SerialArmBackend:
                 return reading
             if previous is not None:
                 with self._lock:
-                    self._counts["disagreeing_readings"] += 1
+                    self._counts.disagreeing_readings += 1
             previous = reading
             with self._lock:
                 after = self._report[0] if self._report is not None else time.monotonic()
@@ -640,7 +648,7 @@ class SerialArmBackend:
                 return value
             if previous:
                 with self._lock:
-                    self._counts["disagreeing_readings"] += 1
+                    self._counts.disagreeing_readings += 1
             previous.append(value)
         raise ArmError(f"{self.port}: {_AGREEMENT_READS} answers to '{command}' in a row disagree: {previous}")
 
@@ -672,7 +680,7 @@ class SerialArmBackend:
             check_reachable(target, dialect)
         except UnreachableError as exc:
             with self._lock:
-                self._counts["refusals"] += 1
+                self._counts.refusals += 1
             raise ArmRefused(f"{self.port}: not sent: {exc}") from exc
         if dialect != "3.x":
             return
@@ -687,7 +695,7 @@ class SerialArmBackend:
         clearance = min_radius_mm(float(target[2]), dialect)
         if not segment_clears_base(start, target, clearance):
             with self._lock:
-                self._counts["refusals"] += 1
+                self._counts.refusals += 1
             raise ArmRefused(
                 f"{self.port}: not sent: the path from {_mm(start)} to {_mm(target)} passes within "
                 f"{clearance:.1f} mm of the base axis, which firmware 3.x refuses (E26); go via a waypoint"
@@ -709,7 +717,7 @@ class SerialArmBackend:
         if speed <= fastest:
             return speed
         with self._lock:
-            self._counts["speeds_clamped"] += 1
+            self._counts.speeds_clamped += 1
             self._last_error = (
                 f"speed {speed:g} mm/s is above firmware {dialect}'s fastest ({fastest:.1f} mm/s): moved at "
                 f"{fastest:.1f} mm/s"
@@ -763,7 +771,7 @@ class SerialArmBackend:
                 continue
             with self._lock:
                 if self._ever_connected:
-                    self._counts["reconnects"] += 1
+                    self._counts.reconnects += 1
                 self._ever_connected = True
             return
         self._shutdown_link(self._link, f"connect failed after {attempt} attempt(s)")
@@ -936,7 +944,7 @@ class SerialArmBackend:
                 return
             link.reason = reason
             link.dead.set()
-            self._counts["link_faults"] += 1
+            self._counts.link_faults += 1
             self._last_error = message
             told_someone = self._fail_pending_locked(message)
             self._fault_to_report = None if told_someone else message
@@ -981,13 +989,13 @@ class SerialArmBackend:
                     next_send = time.monotonic()  # corrupted: ask again now
                 if resend and next_send <= time.monotonic() < deadline:
                     with self._lock:
-                        self._counts["retries"] += 1
+                        self._counts.retries += 1
                     self._transmit(pending, gate_generation, while_booting)
                     next_send = time.monotonic() + self.retry_interval_s
         finally:
             self._finish(pending)
         with self._lock:
-            self._counts["timeouts"] += 1
+            self._counts.timeouts += 1
             ids = ", ".join(f"#{seq}" for seq in pending.seqs)
             message = (
                 f"{self.port}: no reply to '{ids} {command}' within {budget:.2f} s (asked {len(pending.seqs)} "
@@ -1067,9 +1075,9 @@ class SerialArmBackend:
                 return reply
             except wire.WireError as exc:
                 with self._lock:
-                    self._counts["garbled_lines"] += 1
+                    self._counts.garbled_lines += 1
                     self._last_error = f"corrupted reply to '{pending.command}' (not used, asked again): {exc}"
-                    garbled = self._counts["garbled_lines"]
+                    garbled = self._counts.garbled_lines
                     pending.garbled += 1
                 if pending.garbled >= _GARBLE_LIMIT:
                     raise ArmError(
@@ -1127,12 +1135,12 @@ class SerialArmBackend:
                     self._handle_line(line)
                 except Exception as exc:  # a bug here must not silently kill the reader (all calls time out)
                     with self._lock:
-                        self._counts["reader_errors"] += 1
+                        self._counts.reader_errors += 1
                         self._last_error = f"reader error on line {line!r}: {type(exc).__name__}: {exc}"
             if len(buffer) > _MAX_LINE_BYTES:
                 buffer.clear()
                 with self._lock:
-                    self._counts["junk_lines"] += 1
+                    self._counts.junk_lines += 1
 
     def _handle_line(self, line: str) -> None:
         text = line.strip()
@@ -1148,7 +1156,10 @@ class SerialArmBackend:
                     pending = self._pending.pop(seq, None)
                     if pending is None:
                         # A repeated line, or a reply that came after its request was answered or gave up.
-                        self._counts["duplicate_replies" if seq in self._answered else "late_replies"] += 1
+                        if seq in self._answered:
+                            self._counts.duplicate_replies += 1
+                        else:
+                            self._counts.late_replies += 1
                         continue
                     self._answered.append(seq)
                     pending.texts.append(body)
@@ -1156,7 +1167,7 @@ class SerialArmBackend:
             return
         if repeated and (wire.is_boot_line(text) or text.startswith(("@1", "@5"))):
             with self._lock:
-                self._counts["duplicate_lines"] += 1  # a line sent twice is not a second reset or power event
+                self._counts.duplicate_lines += 1  # a line sent twice is not a second reset or power event
             return
         event = wire.find_event(text)
         if event is not None:
@@ -1169,16 +1180,16 @@ class SerialArmBackend:
                     self._booting = True
                     self._ready.clear()
                 elif not self._banner_seen:
-                    self._counts["resets_on_open"] += 1  # the open itself reset the board (DTR)
+                    self._counts.resets_on_open += 1  # the open itself reset the board (DTR)
                     self._boot_started_locked()
                 self._banner_seen = True
             return
         with self._lock:
             if text.startswith("echo:Unknown command"):  # 3.x: the request never gets a `$n` reply
-                self._counts["unknown_commands"] += 1
+                self._counts.unknown_commands += 1
                 self._last_error = f"firmware: {text}"
             else:
-                self._counts["junk_lines"] += 1
+                self._counts.junk_lines += 1
 
     def _handle_event(self, event: wire.Event) -> None:
         now = time.monotonic()
@@ -1186,7 +1197,10 @@ class SerialArmBackend:
             value = self._parse_event(event)
         except wire.WireError:
             with self._lock:
-                self._counts["garbled_lines" if event.code in (1, 3, 5, 6, 9) else "junk_lines"] += 1
+                if event.code in (1, 3, 5, 6, 9):
+                    self._counts.garbled_lines += 1
+                else:
+                    self._counts.junk_lines += 1
             return
         with self._lock:
             if event.code == 3 and isinstance(value, np.ndarray):
@@ -1196,7 +1210,7 @@ class SerialArmBackend:
                     and event.text == self._report_text
                     and now - previous[0] < 0.5 * self.report_interval_s
                 ):
-                    self._counts["duplicate_lines"] += 1  # one report sent twice is not two readings
+                    self._counts.duplicate_lines += 1  # one report sent twice is not two readings
                     return
                 self._report, self._report_text = (now, value), event.text
                 self._events.notify_all()
@@ -1207,7 +1221,7 @@ class SerialArmBackend:
                 self._tip = value != 0
             elif event.code == 5 and value == 0:
                 self._power = False
-                self._counts["power_lost"] += 1
+                self._counts.power_lost += 1
                 self._last_error = "external power lost (@5 V0)"
             elif event.code == 1 or (event.code == 5 and value == 1):
                 self._ready_line_locked(event)
@@ -1251,12 +1265,12 @@ class SerialArmBackend:
         elif self._needs_init and not self._init_started:
             pass  # a repeat of the ready line that the next call acts on
         elif power and power_was is False:
-            self._counts["power_restored"] += 1  # power came back without a reset: motors need re-attaching
+            self._counts.power_restored += 1  # power came back without a reset: motors need re-attaching
             self._needs_init = True
         elif power and (boots_power or self._dialect != "3.x"):
             # The boot's own report (late, after the set-up began), or 4.x reporting power after its ready line:
             # nothing changed, power never went away.
-            self._counts["boot_power_reports"] += 1
+            self._counts.boot_power_reports += 1
             return
         else:
             # `@1`, or 3.x `@5 V1` while power was on, whose banner was lost: the board did reset.
@@ -1265,7 +1279,7 @@ class SerialArmBackend:
         self._ready.set()
 
     def _board_reset_locked(self, line: str) -> None:
-        self._counts["board_resets"] += 1
+        self._counts.board_resets += 1
         self._boot_started_locked()
         self._needs_init = True
         self._init_started = False

@@ -597,3 +597,14 @@ def test_a_speed_above_the_firmware_maximum_is_clamped_and_said(rig: Rig, dialec
     assert health["speeds_clamped"] == "1" and "above firmware" in health["last_error"]
     rig.backend.move_to(HOME, 100.0)
     assert rig.count("speeds_clamped") == 1
+
+
+def test_the_counters_are_a_dataclass_and_health_reports_each_of_them(rig: Rig) -> None:
+    rig.emulator.faults.config = FaultConfig(duplicate_rate=1.0)
+    assert rig.backend.pump_status() == 0
+    counters = rig.backend.counters()
+    assert isinstance(counters, uarm_serial.SerialCounters) and counters.duplicate_replies >= 1
+    health = rig.backend.health()  # every counter, by its name; counts only grow (reports keep arriving)
+    assert all(int(health[name]) >= value for name, value in vars(counters).items())
+    counters.duplicate_replies = -1  # a copy: the client's own counts are untouched
+    assert rig.backend.counters().duplicate_replies >= 1
