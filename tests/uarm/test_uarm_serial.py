@@ -545,7 +545,7 @@ def test_3x_a_late_boot_power_report_is_not_a_board_reset(rigs) -> None:
     # boot's power report arrives during a move.
     scripted = ScriptedFaults()
     scripted.drop_events["@5 V1"] = 1
-    rig = rigs("3.x", scripted=scripted, boot_timeout_s=5.0)
+    rig = rigs("3.x", scripted=scripted, boot_timeout_s=10.0)  # the window in which a boot reports its power
     outcome, mover = _start_slow_move_down(rig)
     rig.emulator.inject_power(True)  # `@5 V1`, power never went away
     mover.join(timeout=8.0)
