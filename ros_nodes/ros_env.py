@@ -25,10 +25,13 @@ from rclpy.signals import SignalHandlerOptions
 from ros_nodes import contract
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
+from ros_nodes.params import motion_setting
+from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none, call_service
 from ros_nodes.step_timing import StepTiming
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
 from sslrl_core.settings import check_settings, setting
+from uarm.motion_limits import MAX_STEP_M
 
 _MM = 1000.0
 
@@ -58,8 +61,7 @@ class ReacherEnvConfig:
     image_size: int = 100
     """Side of the small camera frames (the run's image_size: the learner sets it from the preset)."""
     episode_steps: int = setting(200, help="steps per episode", unit="steps", low=1, flag=None)
-    max_step_m: float = setting(0.015, help="largest relative move per axis and step", unit="m", low=0,
-                                low_open=True, high=0.1, flag=None)
+    max_step_m: float = motion_setting(MAX_STEP_M, flag=None)  # the driver's bound: it refuses larger steps
     step_timeout_s: float = setting(5.0, help="how long one step may wait for its result, frames and reward",
                                     unit="s", low=0, low_open=True, flag=None)
     reset_timeout_s: float = setting(120.0, help="how long one reset may take before it counts as a fault",
@@ -230,12 +232,7 @@ class RosReacherEnv(gym.Env):
 
     def _call(self, client, service: contract.Service, timeout_s: float):
         """A service's response, or None when it did not appear or answer within the timeout."""
-        if not client.wait_for_service(timeout_sec=timeout_s):
-            return None
-        future = client.call_async(service.type.Request())
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        return future.result() if done.wait(timeout_s) else None
+        return call_or_none(client, service.type.Request(), timeout_s)
 
     def _timing_values(self) -> dict[str, Any]:
         summary = self.timing.summary()
@@ -279,14 +276,13 @@ class RosReacherEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._wait_while_paused()  # the reset moves the arm too
-        if not self.reset_client.wait_for_service(timeout_sec=self.reset_wait_s):
-            raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?")
-        future = self.reset_client.call_async(contract.RESET.type.Request())
-        done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(self.reset_timeout_s):
-            raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s")
-        response = future.result()
+        try:
+            response = call_service(self.reset_client, contract.RESET.type.Request(), self.reset_timeout_s,
+                                    wait_s=self.reset_wait_s)
+        except ServiceUnavailable:
+            raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?") from None
+        except ServiceTimeout:
+            raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s") from None
         if not response.success:
             raise EnvFault(f"the reset failed: {response.message}",  # the workspace retries it after a backoff
                            action="none unless it repeats: then put the cube back inside the pickable area")

@@ -18,11 +18,13 @@ Faults and what the caller sees:
 - moves: 3.x answers when the move is queued, then `M2200` is polled (a lost poll is asked again) until the
   arm says twice that it stopped; 4.x answers when the arm is idle, and when that reply is lost the encoders
   (`P2220`) are read; an arm that never started is sent the (absolute) move again. A move fails only when the
-  arm is measured not to have arrived by its deadline, the move's own time plus `move_margin_s`;
+  arm is measured not to have arrived by its deadline, the move's own time plus `move_margin_s` counted from the
+  send that the board accepted (3.x: its reply; 4.x: the last send, a move re-sent after a loss runs from then);
 - duplicated or late replies and repeated ready lines: ignored (counted), they never satisfy a later request;
 - board reset (banner, or a ready line without one mid-session): waiting calls fail with `ArmError`; the next
   call waits for the ready line and re-initialises (motors, suction mode, reports, pump state). `@5 V1` is a
-  power event, and repeats the set-up only when power had been seen to go away;
+  power event, and repeats the set-up only when power had been seen to go away; the first one after a boot
+  (within `boot_timeout_s`) belongs to that boot even when it comes after the set-up, never a reset;
 - connecting: set-up replies that are lost are asked again on the same port, and the board is probed when its
   ready line is lost. The port is opened without a DTR pulse where the platform allows (Windows: DTR/RTS low
   before open; POSIX: HUPCL cleared, so later re-opens keep DTR up) and re-opened only when it is gone;
@@ -33,6 +35,7 @@ Faults and what the caller sees:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import threading
@@ -59,6 +62,7 @@ from uarm.kinematics import (
     min_radius_mm,
     segment_clears_base,
 )
+from uarm.port_holders import port_holders
 
 T = TypeVar("T")
 
@@ -77,6 +81,9 @@ _MOVE_RESENDS = 2  # 4.x: times a move that never started is sent again
 _MAX_BACKOFF_S = 2.0
 _MAX_LINE_BYTES = 1024  # a "line" longer than any reply is noise without a terminator
 _RECENT_IDS = 64
+# The fastest tool speed each firmware is given: 3.x F10000 mm/min, the highest feed of the SDK's defaults and the
+# official ROS node; 4.x F200, the top of the protocol PDF's "F = 0~200" (reference 1.0). Faster is clamped.
+MAX_SPEED_MM_PER_S = {"3.x": 10000.0 / 60.0, "4.x": 200.0}
 _REFUSAL_CODES = {"3.x": (22, 26), "4.x": (22,)}  # V3 E26 = path through the base ("routine unavailable")
 
 
@@ -90,6 +97,39 @@ class _Pending:
     arrived: threading.Event = field(default_factory=threading.Event)
     error: ArmError | None = None
     garbled: int = 0  # corrupted replies received for it
+
+
+@dataclass
+class SerialCounters:
+    """What the line did to this client, counted since it was made; `health()` reports each by its name."""
+
+    timeouts: int = 0  # commands that got no usable reply within command_timeout_s
+    retries: int = 0  # commands asked again (unanswered past retry_interval_s)
+    garbled_lines: int = 0  # corrupted replies or events rejected by the strict parser
+    duplicate_lines: int = 0  # lines that arrived twice (a repeated ready line, report or banner)
+    disagreeing_readings: int = 0  # readings that the next one contradicted (a changed digit)
+    lost_moves_resent: int = 0  # 4.x moves the board never got, sent again
+    moves_confirmed_by_polling: int = 0  # 4.x moves whose reply was lost, confirmed from the encoders
+    junk_lines: int = 0  # lines that are no reply, event or banner (debug text, noise)
+    duplicate_replies: int = 0  # replies to a request already answered
+    late_replies: int = 0  # replies to a request that had given up
+    board_resets: int = 0  # resets seen after the connect (banner, `@1`, a 3.x `@5 V1` without a banner)
+    resets_on_open: int = 0  # resets caused by opening the port (DTR)
+    power_restored: int = 0  # `@5 V1` after a power loss (motors re-attached)
+    boot_power_reports: int = 0  # a boot's own `@5 V1` that came after its set-up began (not a reset)
+    power_lost: int = 0  # `@5 V0` events
+    link_faults: int = 0  # the port failed (vanished, read or write error)
+    reconnects: int = 0  # the port re-opened after the first connect
+    refusals: int = 0  # moves refused (host check or firmware)
+    firmware_refusals: int = 0  # moves the firmware refused (E22, 3.x E26)
+    speeds_clamped: int = 0  # moves sent at the firmware's fastest instead of the asked speed
+    moves: int = 0  # move_to calls that reached the wire
+    interrupted_moves: int = 0  # moves ended by stop()
+    stops: int = 0  # stop() calls
+    stop_failures: int = 0  # stops not delivered or not confirmed
+    unknown_commands: int = 0  # 3.x `echo:Unknown command` lines
+    report_fallbacks: int = 0  # 3.x poses read from joint angles because no `@3` report came
+    reader_errors: int = 0  # bugs caught in the reader thread (the line was dropped, the reader kept running)
 
 
 class _SetupRefused(ArmError):
@@ -190,6 +230,8 @@ class SerialArmBackend:
         self._booting = False
         self._banner_seen = False
         self._opened_at = 0.0
+        self._boot_at = 0.0  # monotonic time the last boot began (open, banner, reset seen)
+        self._boot_power_seen = True  # whether that boot's `@5 V1` came
         self._needs_init = True
         self._init_started = False
         self._wanted_open = False
@@ -212,36 +254,7 @@ class SerialArmBackend:
         self._power: bool | None = None
         self._last_error = ""
         self._recent_lines: deque[str] = deque(maxlen=8)
-        self._counts = dict.fromkeys(
-            (
-                "timeouts",
-                "retries",
-                "garbled_lines",
-                "duplicate_lines",
-                "disagreeing_readings",
-                "lost_moves_resent",
-                "moves_confirmed_by_polling",
-                "junk_lines",
-                "duplicate_replies",
-                "late_replies",
-                "board_resets",
-                "resets_on_open",
-                "power_restored",
-                "power_lost",
-                "link_faults",
-                "reconnects",
-                "refusals",
-                "firmware_refusals",
-                "moves",
-                "interrupted_moves",
-                "stops",
-                "stop_failures",
-                "unknown_commands",
-                "report_fallbacks",
-                "reader_errors",
-            ),
-            0,
-        )
+        self._counts = SerialCounters()
 
     # ================================================================== ArmBackend
     def connect(self) -> None:
@@ -290,6 +303,7 @@ class SerialArmBackend:
             self._ensure_ready()
             dialect = self._require_dialect()
             self._check_target(target, dialect)
+            speed = self._clamped_speed(speed, dialect)
             self._last_speed_mm_per_s = speed
             if self._motion_unsettled:
                 self._halt()  # never queue a move behind one that may still be running
@@ -302,7 +316,7 @@ class SerialArmBackend:
                 raise
             except MoveInterrupted:
                 with self._lock:
-                    self._counts["interrupted_moves"] += 1
+                    self._counts.interrupted_moves += 1
                     self._v3_commanded = None
                 raise
             except ArmError:
@@ -339,7 +353,7 @@ class SerialArmBackend:
         with self._gate:
             self._stop_generation += 1
         with self._lock:
-            self._counts["stops"] += 1
+            self._counts.stops += 1
         try:
             self._deliver_stop()
         finally:
@@ -353,7 +367,7 @@ class SerialArmBackend:
         if link is None or not link.alive:
             if self._wanted_open:
                 with self._lock:
-                    self._counts["stop_failures"] += 1
+                    self._counts.stop_failures += 1
                     self._last_error = (
                         f"{self.port}: stop not delivered, the serial link is down "
                         f"({link.reason if link else 'not open'}); re-opening the port resets the board, "
@@ -370,8 +384,13 @@ class SerialArmBackend:
                 if not link.alive:
                     break
         with self._lock:
-            self._counts["stop_failures"] += 1
+            self._counts.stop_failures += 1
             self._last_error = f"stop not confirmed: {problem}"
+
+    def counters(self) -> SerialCounters:
+        """A copy of the counters (``health()`` carries them too, as strings)."""
+        with self._lock:
+            return dataclasses.replace(self._counts)
 
     def health(self) -> dict[str, str]:
         with self._lock:
@@ -402,14 +421,14 @@ class SerialArmBackend:
                 "last_report_age_s": report_age,
                 "last_error": self._last_error,
             }
-            values.update({name: str(count) for name, count in self._counts.items()})
+            values.update({name: str(count) for name, count in dataclasses.asdict(self._counts).items()})
         return values
 
     # ================================================================== moves
     def _execute_move(self, target: np.ndarray, command: str, dialect: str, generation: int) -> np.ndarray:
         started = time.monotonic()
         with self._lock:
-            self._counts["moves"] += 1
+            self._counts.moves += 1
             start = None if self._last_pose is None else self._last_pose.copy()
         if start is None:  # the move's own time, and whether it ever started, are measured from here
             start = self._confirmed_pose(after=started)
@@ -418,7 +437,7 @@ class SerialArmBackend:
         deadline = started + min(self.move_timeout_s, own_time + self.move_margin_s)
         try:
             if dialect == "3.x":
-                pose = self._move_v3(target, command, generation, deadline)
+                pose = self._move_v3(target, command, generation, own_time, deadline)
             else:
                 pose = self._move_v4(target, command, generation, start, own_time, started, deadline)
         except MoveInterrupted:
@@ -439,8 +458,8 @@ class SerialArmBackend:
     def _refused(self, reply: wire.Reply, target: np.ndarray, command: str, dialect: str) -> None:
         if reply.error_code in _REFUSAL_CODES[dialect]:
             with self._lock:
-                self._counts["firmware_refusals"] += 1
-                self._counts["refusals"] += 1
+                self._counts.firmware_refusals += 1
+                self._counts.refusals += 1
             raise ArmRefused(
                 f"{self.port}: firmware {self._firmware} refused the move to {_mm(target)}: {reply.describe_error()};"
                 " its reachability check disagrees with the host's at the workspace boundary, choose a target "
@@ -448,13 +467,17 @@ class SerialArmBackend:
             )
         self._raise_for_error(reply, command)
 
-    def _move_v3(self, target: np.ndarray, command: str, generation: int, deadline: float) -> np.ndarray:
+    def _move_v3(
+        self, target: np.ndarray, command: str, generation: int, own_time: float, deadline: float
+    ) -> np.ndarray:
         """3.x: `ok` means queued; then poll `M2200` until two answers in a row say stopped, and measure."""
         # Absolute: asking again cannot double it.
         reply = self._request(command, gate_generation=generation, validate=_no_payload)
         self._refused(reply, target, command, "3.x")
         with self._lock:
             self._v3_commanded = target.copy()
+        # The reply says the move was queued: it runs from now at the latest, not from a first send that was lost.
+        deadline = max(deadline, time.monotonic() + min(self.move_timeout_s, own_time + self.move_margin_s))
         stopped_answers = 0
         while time.monotonic() < deadline:
             interrupted = self._stop_generation != generation
@@ -494,6 +517,7 @@ class SerialArmBackend:
             self._move_pending = pending  # stop() wakes this wait
         try:
             self._transmit(pending, generation)
+            deadline = max(deadline, time.monotonic() + min(self.move_timeout_s, own_time + self.move_margin_s))
             check_at = started + own_time + self.retry_interval_s
             previous: np.ndarray | None = None
             resends = 0
@@ -521,7 +545,7 @@ class SerialArmBackend:
                     continue
                 if not interrupted and wire.poses_agree(reading, target, self.arrival_tolerance_mm):
                     with self._lock:
-                        self._counts["moves_confirmed_by_polling"] += 1
+                        self._counts.moves_confirmed_by_polling += 1
                     return self._confirmed_pose(after=time.monotonic(), expect=target, first=reading)
                 still = previous is not None and wire.poses_agree(reading, previous, self.pose_tolerance_mm)
                 previous = reading
@@ -534,9 +558,12 @@ class SerialArmBackend:
                 if never_started and not interrupted and resends < _MOVE_RESENDS:
                     resends += 1
                     with self._lock:
-                        self._counts["lost_moves_resent"] += 1
+                        self._counts.lost_moves_resent += 1
                     self._transmit(pending, generation)  # lost before the board: it never ran
-                    check_at = time.monotonic() + own_time + self.retry_interval_s
+                    sent_at = time.monotonic()
+                    # The move runs from this send: its deadline does too (the lost send's time is not its own).
+                    deadline = sent_at + min(self.move_timeout_s, own_time + self.move_margin_s)
+                    check_at = sent_at + own_time + self.retry_interval_s
                     previous = None
                     continue
                 if interrupted or not never_started:
@@ -583,7 +610,7 @@ class SerialArmBackend:
             if fresh:
                 assert self._report is not None
                 return self._report[1].copy()
-            self._counts["report_fallbacks"] += 1
+            self._counts.report_fallbacks += 1
         return forward_kinematics(self._query("P2200", lambda tokens: wire.parse_angles(tokens, decimals)))
 
     def _confirmed_pose(
@@ -602,7 +629,7 @@ class SerialArmBackend:
                 return reading
             if previous is not None:
                 with self._lock:
-                    self._counts["disagreeing_readings"] += 1
+                    self._counts.disagreeing_readings += 1
             previous = reading
             with self._lock:
                 after = self._report[0] if self._report is not None else time.monotonic()
@@ -621,7 +648,7 @@ class SerialArmBackend:
                 return value
             if previous:
                 with self._lock:
-                    self._counts["disagreeing_readings"] += 1
+                    self._counts.disagreeing_readings += 1
             previous.append(value)
         raise ArmError(f"{self.port}: {_AGREEMENT_READS} answers to '{command}' in a row disagree: {previous}")
 
@@ -653,7 +680,7 @@ class SerialArmBackend:
             check_reachable(target, dialect)
         except UnreachableError as exc:
             with self._lock:
-                self._counts["refusals"] += 1
+                self._counts.refusals += 1
             raise ArmRefused(f"{self.port}: not sent: {exc}") from exc
         if dialect != "3.x":
             return
@@ -668,7 +695,7 @@ class SerialArmBackend:
         clearance = min_radius_mm(float(target[2]), dialect)
         if not segment_clears_base(start, target, clearance):
             with self._lock:
-                self._counts["refusals"] += 1
+                self._counts.refusals += 1
             raise ArmRefused(
                 f"{self.port}: not sent: the path from {_mm(start)} to {_mm(target)} passes within "
                 f"{clearance:.1f} mm of the base axis, which firmware 3.x refuses (E26); go via a waypoint"
@@ -683,6 +710,19 @@ class SerialArmBackend:
         if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
             raise ArmRefused(f"target {xyz_mm!r} is not a finite (x, y, z) triple in mm")
         return np.array([wire.wire_value(v) for v in xyz])
+
+    def _clamped_speed(self, speed: float, dialect: str) -> float:
+        """`speed` within the firmware's fastest; a faster one is clamped, counted and said in `last_error`."""
+        fastest = MAX_SPEED_MM_PER_S[dialect]
+        if speed <= fastest:
+            return speed
+        with self._lock:
+            self._counts.speeds_clamped += 1
+            self._last_error = (
+                f"speed {speed:g} mm/s is above firmware {dialect}'s fastest ({fastest:.1f} mm/s): moved at "
+                f"{fastest:.1f} mm/s"
+            )
+        return fastest
 
     def _speed_unit(self, dialect: str | None) -> str:
         if self.speed_units != "auto":
@@ -731,7 +771,7 @@ class SerialArmBackend:
                 continue
             with self._lock:
                 if self._ever_connected:
-                    self._counts["reconnects"] += 1
+                    self._counts.reconnects += 1
                 self._ever_connected = True
             return
         self._shutdown_link(self._link, f"connect failed after {attempt} attempt(s)")
@@ -743,6 +783,7 @@ class SerialArmBackend:
             self._booting = True  # until a ready line or an answer: the open may have reset the board
             self._banner_seen = False
             self._opened_at = time.monotonic()
+            self._boot_started_locked()  # the open may reset the board
             self._needs_init = True
             self._init_started = False
             self._ready.clear()
@@ -761,6 +802,13 @@ class SerialArmBackend:
         try:
             port.open()
         except (serial.SerialException, OSError, ValueError) as exc:
+            if "exclusively lock" in str(exc):  # pyserial's flock: another program has the port open
+                holders = port_holders(self.port)
+                raise _SetupRefused(
+                    f"{self.port}: the serial port is held by another program: "
+                    f"{', '.join(holders) if holders else f'not visible to this user (try: fuser -v {self.port})'};"
+                    " stop it (uArm Studio, a terminal, another driver node) and start again"
+                ) from exc
             raise ArmError(
                 f"{self.port}: cannot open the serial port ({exc}). Check that the arm is plugged in and "
                 f"switched on, that the path exists (ls -l {self.port}), that you may open it (dialout group), "
@@ -896,7 +944,7 @@ class SerialArmBackend:
                 return
             link.reason = reason
             link.dead.set()
-            self._counts["link_faults"] += 1
+            self._counts.link_faults += 1
             self._last_error = message
             told_someone = self._fail_pending_locked(message)
             self._fault_to_report = None if told_someone else message
@@ -941,13 +989,13 @@ class SerialArmBackend:
                     next_send = time.monotonic()  # corrupted: ask again now
                 if resend and next_send <= time.monotonic() < deadline:
                     with self._lock:
-                        self._counts["retries"] += 1
+                        self._counts.retries += 1
                     self._transmit(pending, gate_generation, while_booting)
                     next_send = time.monotonic() + self.retry_interval_s
         finally:
             self._finish(pending)
         with self._lock:
-            self._counts["timeouts"] += 1
+            self._counts.timeouts += 1
             ids = ", ".join(f"#{seq}" for seq in pending.seqs)
             message = (
                 f"{self.port}: no reply to '{ids} {command}' within {budget:.2f} s (asked {len(pending.seqs)} "
@@ -1027,9 +1075,9 @@ class SerialArmBackend:
                 return reply
             except wire.WireError as exc:
                 with self._lock:
-                    self._counts["garbled_lines"] += 1
+                    self._counts.garbled_lines += 1
                     self._last_error = f"corrupted reply to '{pending.command}' (not used, asked again): {exc}"
-                    garbled = self._counts["garbled_lines"]
+                    garbled = self._counts.garbled_lines
                     pending.garbled += 1
                 if pending.garbled >= _GARBLE_LIMIT:
                     raise ArmError(
@@ -1087,12 +1135,12 @@ class SerialArmBackend:
                     self._handle_line(line)
                 except Exception as exc:  # a bug here must not silently kill the reader (all calls time out)
                     with self._lock:
-                        self._counts["reader_errors"] += 1
+                        self._counts.reader_errors += 1
                         self._last_error = f"reader error on line {line!r}: {type(exc).__name__}: {exc}"
             if len(buffer) > _MAX_LINE_BYTES:
                 buffer.clear()
                 with self._lock:
-                    self._counts["junk_lines"] += 1
+                    self._counts.junk_lines += 1
 
     def _handle_line(self, line: str) -> None:
         text = line.strip()
@@ -1108,7 +1156,10 @@ class SerialArmBackend:
                     pending = self._pending.pop(seq, None)
                     if pending is None:
                         # A repeated line, or a reply that came after its request was answered or gave up.
-                        self._counts["duplicate_replies" if seq in self._answered else "late_replies"] += 1
+                        if seq in self._answered:
+                            self._counts.duplicate_replies += 1
+                        else:
+                            self._counts.late_replies += 1
                         continue
                     self._answered.append(seq)
                     pending.texts.append(body)
@@ -1116,7 +1167,7 @@ class SerialArmBackend:
             return
         if repeated and (wire.is_boot_line(text) or text.startswith(("@1", "@5"))):
             with self._lock:
-                self._counts["duplicate_lines"] += 1  # a line sent twice is not a second reset or power event
+                self._counts.duplicate_lines += 1  # a line sent twice is not a second reset or power event
             return
         event = wire.find_event(text)
         if event is not None:
@@ -1129,15 +1180,16 @@ class SerialArmBackend:
                     self._booting = True
                     self._ready.clear()
                 elif not self._banner_seen:
-                    self._counts["resets_on_open"] += 1  # the open itself reset the board (DTR)
+                    self._counts.resets_on_open += 1  # the open itself reset the board (DTR)
+                    self._boot_started_locked()
                 self._banner_seen = True
             return
         with self._lock:
             if text.startswith("echo:Unknown command"):  # 3.x: the request never gets a `$n` reply
-                self._counts["unknown_commands"] += 1
+                self._counts.unknown_commands += 1
                 self._last_error = f"firmware: {text}"
             else:
-                self._counts["junk_lines"] += 1
+                self._counts.junk_lines += 1
 
     def _handle_event(self, event: wire.Event) -> None:
         now = time.monotonic()
@@ -1145,7 +1197,10 @@ class SerialArmBackend:
             value = self._parse_event(event)
         except wire.WireError:
             with self._lock:
-                self._counts["garbled_lines" if event.code in (1, 3, 5, 6, 9) else "junk_lines"] += 1
+                if event.code in (1, 3, 5, 6, 9):
+                    self._counts.garbled_lines += 1
+                else:
+                    self._counts.junk_lines += 1
             return
         with self._lock:
             if event.code == 3 and isinstance(value, np.ndarray):
@@ -1155,7 +1210,7 @@ class SerialArmBackend:
                     and event.text == self._report_text
                     and now - previous[0] < 0.5 * self.report_interval_s
                 ):
-                    self._counts["duplicate_lines"] += 1  # one report sent twice is not two readings
+                    self._counts.duplicate_lines += 1  # one report sent twice is not two readings
                     return
                 self._report, self._report_text = (now, value), event.text
                 self._events.notify_all()
@@ -1166,7 +1221,7 @@ class SerialArmBackend:
                 self._tip = value != 0
             elif event.code == 5 and value == 0:
                 self._power = False
-                self._counts["power_lost"] += 1
+                self._counts.power_lost += 1
                 self._last_error = "external power lost (@5 V0)"
             elif event.code == 1 or (event.code == 5 and value == 1):
                 self._ready_line_locked(event)
@@ -1198,24 +1253,34 @@ class SerialArmBackend:
     def _ready_line_locked(self, event: wire.Event) -> None:
         power = event.code == 5
         power_was = self._power
+        boots_power = False
         if power:
             self._power = True
+            # The first power report after a boot belongs to that boot, whenever it comes: 3.x checks power once
+            # a second and may answer (a probe, the whole set-up) before it reports; 4.x reports it after `@1`.
+            boots_power = not self._boot_power_seen and time.monotonic() - self._boot_at <= self.boot_timeout_s
+            self._boot_power_seen = True
         if self._booting:
             self._booting = False  # the ready line of the boot we are waiting for (3.x: `@5 V1`)
         elif self._needs_init and not self._init_started:
             pass  # a repeat of the ready line that the next call acts on
         elif power and power_was is False:
-            self._counts["power_restored"] += 1  # power came back without a reset: motors need re-attaching
+            self._counts.power_restored += 1  # power came back without a reset: motors need re-attaching
             self._needs_init = True
-        elif power and self._dialect != "3.x":
-            return  # 4.x reports power right after its ready line: nothing changed, power never went away
+        elif power and (boots_power or self._dialect != "3.x"):
+            # The boot's own report (late, after the set-up began), or 4.x reporting power after its ready line:
+            # nothing changed, power never went away.
+            self._counts.boot_power_reports += 1
+            return
         else:
             # `@1`, or 3.x `@5 V1` while power was on, whose banner was lost: the board did reset.
             self._board_reset_locked(event.text)
+            self._boot_power_seen = power  # this `@5 V1` was that boot's report
         self._ready.set()
 
     def _board_reset_locked(self, line: str) -> None:
-        self._counts["board_resets"] += 1
+        self._counts.board_resets += 1
+        self._boot_started_locked()
         self._needs_init = True
         self._init_started = False
         self._v3_commanded = None
@@ -1223,6 +1288,11 @@ class SerialArmBackend:
         self._motion_unsettled = False  # the reset stopped the motion and emptied the queue
         self._last_error = f"board reset detected ({line!r})"
         self._fail_pending_locked(f"{self.port}: the board reset ({line!r}); it is re-initialised on the next call")
+
+    def _boot_started_locked(self) -> None:
+        """A boot began now (the open's reset, a banner, a reset seen): its power report is still to come."""
+        self._boot_at = time.monotonic()
+        self._boot_power_seen = False
 
 
 def _no_payload(tokens: tuple[str, ...]) -> None:
