@@ -4,6 +4,9 @@ Observation: both cameras at image_size x image_size, stacked on the channel axi
 uint8 channels first; 1 frame and action repeat 1 by default, each a separate wrapper as in drqv2's `dmc.py`.
 Action: [-1, 1]^3, a bounded Cartesian move of the suction cup. Reward 1 under the distance threshold, else
 -1e-3. Episodes of 200 steps end with truncated=True.
+
+``obs_mode="state"`` replaces the images with the low-dimensional state (tip xyz then cube xyz, metres in the robot
+frame, float32) and renders nothing: the task's own check, and the cheap run a state agent learns from.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from sim_twin.reacher_task import TASKS, ReacherConfig, ReacherTask
 from sim_twin.wrappers import ActionRepeat, FrameStack
 
 ENV_ID = "sim_twin/Reacher-v0"
+OBS_MODES = ("pixels", "state")
 
 
 class TwinReacherEnv(gym.Env):
@@ -31,13 +35,20 @@ class TwinReacherEnv(gym.Env):
         twin_config: TwinConfig | None = None,
         image_size: int = 100,
         seed: int | None = None,
+        obs_mode: str = "pixels",
     ) -> None:
         if image_size < 8:
             raise ValueError(f"image_size must be >= 8, got {image_size}")
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
         self.task = ReacherTask(task or ReacherConfig())
         self.twin = UArmTwin(twin_config, seed=seed)
         self.image_size = image_size
-        self.observation_space = gym.spaces.Box(0, 255, (6, image_size, image_size), np.uint8)
+        self.obs_mode = obs_mode
+        if obs_mode == "state":
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+        else:
+            self.observation_space = gym.spaces.Box(0, 255, (6, image_size, image_size), np.uint8)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.render_mode = "rgb_array"
         self._random = np.random.default_rng(seed)
@@ -64,7 +75,12 @@ class TwinReacherEnv(gym.Env):
         if self.task.last_reset is not None and self.task.config.reset_mode == "drop":
             info["reset_attempts"] = self.task.last_reset.attempts
             info["reset_fallback"] = not self.task.last_reset.success
-        return self.task.get_observation(self.twin, self.image_size), info
+        return self._observe(), info
+
+    def _observe(self) -> np.ndarray:
+        if self.obs_mode == "state":
+            return self.task.get_state(self.twin)
+        return self.task.get_observation(self.twin, self.image_size)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
@@ -78,7 +94,7 @@ class TwinReacherEnv(gym.Env):
         reward, distance, success = self.task.get_reward(self.twin)
         truncated = self._steps >= self.task.config.episode_steps
         info = {"distance_mm": distance, "success": success, "tip_mm": self.twin.position_mm().copy()}
-        return self.task.get_observation(self.twin, self.image_size), reward, False, truncated, info
+        return self._observe(), reward, False, truncated, info
 
     def render(self) -> np.ndarray:
         return self.twin.render("top")
@@ -95,15 +111,18 @@ def make_env(
     frame_stack: int | None = None,
     action_repeat: int | None = None,
     fast_render: bool = False,
+    obs_mode: str = "pixels",
     **kwargs: Any,
 ) -> gym.Env:
-    """Build the twin reacher. kwargs: any ReacherConfig field (e.g. reset_mode="drop",
-    distance_threshold_mm=30) and `twin_config` (a TwinConfig; fast_render overrides its flag)."""
+    """Build the twin reacher (``task``: a name in TASKS, e.g. reacher_easy). kwargs: any ReacherConfig field (e.g.
+    reset_mode="drop", distance_threshold_mm=30) and `twin_config` (a TwinConfig; fast_render overrides its flag).
+    obs_mode: "pixels" (the paper's two views) or "state" (tip and cube xyz, no rendering)."""
     if task not in TASKS:
         raise ValueError(f"unknown twin task {task!r}; known tasks: {sorted(TASKS)}")
     twin_config: TwinConfig = kwargs.pop("twin_config", None) or TwinConfig()
     twin_config = replace(twin_config, fast_render=fast_render)
-    env: gym.Env = TwinReacherEnv(TASKS[task](**kwargs), twin_config, image_size=image_size, seed=seed)
+    env: gym.Env = TwinReacherEnv(TASKS[task](**kwargs), twin_config, image_size=image_size, seed=seed,
+                                     obs_mode=obs_mode)
     env = ActionRepeat(env, 1 if action_repeat is None else action_repeat)
     env = FrameStack(env, 1 if frame_stack is None else frame_stack)  # stacks agent steps, not repeats
     env.action_space.seed(seed)

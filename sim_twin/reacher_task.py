@@ -54,6 +54,9 @@ class ReacherConfig:
             raise ValueError(f"reset_mode must be one of {RESET_MODES}, got {self.reset_mode!r}")
         if self.distance_threshold_mm <= 0 or self.max_step_mm <= 0 or self.episode_steps < 1:
             raise ValueError("distance_threshold_mm and max_step_mm must be > 0 and episode_steps >= 1")
+        low, high = self.move_box_mm.low, self.move_box_mm.high
+        if not all(lo <= v <= hi for v, lo, hi in zip(self.start_mm, low, high, strict=True)):
+            raise ValueError(f"start_mm {tuple(self.start_mm)} lies outside the move box {tuple(low)}..{tuple(high)}")
 
 
 class ReacherTask:
@@ -105,6 +108,11 @@ class ReacherTask:
         return result.reward, result.distance_mm, result.success
 
     @staticmethod
+    def get_state(twin: UArmTwin) -> np.ndarray:
+        """Tip xyz then cube xyz, metres in the robot frame: (6,) float32, fresh memory, nothing rendered."""
+        return (np.concatenate([twin.position_mm(), twin.cube_position_mm()]) / 1000.0).astype(np.float32)
+
+    @staticmethod
     def get_observation(twin: UArmTwin, image_size: int) -> np.ndarray:
         """Top then front camera, RGB, channels first: (6, image_size, image_size) uint8, fresh memory."""
         views = [twin.render(name, image_size, image_size) for name in ("top", "front")]
@@ -126,6 +134,24 @@ def register_task(name: str) -> Callable[[Callable[..., ReacherConfig]], Callabl
 def reacher(**overrides: object) -> ReacherConfig:
     """The paper's uArm reacher, cube teleported at reset (fast)."""
     return replace(ReacherConfig(), **overrides)
+
+
+# reacher_easy, as DMC has reacher-easy beside reacher-hard: a wider success sphere, a lower ceiling and a lower
+# start, so random exploration meets the reward more often. Task parameters, each overridable like any other.
+EASY_THRESHOLD_MM = 50.0
+EASY_CEILING_MM = 80.0  # the move box's top, above the table
+EASY_START_HEIGHT_MM = 70.0
+
+
+@register_task("reacher_easy")
+def reacher_easy(**overrides: object) -> ReacherConfig:
+    """The uArm reacher made easier: threshold 50 mm, ceiling 80 mm, start 70 mm above the table (cube teleported)."""
+    box = safety_move_box_mm()
+    x, y, _ = safety_start_mm()
+    easy = ReacherConfig(distance_threshold_mm=EASY_THRESHOLD_MM,
+                         move_box_mm=Box(box.low, (*box.high[:2], EASY_CEILING_MM)),
+                         start_mm=(x, y, EASY_START_HEIGHT_MM))
+    return replace(easy, **overrides)
 
 
 @register_task("reacher_drop")

@@ -76,7 +76,9 @@ class FrameStack(StatefulWrapper):
         self.frame_stack = k
         self._frames: deque[np.ndarray] = deque(maxlen=k)
         space = env.observation_space
-        self.observation_space = gym.spaces.Box(0, 255, (space.shape[0] * k, *space.shape[1:]), dtype=np.uint8)
+        # The inner space's bounds and dtype, k times along the first axis (uint8 frames, or a float state vector).
+        self.observation_space = gym.spaces.Box(np.concatenate([space.low] * k, axis=0),
+                                                np.concatenate([space.high] * k, axis=0), dtype=space.dtype)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)

@@ -84,7 +84,7 @@ def collect_run(bag: Path, task: str, seed: int, env_steps: int, *, image_size: 
                 action = agent.act(state)
                 agent.update(replay, rng)
             obs, reward, terminated, truncated, info = env.step(action)
-            replay.add(state, action, reward, info[STATE_KEY], terminated)
+            replay.add_transition(state, action, reward, info[STATE_KEY], terminated)
             recorder.on_step(action, reward, obs, terminated, truncated, info)
             if (terminated or truncated) and step + 1 < agent_steps:
                 obs, info = env.reset()

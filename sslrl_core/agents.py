@@ -14,7 +14,22 @@ import gymnasium as gym
 import torch
 
 from sslrl_core.config import AgentConfig, ConfigError
-from sslrl_core.protocols import Agent
+from sslrl_core.protocols import Agent, is_state_space
+
+STATE_ALGOS = ("state-sac",)
+"""Algorithms that learn from a state vector (the twin's ``obs_mode=state``) instead of pixels."""
+
+
+def check_observations(cfg: AgentConfig, observation_space: gym.Space) -> None:
+    """One-line ConfigError when the preset's algorithm cannot read the env's observations."""
+    pixels = (isinstance(observation_space, gym.spaces.Box) and observation_space.dtype.name == "uint8"
+              and len(observation_space.shape) == 3)
+    if cfg.algo in STATE_ALGOS and not is_state_space(observation_space):
+        raise ConfigError(f"agent {cfg.name!r} ({cfg.algo}) learns from a float32 state vector, the env gives "
+                          f"{observation_space}; on the twin pass --env-arg obs_mode=state")
+    if cfg.algo not in STATE_ALGOS and not pixels:
+        raise ConfigError(f"agent {cfg.name!r} ({cfg.algo}) needs uint8 (C, H, W) pixel observations, the env gives "
+                          f"{observation_space}; use the state-sac preset for a state env")
 
 
 def build_sac(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
@@ -39,9 +54,20 @@ def build_rainbow(cfg: AgentConfig, observation_space: gym.Space, action_space: 
                         num_frames=frame_stack, seed=seed)
 
 
+def build_state_sac(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
+                    frame_stack: int, seed: int) -> Agent:
+    from sslrl_core.state_sac import StateSACAgent, state_sac_config
+
+    if not isinstance(action_space, gym.spaces.Box):
+        raise ConfigError(f"state SAC needs a continuous (Box) action space, the env has {action_space}")
+    return StateSACAgent(int(observation_space.shape[0]), int(action_space.shape[0]), state_sac_config(cfg),
+                         seed=seed, device=device)
+
+
 AGENT_BUILDERS: dict[str, Callable[..., Agent]] = {
     "sac": build_sac,
     "rainbow": build_rainbow,
+    "state-sac": build_state_sac,
 }
 
 

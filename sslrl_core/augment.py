@@ -46,6 +46,19 @@ def center_offset(full: int, size: int) -> int:
     return (full - size) // 2
 
 
+def elo_buffer_offset(full: int, stored: int, size: int) -> int:
+    """The top of the authors' ELo-SAC crop window of side ``size`` in a ``full`` frame: their buffer centre-crops
+    to ``stored`` (``center_crop_image``: offset floored), then torchvision's ``CenterCrop(size)`` takes
+    ``int(round((stored - size) / 2))`` (Python's round: half to even)."""
+    return center_offset(full, stored) + int(round((stored - size) / 2.0))
+
+
+def elo_buffer_size(*views: AugmentConfig) -> int | None:
+    """S of the authors' buffer: the largest magnitude of the views cropped with ``centre: elo-buffer``."""
+    sizes = [v.magnitude for v in views if v.centre == "elo-buffer" and v.kind == "crop" and v.magnitude is not None]
+    return max(sizes) if sizes else None
+
+
 class ImageAugmentation(nn.Module, abc.ABC):
     """Base: ``forward`` draws a random view, ``eval_view`` the deterministic one used for acting."""
 
@@ -115,10 +128,14 @@ class RandomCrop(ImageAugmentation):
     [0, magnitude - out_size] is possible (CURL's numpy crop misses the last one).
     """
 
-    def __init__(self, out_size: int, magnitude: int | None = None, generator: torch.Generator | None = None) -> None:
+    def __init__(self, out_size: int, magnitude: int | None = None, generator: torch.Generator | None = None,
+                 buffer_size: int | None = None) -> None:
         super().__init__(generator)
         self.out_size = out_size
         self.magnitude = magnitude
+        self.buffer_size = buffer_size
+        """S of the authors' ELo buffer (``AugmentConfig.centre: elo-buffer``): the window is placed as their code
+        places it (``elo_buffer_offset``); None: the centre window, offset floored."""
 
     def _window(self, in_size: int) -> int:
         m = in_size if self.magnitude is None else self.magnitude
@@ -133,7 +150,8 @@ class RandomCrop(ImageAugmentation):
 
     def sample_offsets(self, batch: int, in_size: int) -> tuple[torch.Tensor, torch.Tensor]:
         m = self._window(in_size)
-        base = center_offset(in_size, m)
+        stored = None if self.buffer_size is None else min(self.buffer_size, in_size)
+        base = center_offset(in_size, m) if stored is None or stored < m else elo_buffer_offset(in_size, stored, m)
         span = m - self.out_size
         return base + self._randint(0, span, batch), base + self._randint(0, span, batch)
 
@@ -187,10 +205,14 @@ class RandomShift(ImageAugmentation):
 class RandomTranslate(ImageAugmentation):
     """RAD: paste the centre ``magnitude`` patch into a zero canvas of ``out_size`` at a random offset."""
 
-    def __init__(self, out_size: int, magnitude: int | None = None, generator: torch.Generator | None = None) -> None:
+    def __init__(self, out_size: int, magnitude: int | None = None, generator: torch.Generator | None = None,
+                 buffer_size: int | None = None) -> None:
         super().__init__(generator)
         self.out_size = out_size
         self.magnitude = magnitude
+        self.buffer_size = buffer_size
+        """S of the authors' ELo buffer (``AugmentConfig.centre: elo-buffer``): the window is placed as their code
+        places it (``elo_buffer_offset``); None: the centre window, offset floored."""
 
     def _patch(self, in_size: int) -> int:
         m = in_size if self.magnitude is None else self.magnitude
@@ -228,13 +250,16 @@ def _need(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
-def build_augmentation(cfg: AugmentConfig, generator: torch.Generator) -> ImageAugmentation:
-    """The one place where an AugmentConfig becomes a module."""
+def build_augmentation(cfg: AugmentConfig, generator: torch.Generator,
+                       buffer_size: int | None = None) -> ImageAugmentation:
+    """The one place where an AugmentConfig becomes a module. ``buffer_size``: S of the authors' ELo buffer
+    (``elo_buffer_size`` of both views), used by a crop with ``centre: elo-buffer``."""
     aug: ImageAugmentation
     if cfg.kind == "none":
         aug = CenterCrop(cfg.out_size, generator)
     elif cfg.kind == "crop":
-        aug = RandomCrop(cfg.out_size, cfg.magnitude, generator)
+        aug = RandomCrop(cfg.out_size, cfg.magnitude, generator,
+                         buffer_size if cfg.centre == "elo-buffer" else None)
     elif cfg.kind == "shift":
         aug = RandomShift(cfg.out_size, cfg.pad, generator)
     elif cfg.kind == "translate":

@@ -44,6 +44,12 @@ class AugmentConfig:
     per_batch: bool = False
     """One random offset for the whole batch (torchvision's RandomCrop on a (B, C, H, W) tensor, as the authors'
     ELo-SAC code crops, and m1/m2 were searched under it); false: one offset per sample (CURL, DrQ, RAD)."""
+    centre: str = "floor"
+    """Where a crop's ``magnitude`` window sits. floor: the centre window of the stored frame, offset
+    (size - m) // 2 (CURL's and DrQ's centre crop). elo-buffer: the authors' ELo-SAC code, whose replay buffer first
+    centre-crops every frame to S = the larger magnitude of the two views (offset floored), then torchvision's
+    CenterCrop(m) rounds (S - m) / 2 half to even: with m1 = 89 and m2 = 88 from 116 px the RL window starts at
+    13 where floor puts it at 14. Only the crop kind reads it."""
 
 
 @dataclass
@@ -124,8 +130,10 @@ class RainbowConfig:
     """Replication padding of the augmentation (80 + 2 * 4 = 88)."""
     aug_per_sample: bool = True
     """Per-sample crop offsets (CURL's Atari augmentation); false: one offset per batch, as elo-rainbow's code."""
-    ssl_coeff: float = 1.0
-    """Scale of the weighted SSL sum in the loss (the authors' code uses 0.01 on pong, boxing, private_eye, freeway)."""
+    ssl_coeff: float | None = None
+    """Scale of the weighted SSL sum in the loss. None: the authors' per-game value (curl_rainbow's rule, kept in
+    elo-rainbow): 0.01 on pong, boxing, private_eye and freeway, 1 on every other game (``rainbow_for_env``, where
+    the game is known); a number: that value on every game."""
     eval_epsilon: float = 0.001
     """epsilon-greedy exploration of the evaluation policy (noise off), as curl_rainbow's test."""
     uniform_seed_actions: bool = False
@@ -224,6 +232,10 @@ class TrainConfig:
     device: str = setting("auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
     num_threads: int = setting(0, help="torch CPU threads (0: torch's default)", low=0, flag="--threads",
                                ros_default=1)
+    deterministic: bool = setting(False, help="reproducible seed for seed: torch's deterministic algorithms, cuDNN "
+                                              "deterministic, a fixed thread count (--threads, else 1) and every "
+                                              "generator seeded, so two runs with one seed give identical logs; "
+                                              "needs --mode sync (sslrl_core.determinism)")
     save_buffer: bool = setting(True, help="save the replay buffer with checkpoints (without it a resume refills "
                                            "an empty buffer with seed_steps new random steps before updating: not "
                                            "exact)", flag="--no-buffer")
@@ -377,6 +389,8 @@ def validate_agent_config(cfg: AgentConfig) -> None:
         view = getattr(cfg, view_name)
         if view.kind not in ("none", "crop", "shift", "translate"):
             raise ConfigError(f"agent.{view_name}.kind must be none, crop, shift or translate, got {view.kind!r}")
+        if view.centre not in ("floor", "elo-buffer"):
+            raise ConfigError(f"agent.{view_name}.centre must be floor or elo-buffer, got {view.centre!r}")
         if view.magnitude is not None and view.kind == "crop" and view.magnitude < view.out_size:
             raise ConfigError(f"agent.{view_name}: magnitude {view.magnitude} is smaller than out_size "
                               f"{view.out_size}; a random crop needs magnitude >= out_size")
@@ -423,11 +437,31 @@ def _validate_rainbow(rb: RainbowConfig) -> None:
         raise ConfigError(f"agent.rainbow.momentum_tau must be in (0, 1], got {rb.momentum_tau}")
     if not 0.0 <= rb.eval_epsilon <= 1.0:
         raise ConfigError(f"agent.rainbow.eval_epsilon must be in [0, 1], got {rb.eval_epsilon}")
-    for name in ("aug_pad", "reward_clip", "ssl_coeff", "noisy_std", "max_grad_norm"):
+    if rb.ssl_coeff is not None and rb.ssl_coeff < 0:
+        raise ConfigError(f"agent.rainbow.ssl_coeff must be >= 0 or null, got {rb.ssl_coeff}")
+    for name in ("aug_pad", "reward_clip", "noisy_std", "max_grad_norm"):
         if getattr(rb, name) < 0:
             raise ConfigError(f"agent.rainbow.{name} must be >= 0, got {getattr(rb, name)}")
     if rb.lr <= 0 or rb.adam_eps <= 0:
         raise ConfigError("agent.rainbow.lr and agent.rainbow.adam_eps must be > 0")
+
+
+SMALL_SSL_COEFF_GAMES = ("pong", "boxing", "private_eye", "freeway")
+"""Games on which the authors' Rainbow code scales the SSL sum by 0.01 (curl_rainbow's main.py, kept in elo-rainbow)."""
+
+
+def authors_ssl_coeff(env: str) -> float:
+    """The authors' Rainbow SSL coefficient for an env name (``atari:pong`` -> 0.01, any other -> 1)."""
+    game = env.split(":", 1)[-1].replace("-", "_").lower()
+    return 0.01 if game in SMALL_SSL_COEFF_GAMES else 1.0
+
+
+def rainbow_for_env(cfg: AgentConfig, env: str) -> AgentConfig:
+    """``cfg`` with what depends on the env resolved: a Rainbow ``ssl_coeff`` of None becomes the authors' value
+    for that game. Every other config is returned unchanged."""
+    if cfg.algo != "rainbow" or cfg.rainbow.ssl_coeff is not None:
+        return cfg
+    return dataclasses.replace(cfg, rainbow=dataclasses.replace(cfg.rainbow, ssl_coeff=authors_ssl_coeff(env)))
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:

@@ -53,13 +53,16 @@ def check_pixel_env(env: gym.Env) -> list[str]:
     """Problems with ``env`` as a pixel-RL env for the workspace (empty when it conforms).
 
     The contract: Gymnasium's API; observations uint8 (C, H, W), the same channels per stacked frame (3 per
-    camera for RGB, 1 for Atari's gray); ``frame_stack`` and ``action_repeat`` readable through the wrappers
+    camera for RGB, 1 for Atari's gray), or a float32 state vector (N,) for a state agent (the twin's
+    ``obs_mode="state"``; the agent builder refuses a pixel agent on it); ``frame_stack`` and ``action_repeat``
+    readable through the wrappers
     (``get_wrapper_attr``); a Box action space in [-1, 1] (SAC) or a Discrete one (Rainbow).
     """
     problems: list[str] = []
     space = env.observation_space
-    if not isinstance(space, gym.spaces.Box) or space.dtype != np.uint8 or len(space.shape) != 3:
-        problems.append(f"observations must be a uint8 Box of shape (C, H, W), got {space}")
+    pixels = isinstance(space, gym.spaces.Box) and space.dtype == np.uint8 and len(space.shape) == 3
+    if not pixels and not is_state_space(space):
+        problems.append(f"observations must be a uint8 Box of shape (C, H, W) or a float32 state vector, got {space}")
     attrs: dict[str, int] = {}
     for name in ("frame_stack", "action_repeat"):
         try:
@@ -71,7 +74,7 @@ def check_pixel_env(env: gym.Env) -> list[str]:
             problems.append(f"{name} must be a positive int, got {value!r}")
         else:
             attrs[name] = int(value)
-    if not problems and space.shape[0] % attrs["frame_stack"] != 0:
+    if not problems and pixels and space.shape[0] % attrs["frame_stack"] != 0:
         problems.append(f"{space.shape[0]} channels do not split into frame_stack {attrs['frame_stack']} frames")
     action = env.action_space
     if isinstance(action, gym.spaces.Box):
@@ -80,6 +83,11 @@ def check_pixel_env(env: gym.Env) -> list[str]:
     elif not isinstance(action, gym.spaces.Discrete):
         problems.append(f"actions must be a Box or a Discrete space, got {action}")
     return problems
+
+
+def is_state_space(space: gym.Space) -> bool:
+    """A low-dimensional state observation: a float32 Box of shape (N,)."""
+    return isinstance(space, gym.spaces.Box) and space.dtype == np.float32 and len(space.shape) == 1
 
 
 def require_pixel_env(env: gym.Env, name: str = "the environment") -> None:

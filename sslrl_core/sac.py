@@ -23,7 +23,7 @@ from torch import nn
 
 from sslrl_core.accelerator import compile_modules, configure_device
 from sslrl_core.agent_state import CheckpointedAgent
-from sslrl_core.augment import build_augmentation
+from sslrl_core.augment import build_augmentation, elo_buffer_size
 from sslrl_core.config import AgentConfig
 from sslrl_core.device_replay import PinnedFrameReplay, make_frame_replay, to_device_replay
 from sslrl_core.encoder import PixelEncoder
@@ -54,8 +54,9 @@ class SACAgent(CheckpointedAgent):
         self.channels_last = channels_last
         self.num_frames = num_frames
         self.aug_generator = torch.Generator().manual_seed(seed)
-        self.rl_aug = build_augmentation(cfg.rl_aug, self.aug_generator)
-        self.ssl_aug = build_augmentation(cfg.ssl_aug, self.aug_generator)
+        buffer_size = elo_buffer_size(cfg.rl_aug, cfg.ssl_aug)  # the authors' ELo buffer crop (centre: elo-buffer)
+        self.rl_aug = build_augmentation(cfg.rl_aug, self.aug_generator, buffer_size)
+        self.ssl_aug = build_augmentation(cfg.ssl_aug, self.aug_generator, buffer_size)
         size = self.rl_aug.output_size(obs_shape[-1])
         input_shape = (obs_shape[0], size, size)
 

@@ -26,7 +26,7 @@ import torch
 import yaml
 from tqdm import tqdm
 
-from sslrl_core.agents import build_agent
+from sslrl_core.agents import build_agent, check_observations
 from sslrl_core.checkpoint import (
     MANIFEST,
     REPLAY,
@@ -42,7 +42,15 @@ from sslrl_core.checkpoint import (
     to_plain,
     write_checkpoint,
 )
-from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, validate_agent_bounds, validate_train_config
+from sslrl_core.config import (
+    AgentConfig,
+    ConfigError,
+    TrainConfig,
+    rainbow_for_env,
+    validate_agent_bounds,
+    validate_train_config,
+)
+from sslrl_core.determinism import make_deterministic
 from sslrl_core.errors import EnvFault, FaultLimitError
 from sslrl_core.logger import RunLogger
 from sslrl_core.metrics import MetricMeans
@@ -172,6 +180,7 @@ class Workspace:
                  out_dir: str | Path, resume: bool = False, progress: bool | str = True,
                  observers: list[TransitionObserver] | None = None, async_updates: bool = False,
                  max_updates_per_step: float = 1.0, graceful_stop: bool = False) -> None:
+        agent_cfg = rainbow_for_env(agent_cfg, train_cfg.env)  # the authors' per-game Rainbow SSL coefficient
         self.cfg = train_cfg
         self.graceful_stop = graceful_stop
         """Ctrl-C checkpoints at the end of the current episode before stopping (a second Ctrl-C stops at once)."""
@@ -189,7 +198,11 @@ class Workspace:
                                   "or choose another --out")
         if resume and not has_checkpoint(self.out_dir):
             raise FileNotFoundError(f"nothing to resume: {self.out_dir} holds no checkpoint")
-        if train_cfg.num_threads > 0:
+        if train_cfg.deterministic:
+            if async_updates:
+                raise ConfigError("--deterministic needs --mode sync: asynchronous updates depend on timing")
+            make_deterministic(train_cfg.seed, train_cfg.num_threads)
+        elif train_cfg.num_threads > 0:
             torch.set_num_threads(train_cfg.num_threads)
         torch.manual_seed(train_cfg.seed)
         self.device = resolve_device(train_cfg.device)
@@ -202,8 +215,7 @@ class Workspace:
         if for_evaluation is not None:  # e.g. Atari: training ends episodes at a lost life, evaluation plays games
             for_evaluation()
         obs_space = self.env.observation_space
-        if obs_space.dtype != np.uint8 or len(obs_space.shape) != 3:
-            raise ValueError(f"pixel SAC needs uint8 (C, H, W) observations, env gives {obs_space}")
+        check_observations(agent_cfg, obs_space)  # pixels for the pixel agents, a state vector for state-sac
         self.obs_shape = tuple(obs_space.shape)
         self.frame_stack = int(self.env.get_wrapper_attr("frame_stack"))
         self.action_repeat = int(self.env.get_wrapper_attr("action_repeat"))

@@ -52,7 +52,8 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
                        description="Run every (agent, task, seed) of a suite; rerun the same command to resume: "
                                    "finished runs are skipped, interrupted ones continue from their checkpoint.")
     p.add_argument("--suite", required=True, help=f"suite name ({', '.join(available_suites())}) or a YAML file")
-    p.add_argument("--agents", required=True, help="comma-separated presets or YAML files, e.g. drq,curl,elo-sac-v3")
+    p.add_argument("--agents", help="comma-separated presets or YAML files, e.g. drq,curl,elo-sac-v3 (default: the "
+                                    "suite's own agents, e.g. paper-robot's five)")
     p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10, as in the paper)")
     p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--out", help="grid directory (default runs/<suite>)")
@@ -64,7 +65,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from sslrl.experiments.grid import check_conflicts, plan_grid, run_grid, write_manifest
 
     suite = load_suite(args.suite)
-    agents = [a.strip() for a in args.agents.split(",") if a.strip()]
+    if args.agents is None and not suite.agents:
+        raise ValueError(f"--agents is required: suite {suite.name!r} names no agents of its own")
+    agents = suite.agents if args.agents is None else [a.strip() for a in args.agents.split(",") if a.strip()]
     if not agents:
         raise ValueError("--agents is empty")
     out = Path(args.out or Path("runs") / suite.name)

@@ -6,6 +6,7 @@ A suite is data in ``config/suites/NAME.yaml`` (or any YAML file with the same k
     envs: [dmc:ball_in_cup-catch, ...]      # in the order of the paper's table columns
     train: {steps: 100000, ...}             # TrainConfig fields shared by every run
     agent: {batch_size: 8}                  # optional AgentConfig overrides for every agent (smoke suites)
+    agents: [sac-aug-100, drq]              # optional: the presets `sslrl bench` runs when --agents is not given
     reference_scores: {dmc:cheetah-run: 344} # optional normalisers (the ELo-SACv3 objective)
 """
 
@@ -37,6 +38,8 @@ class Suite:
     """AgentConfig overrides applied to every agent of the grid (for smoke suites)."""
     reference_scores: dict[str, float] = field(default_factory=dict)
     """Per-env normalisers (DrQ at 100k for dmc6), used by the ELo-SACv3 objective."""
+    agents: list[str] = field(default_factory=list)
+    """The presets of the figure a suite reproduces (paper-robot's five), run when ``--agents`` is not given."""
 
 
 def available_suites(suites_dir: Path = SUITES_DIR) -> list[str]:

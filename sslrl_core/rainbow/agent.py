@@ -157,7 +157,7 @@ class RainbowAgent(CheckpointedAgent):
                              encoder=self.online.encoder, momentum_encoder=self.momentum_encoder,
                              action=action, reward=returns[:, None], not_done=(1.0 - terminal)[:, None])
             ssl_loss, ssl_metrics = self.ssl(ctx)
-            total = rb.ssl_coeff * ssl_loss
+            total = (1.0 if rb.ssl_coeff is None else rb.ssl_coeff) * ssl_loss  # None: unresolved, 1
             metrics.update({f"train/{k}": v for k, v in to_floats(ssl_metrics).items()})
 
         if rb.rl_augment:

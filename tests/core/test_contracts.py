@@ -32,23 +32,33 @@ def test_every_preset_builds_and_updates_through_the_agent_verbs(preset):
     base = load_agent_config(preset)
     cfg = load_agent_config(preset, {"hidden_dim": 16, "batch_size": 4})
     size = _frame_size(cfg)
-    frames = 1 if base.algo == "sac" else 4
+    continuous = base.algo in ("sac", "state-sac")
+    frames = 1 if continuous else 4
     channels = 3 * frames if base.algo == "sac" else frames
-    obs_space = gym.spaces.Box(0, 255, (channels, size, size), np.uint8)
-    action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32) if base.algo == "sac" else gym.spaces.Discrete(3)
+    if base.algo == "state-sac":
+        obs_space = gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+    else:
+        obs_space = gym.spaces.Box(0, 255, (channels, size, size), np.uint8)
+    action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32) if continuous else gym.spaces.Discrete(3)
     agent = build_agent(cfg, obs_space, action_space, torch.device("cpu"), frame_stack=frames, seed=0)
     assert isinstance(agent, Agent)
 
     rng = np.random.default_rng(0)
     replay = agent.make_replay(64)
-    obs = rng.integers(0, 256, obs_space.shape, dtype=np.uint8)
+
+    def observation():
+        if base.algo == "state-sac":
+            return rng.normal(size=obs_space.shape).astype(np.float32)
+        return rng.integers(0, 256, obs_space.shape, dtype=np.uint8)
+
+    obs = observation()
     replay.add_reset(obs)
     for t in range(24):
         action = agent.random_action(rng)
-        obs = rng.integers(0, 256, obs_space.shape, dtype=np.uint8)
+        obs = observation()
         replay.add(action, float(rng.normal()), obs, False, t == 23)
     action = agent.act(obs, step=0, eval_mode=True)
-    assert action_space.contains(np.asarray(action, dtype=action_space.dtype) if base.algo == "sac" else int(action))
+    assert action_space.contains(np.asarray(action, dtype=action_space.dtype) if continuous else int(action))
     metrics = agent.train_step(replay, rng, step=1)
     assert metrics, f"{preset}: an update returned no metrics"
     assert all(np.isfinite(float(v)) for v in metrics.values()), metrics

@@ -195,3 +195,46 @@ def test_sslrl_train_renders_at_the_presets_size_unless_told(tmp_path, preset, e
     assert args.func(args) == 0
     saved = yaml.safe_load((out / "config.yaml").read_text())
     assert saved["train"]["image_size"] == render and saved["train"]["seed_steps"] == 8
+
+
+def test_elo_rl_view_crops_where_the_authors_buffer_puts_it():
+    """ELo-SACv3 (116 px, m1 = 89, m2 = 88): the authors' buffer stores the centre 89 (offset 13) and CenterCrop(88)
+    rounds 0.5 to 0, so their RL crops start at 13..17; a plain centre window would give 14..18."""
+    from sslrl_core.augment import elo_buffer_offset, elo_buffer_size
+
+    cfg = load_agent_config("elo-sac-v3")
+    assert (cfg.rl_aug.centre, cfg.ssl_aug.centre) == ("elo-buffer", "elo-buffer")
+    stored = elo_buffer_size(cfg.rl_aug, cfg.ssl_aug)
+    assert stored == 89 and elo_buffer_offset(116, 89, 88) == 13 and elo_buffer_offset(116, 89, 89) == 13
+
+    def offsets(view: AugmentConfig, buffer_size: int | None) -> set[int]:
+        aug = build_augmentation(view, torch.Generator().manual_seed(0), buffer_size)
+        return {int(v) for _ in range(300) for v in aug.sample_offsets(1, 116)}
+
+    assert offsets(cfg.rl_aug, stored) == set(range(13, 18))
+    assert offsets(cfg.ssl_aug, stored) == set(range(13, 19))
+    floor = load_agent_config("elo-sac-v3", {"rl_aug": {"centre": "floor"}})  # the other choice, on request
+    assert offsets(floor.rl_aug, elo_buffer_size(floor.rl_aug, floor.ssl_aug)) == set(range(14, 19))
+    # The authors' transform itself: their buffer's floor crop to 89, then torchvision's CenterCrop arithmetic.
+    x = torch.arange(116 * 116).reshape(1, 1, 116, 116)
+    stored_frame = x[..., 13:13 + 89, 13:13 + 89]
+    top = int(round((89 - 88) / 2.0))
+    theirs = stored_frame[..., top:top + 88, top:top + 88]
+    ours = x[..., 13:13 + 88, 13:13 + 88]
+    assert torch.equal(theirs, ours)
+    with pytest.raises(ConfigError, match="centre"):
+        load_agent_config("elo-sac-v3", {"rl_aug": {"centre": "middle"}})
+
+
+def test_rainbow_ssl_coefficient_is_the_authors_per_game_value():
+    from sslrl_core.config import rainbow_for_env
+
+    cfg = load_agent_config("rainbow-curl")
+    assert cfg.rainbow.ssl_coeff is None  # resolved per game where the env is known
+    assert rainbow_for_env(cfg, "atari:pong").rainbow.ssl_coeff == 0.01
+    assert rainbow_for_env(cfg, "atari:private-eye").rainbow.ssl_coeff == 0.01
+    assert rainbow_for_env(cfg, "atari:frostbite").rainbow.ssl_coeff == 1.0
+    fixed = load_agent_config("rainbow-curl", {"rainbow": {"ssl_coeff": 0.5}})
+    assert rainbow_for_env(fixed, "atari:pong").rainbow.ssl_coeff == 0.5  # a given value is kept
+    sac = load_agent_config("curl")
+    assert rainbow_for_env(sac, "atari:pong") is sac

@@ -95,3 +95,35 @@ def test_paper_dmc6_suite_is_the_papers_grid(tmp_path):
     assert {s.train["steps"] for s in specs} == {100_000} and {s.agent_config["batch_size"] for s in specs} == {512}
     renders = {s.label: s.train["image_size"] for s in specs}
     assert renders == {"sac-aug-100": None, "drq": 84, "elo-sac-v3": 116}  # None: the env's 100 px
+
+
+def test_paper_robot_suite_is_the_papers_robot_figure(tmp_path):
+    """fig:robotres: five agents (ELo-SAC with its cheetah-run weights), 10 seeds, 100k steps, batch 512, frame stack
+    1, action repeat 1 on the twin reacher; `sslrl report` draws return against env steps, IQM with a 95 % band."""
+    from sslrl.experiments.grid import plan_grid
+    from sslrl.experiments.report import write_report
+    from sslrl.experiments.suites import load_suite
+
+    suite = load_suite("paper-robot")
+    assert suite.envs == ["twin:reacher"]
+    assert suite.agents == ["sac-noaug", "sac-aug-100", "drq", "curl", "elo-sac"]
+    specs = plan_grid(suite, suite.agents, list(range(10)), tmp_path / "plan")
+    assert len(specs) == 5 * 10
+    assert {s.train["steps"] for s in specs} == {100_000}
+    assert {(s.train["frame_stack"], s.train["action_repeat"]) for s in specs} == {(1, 1)}
+    assert {s.agent_config["batch_size"] for s in specs} == {512}
+    elo = next(s for s in specs if s.label == "elo-sac")
+    assert "cheetah-run" in elo.agent_config["description"]
+
+    grid = tmp_path / "grid"  # a tiny synthetic grid of the figure: 4 seeds, 3 evaluations per run
+    for rank, agent in enumerate(suite.agents):
+        for seed in range(4):
+            curve = [(s, rank * s / 1000.0 + seed) for s in (10_000, 50_000, 100_000)]
+            write_fake_run(grid, agent, "twin:reacher", seed, curve[-1][1], curve=curve)
+    write_fake_manifest(grid, suite.agents, suite.envs)
+    results = load_grid(grid)
+    steps, returns = results.curves("elo-sac", "twin:reacher")
+    assert steps.tolist() == [10_000, 50_000, 100_000] and returns.shape == (4, 3)
+    paths = write_report(grid, tmp_path / "report")
+    data = paths["curves"].read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000

@@ -52,8 +52,8 @@ def test_bad_suites_are_refused(tmp_path, change, message):
     path = write_suite(tmp_path / "bad.yaml", {**TINY_SUITE, **change})
     with pytest.raises((ConfigError, ValueError), match=message):
         load_suite(str(path))
-    with pytest.raises(ConfigError,
-                       match="unknown suite 'nope'; known suites: atari7, dmc-hard, dmc6, paper-dmc6, twin"):
+    known = "atari7, dmc-hard, dmc6, paper-dmc6, paper-robot, twin"
+    with pytest.raises(ConfigError, match=f"unknown suite 'nope'; known suites: {known}"):
         load_suite("nope")
 
 
