@@ -39,9 +39,10 @@ bench: venv
 	for b in core twin calibration latency ros rainbow recording experiments serial stop view; do \
 		MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_$$b.py || exit 1; done
 
-# Learning evidence a CPU affords (about 45 min on 2 free cores; BENCH_LEARNING_ARGS="--budget reduced" for less).
+# Learning claims judged from the run logs (the measured budgets; exits 1 when a claim fails). BENCH_LEARNING_ARGS=
+# "--budget state" for the state-SAC twin run alone, "--judge DIR --budget pixel-easy" to judge runs trained elsewhere.
 bench-learning: venv
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_learning.py --out runs/bench-learning $(BENCH_LEARNING_ARGS)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) benchmarks/bench_learning.py --out runs/bench-learning --budget state,reduced $(BENCH_LEARNING_ARGS)
 
 # The GPU benchmark (one JSON object, under 6 minutes; needs a CUDA build of torch: TORCH_SPEC="torch").
 # BENCH_GPU_ARGS="--quick" for about a minute, "--device cpu" to check it on a CPU host.

@@ -11,6 +11,10 @@ Measures, on the device the learner would use:
   (``MUJOCO_GL=egl`` on the CUDA device is chosen automatically by ``sim_twin.gl``);
 - an acting step (batch 1 forward + copy back) and the projected wall time of a 100k-env-step cheetah-run
   run: 25k agent steps, each one env step, one act and one update, summed without overlap (an upper bound);
+- twin reacher env steps/s (two 100x100 renders per step) and the projected GPU-hours of the paper's robot
+  figure (``sslrl bench --suite paper-robot``: five agents x 10 seeds x 100k agent steps at action repeat 1, each
+  one twin step, one act and one batch-512 update; SAC-NoAug priced as SAC-Aug(100) and ELo-SAC as ELo-SACv3,
+  whose updates cost the same per batch up to their loss mix; frames of 9 channels here, 6 on the robot);
 - ``checks``: the device ring, the pinned gathers and the prefetcher give the host buffer's batches bit for bit.
 
 The replay holds synthetic frames (the update's cost does not depend on the pixels). ``--device cpu`` runs
@@ -278,6 +282,52 @@ def projection(result: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def bench_twin_env(steps: int) -> dict[str, Any]:
+    from sim_twin.reacher_env import make_env
+
+    env = make_env("reacher", seed=0)
+    try:
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for i in range(steps):
+            env.step(np.array([0.3, -0.3, 0.3 if i % 20 < 10 else -0.3], np.float32))
+        elapsed = time.perf_counter() - t0
+        return {"steps_per_s": round(steps / elapsed, 2), "step_ms": round(1000 * elapsed / steps, 3), "steps": steps,
+                "gl_renderer": gl_renderer(env)}
+    finally:
+        env.close()
+
+
+ROBOT_FIGURE = {"sac-noaug": "sac-aug-100", "sac-aug-100": "sac-aug-100", "drq": "drq", "curl": "curl",
+                "elo-sac": "elo-sac-v3"}
+"""The paper-robot suite's agents and the measured agent each is priced as."""
+
+
+def robot_projection(result: dict[str, Any], seeds: int = 10, agent_steps: int = RUN_ENV_STEPS) -> dict[str, Any]:
+    """GPU-hours of the paper's robot figure (config/suites/paper-robot.yaml): per agent and seed, ``agent_steps``
+    twin steps (action repeat 1) + acts + pipelined batch-512 updates, summed without overlap (an upper bound)."""
+    env = result.get("twin_env", {})
+    if "step_ms" not in env:
+        return {"error": "no twin env measurement"}
+    out: dict[str, Any] = {"agent_steps": agent_steps, "seeds": seeds, "twin_step_ms": env["step_ms"],
+                           "note": "serial sum of twin step + act + pipelined update per agent step (upper bound)"}
+    total = 0.0
+    for agent, measured in ROBOT_FIGURE.items():
+        done = {int(b): r for b, r in result.get("update", {}).get(measured, {}).items()
+                if isinstance(r, dict) and "pipelined_ms" in r}
+        if not done:
+            out[agent] = {"error": f"{measured} was not measured"}
+            continue
+        batch = 512 if 512 in done else max(done)
+        r = done[batch]
+        hours = agent_steps * (env["step_ms"] + r["act_ms"] + r["pipelined_ms"]) / 1000 / 3600
+        out[agent] = {"priced_as": measured, "batch": batch, "hours_per_seed": round(hours, 3),
+                      "gpu_hours": round(hours * seeds, 2)}
+        total += hours * seeds
+    out["gpu_hours_total"] = round(total, 1)
+    return out
+
+
 def device_info(device: torch.device) -> dict[str, Any]:
     info: dict[str, Any] = {"device": str(device), "torch": torch.__version__, "python": platform.python_version(),
                             "host": platform.node(), "cpu_threads": torch.get_num_threads()}
@@ -363,6 +413,11 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:
             result["env"] = record_error("env", exc)
         try:
+            with guard.step(10):
+                result["twin_env"] = bench_twin_env(max(5, args.env_steps // 4))
+        except Exception as exc:
+            result["twin_env"] = record_error("twin_env", exc)
+        try:
             with guard.step(15):
                 result["checks"] = check_data_path(device)
             if not result["checks"]["ok"]:
@@ -399,6 +454,7 @@ def main(argv: list[str] | None = None) -> int:
         result["errors"].append({"where": "run", "error": "interrupted (Ctrl-C): partial results"})
     finally:
         result["projected_100k_run"] = projection(result)
+        result["projected_paper_robot"] = robot_projection(result)
         result["wall_s"] = round(time.monotonic() - started, 1)
         text = json.dumps(result, indent=2)
         print(text, flush=True)

@@ -225,6 +225,9 @@ class TrainConfig:
                                               "KEY=VALUE, e.g. time_limit for DMControl)")
     eval_every: int = setting(10_000, help="environment steps between evaluations (0: only at the end)",
                               unit="env steps", low=0)
+    first_eval: int = setting(0, help="environment step of the first evaluation, the later ones every eval_every "
+                                      "after it (0: at eval_every); set it past the seed steps to evaluate only "
+                                      "policies that were updated", unit="env steps", low=0)
     eval_episodes: int = setting(10, help="episodes per evaluation", unit="episodes", low=1)
     checkpoint_every: int = setting(10_000, help="environment steps between checkpoints (taken at episode ends)",
                                     unit="env steps", low=1, ros_default=1000)

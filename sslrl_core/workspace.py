@@ -421,7 +421,7 @@ class Workspace:
             while self.next_eval <= self.env_steps:
                 self.next_eval += self.cfg.eval_every
         if self.next_eval == 0:
-            self.next_eval = self.cfg.eval_every
+            self.next_eval = self.cfg.first_eval or self.cfg.eval_every
         if self.env_steps >= self.next_checkpoint:
             self._save()
             while self.next_checkpoint <= self.env_steps:

@@ -60,3 +60,23 @@ def test_bad_options_fail_with_one_clear_line():
     if not torch.cuda.is_available():
         proc = _run(["--device", "cuda"], timeout=120)
         assert proc.returncode == 2 and "sees no CUDA device" in proc.stderr and len(proc.stderr.splitlines()) == 1
+
+
+def test_the_paper_robot_projection_prices_every_agent_of_the_suite():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import bench_gpu
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    from sslrl.experiments.suites import load_suite
+
+    assert list(bench_gpu.ROBOT_FIGURE) == load_suite("paper-robot").agents
+    # The suite header's figures: 2 ms per twin step, 1 ms per act, 10 ms per update (30 ms for CURL and ELo).
+    update = {name: {"512": {"pipelined_ms": 30.0 if name in ("curl", "elo-sac-v3") else 10.0, "act_ms": 1.0}}
+              for name in bench_gpu.AGENTS}
+    projection = bench_gpu.robot_projection({"twin_env": {"step_ms": 2.0}, "update": update})
+    assert projection["sac-aug-100"]["hours_per_seed"] == pytest.approx(100_000 * 13e-3 / 3600, abs=1e-3)
+    assert projection["elo-sac"]["priced_as"] == "elo-sac-v3" and projection["elo-sac"]["gpu_hours"] == pytest.approx(
+        10 * 100_000 * 33e-3 / 3600, abs=0.01)
+    assert projection["gpu_hours_total"] == pytest.approx(29.2, abs=0.1)  # the suite header says ~29
+    assert "error" in bench_gpu.robot_projection({"update": update})

@@ -117,3 +117,42 @@ def test_drop_reset_mode_uses_the_physical_routine() -> None:
             np.testing.assert_allclose(twin.position_mm(), (200.0, 0.0, 130.0), atol=0.5)
     finally:
         dropping.close()
+
+
+def test_state_mode_gives_tip_and_cube_in_metres_and_renders_nothing() -> None:
+    env = make_env("reacher", seed=2, obs_mode="state")
+    twin = env.unwrapped.twin
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("obs_mode=state rendered a camera")
+
+    twin.render = no_render  # a spy: the state mode must never reach the renderer
+    try:
+        assert env.observation_space == gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+        assert env.get_wrapper_attr("frame_stack") == 1 and env.get_wrapper_attr("action_repeat") == 1
+        obs, _ = env.reset(seed=2)
+        for _ in range(3):
+            assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+            np.testing.assert_allclose(obs[:3], twin.position_mm() / 1000, atol=1e-6)
+            np.testing.assert_allclose(obs[3:], twin.cube_position_mm() / 1000, atol=1e-6)
+            obs, *_ = env.step(np.array([0.5, -0.5, -1.0], np.float32))
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="obs_mode"):
+        make_env("reacher", obs_mode="depth")
+
+
+def test_reacher_easy_is_a_task_with_its_own_parameters() -> None:
+    from sim_twin.reacher_task import TASKS, ReacherConfig
+
+    easy, hard = TASKS["reacher_easy"](), TASKS["reacher"]()
+    assert easy.distance_threshold_mm == 50.0 and hard.distance_threshold_mm == 30.0
+    assert easy.move_box_mm.high[2] == 80.0 and easy.start_mm[2] == 70.0
+    assert easy.move_box_mm.low == hard.move_box_mm.low and easy.start_mm[:2] == hard.start_mm[:2]
+    assert TASKS["reacher_easy"](distance_threshold_mm=40.0).distance_threshold_mm == 40.0  # overridable
+    with pytest.raises(ValueError, match="outside the move box"):
+        ReacherConfig(move_box_mm=easy.move_box_mm, start_mm=hard.start_mm)  # 130 mm start under an 80 mm ceiling
+    env = make_env("reacher_easy", seed=0, obs_mode="state")
+    obs, _ = env.reset(seed=0)
+    assert obs[2] == pytest.approx((env.unwrapped.twin.table_height_mm + 70.0) / 1000, abs=2e-3)
+    env.close()
