@@ -9,11 +9,12 @@ an observer of the run; for logs without it, the end of the first rewarded train
 ``learning.json`` (runs, verdicts, wall and CPU times) and ``learning.png`` (the curves, the claims as markers,
 the published DrQ curve for reference) and prints the verdict lines and a JSON summary.
 
-Budgets (``--budget``, comma-separated; ``make bench-learning`` runs the measured ones, ``state,reduced``):
+Budgets (``--budget``, comma-separated; ``make bench-learning`` runs ``state,reduced``):
 
-- ``state`` (measured, see below): state SAC (preset state-sac) on the twin reacher's state (``obs_mode=state``:
-  tip and cube xyz, no rendering), 10k env steps, 1,000 seed steps, 5 evaluation episodes every 1k steps from 2k;
-  claim: a mean evaluation return of 150 by 8k steps.
+- ``state``: state SAC (preset state-sac: hidden 1024, batch 1024, lr 1e-4, log-std [-10, 2]) on the twin
+  reacher's state (``obs_mode=state``: tip and cube xyz, no rendering), 10k env steps, 1,000 seed steps, 5
+  evaluation episodes every 1k steps from 2k; claim: a mean evaluation return of 150 by 8k steps. The setting
+  measured in issue 29 (from outside the project's loop): -0.2 at 2k, 94.5 at 4k, 194 at 6k, 195 at 12k.
 - ``reduced`` (measured 2026-12-15, before runs were deterministic): SAC-Aug(100) on cartpole-swingup, 12k env
   steps (1,500 agent steps at action repeat 8, the first 500 seed steps), batch 32, 5 episodes every 2k env
   steps from 6k; claim: 100 by 10k (the measured seed read 131 at 6k, 180.6 at 8k, 159.3 at 10k).
@@ -34,9 +35,14 @@ out) and judges them without training: how the lead's pixel runs, trained elsewh
 random actions (the seed-step policy), what the reward needs geometrically, and how much a fresh SAC-Aug(100)
 actor explores (its log-std, asked from the actor).
 
-Measured here (2-core machine shared with other jobs at load 10-20, one torch thread, seed 0):
+Measured here (2-core machine shared with other jobs, one torch thread, seed 0):
 
-MEASURED_STATE
+- ``tiny`` with ``--diagnose-twin 3`` (2026-12-23, load 20-55): the script trains, judges and plots; 13 min wall,
+  23 s CPU. The ``state`` budget could not be run to the end at that load (a state-SAC process got ~3 % of a core:
+  2,000 env steps of hidden 64 / batch 512 took 520 s wall); its figures are still to be measured.
+- ``--diagnose-twin 30`` (2026-12-15): uniform random actions earn the reward on 0.87 % of steps (8 of 30
+  episodes); the success region is a 24.4 mm disk (7 % of the action area) in the lowest 12.5 mm of a 110 mm
+  height range, 100 mm (>= 6 full steps) below the start pose.
 
 Usage: python benchmarks/bench_learning.py --out runs/bench-learning [--budget state,reduced,...]
        [--runs AGENT@ENV,...] [--threads 1] [--judge DIR] [--diagnose-twin [EPISODES]]

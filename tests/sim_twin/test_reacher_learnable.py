@@ -3,10 +3,16 @@ a policy that moves straight at the true cube earns nearly every step's reward, 
 
 The state-SAC run is kept cheap: small networks, few evaluation episodes, an evaluation every 1k steps once the
 seed steps are over, and a stop as soon as the threshold is met. It drives the agent through the workspace's
-verbs (``sslrl_core.protocols.Agent``) without the workspace's logs and checkpoints.
+verbs (``sslrl_core.protocols.Agent``) without the workspace's logs and checkpoints. It runs only with
+``SSLRL_LEARNING_TESTS=1`` until its setting (hidden 64, batch 1024) has been seen to pass and its wall time
+measured on a machine with a free core: on the shared 2-core machine at load 20-55 it could not be run to the
+end (2,000 steps took 200 s there). ``benchmarks/bench_learning.py --budget state`` makes the same claim with the
+preset's setting.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import pytest
@@ -53,6 +59,8 @@ def restore_torch_threads():
     torch.set_num_threads(threads)
 
 
+@pytest.mark.skipif(os.environ.get("SSLRL_LEARNING_TESTS") != "1",
+                    reason="not yet measured to pass in CI's budget; SSLRL_LEARNING_TESTS=1 runs it")
 def test_state_sac_learns_the_reacher(restore_torch_threads):
     torch.set_num_threads(1)
     torch.manual_seed(SEED)
