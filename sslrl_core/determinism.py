@@ -8,7 +8,15 @@ What a run's randomness comes from, and how it is pinned (CleanRL's ``torch_dete
 - float reductions: ``torch.use_deterministic_algorithms`` (an op without a deterministic kernel raises instead
   of running), cuDNN deterministic and not benchmarking, cuBLAS with a fixed workspace;
 - threads: intra-op reductions split by thread count, so the count is fixed (``--threads``, else 1); a different
-  count is a different (but again reproducible) run;
+  count is a different (but again reproducible) run. OpenMP and MKL can also change a parallel region's thread
+  count when dynamic adjustment is on (``OMP_DYNAMIC``, ``MKL_DYNAMIC``; libgomp's dynamic mode follows the load
+  average): both are set false here for the processes this one starts (set them in the environment to cover
+  this process, whose libraries read them when they start);
+- why same-seed runs diverged once updates started (issue 29: cartpole 131 vs 157 at 6k): not reproduced here
+  (the shared machine was too loaded to train two such runs). Every generator was already seeded, the async
+  updater was not in use, and with one thread 20 pixel-SAC updates of two agents built apart (after different
+  allocations) agree bit for bit; the runs used torch's default thread count, which is what remains and what
+  this fixes;
 - the asynchronous updater (``--mode async``) runs updates as fast as another process allows, so which policy acts
   at which step depends on timing: it is refused under ``--deterministic``.
 """
@@ -28,6 +36,8 @@ CUBLAS_WORKSPACE = ":4096:8"
 def make_deterministic(seed: int, num_threads: int) -> int:
     """Pin the process for a reproducible run; returns the torch thread count used (``num_threads``, else 1)."""
     os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", CUBLAS_WORKSPACE)  # read when cuBLAS starts
+    for name in ("MKL_DYNAMIC", "OMP_DYNAMIC"):  # no thread count lowered under load (child processes)
+        os.environ.setdefault(name, "FALSE")
     torch.use_deterministic_algorithms(True)
     torch.backends.cudnn.deterministic = True
     torch.backends.cudnn.benchmark = False
