@@ -29,7 +29,8 @@ Budgets (``--budget``, comma-separated; ``make bench-learning`` runs ``state,red
   worst possible return) cannot tell learning from not learning.
 
 ``--judge DIR`` reads the runs of the chosen budgets from DIR (``DIR/<agent>/<env>``, as this script lays them
-out) and judges them without training: how the lead's pixel runs, trained elsewhere, are judged.
+out, or ``DIR/<agent>``) and judges them without training: how pixel runs trained elsewhere are judged, e.g.
+``--budget pixel-easy --judge runs/pixel-easy``.
 
 ``--diagnose-twin`` also measures, without learning, how often the twin reacher pays its reward under uniform
 random actions (the seed-step policy), what the reward needs geometrically, and how much a fresh SAC-Aug(100)
@@ -283,8 +284,10 @@ def verdict_line(v: dict[str, Any]) -> str:
     state = {True: "PASS", False: "FAIL", None: "REPORT"}[v["passed"]]
     curve = ", ".join(f"{s}: {m:.2f}" for s, m in v["curve"])
     claim = f"{v['claim']} ({v['why']}); " if v["claim"] else ""
+    inside = v["evaluations_inside_seed_steps"]
+    warning = f"; evaluations inside the seed steps (ignored): {inside}" if inside else ""
     return (f"{state} {v['run']}: {claim}first reward at env step {v['first_rewarded_env_step']}; "
-            f"first evaluation over the threshold: {v.get('first_evaluation_over_threshold')}; curve {curve}")
+            f"first evaluation over the threshold: {v.get('first_evaluation_over_threshold')}; curve {curve}{warning}")
 
 
 # --- the twin's reward under random actions -----------------------------------------------------------------
@@ -442,6 +445,8 @@ def main(argv: list[str] | None = None) -> int:
     for spec in specs:
         times = {} if args.judge else train_run(spec, out, args.threads, args.seed)
         run_dir = run_dir_for(source, spec)
+        if args.judge and not run_dir.is_dir() and (source / spec.agent / "eval.jsonl").is_file():
+            run_dir = source / spec.agent  # a run trained by hand with --out DIR/AGENT
         verdict = judge(run_dir, spec)
         report["runs"].append({"agent": spec.agent, "env": spec.env, "spec": asdict(spec), **times,
                                "evaluations": _jsonl(run_dir / "eval.jsonl"), "verdict": verdict})
