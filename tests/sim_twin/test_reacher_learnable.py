@@ -95,4 +95,5 @@ def test_state_sac_learns_the_reacher(restore_torch_threads):
                 break
     env.close()
     eval_env.close()
+    print(f"state SAC on the twin reacher: {curve}")  # shown with -s: the curve the claim rests on
     assert curve[-1][1] >= THRESHOLD, f"state SAC on the twin reacher did not reach {THRESHOLD} by {MAX_STEPS}: {curve}"
