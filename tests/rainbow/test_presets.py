@@ -8,6 +8,7 @@ import sys
 
 import pytest
 import torch
+import yaml
 
 from sslrl_core.checkpoint import load_checkpoint
 from sslrl_core.config import available_agents, load_agent_config
@@ -39,6 +40,8 @@ def test_tiny_run_of_each_preset(preset, tmp_path):
         assert any(key.startswith("train/ssl/") for key in trained[-1])
     state = load_checkpoint(tmp_path / "checkpoint.pt")
     assert state["agent"]["num_updates"] == 150 - 50
+    saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    assert saved["agent"]["rainbow"]["ssl_coeff"] == 0.01  # the authors' coefficient on pong, resolved by the run
 
 
 @pytest.mark.slow
