@@ -158,15 +158,3 @@ def reacher_easy(**overrides: object) -> ReacherConfig:
 def reacher_drop(**overrides: object) -> ReacherConfig:
     """The paper's uArm reacher with the physical pick-and-drop reset."""
     return replace(ReacherConfig(reset_mode="drop"), **overrides)
-
-
-@register_task("reacher_easy")
-def reacher_easy(**overrides: object) -> ReacherConfig:
-    """An easier reacher for CPU budgets (as DMC has reacher-easy beside reacher-hard): a 50 mm threshold, the
-    move box's ceiling 80 mm above the table and the start 70 mm up, so the tip starts one step above the success
-    band and the task is mostly the planar reach; cameras, cube, reward shape and episode length as `reacher`."""
-    box = safety_move_box_mm()
-    x, y, _ = safety_start_mm()
-    defaults = ReacherConfig(distance_threshold_mm=50.0, move_box_mm=Box(box.low, (*box.high[:2], 80.0)),
-                             start_mm=(x, y, 70.0))
-    return replace(defaults, **overrides)
