@@ -84,8 +84,14 @@ def run_node(node_factory, args: list[str] | None = None, threads: int = 1, nice
         try:
             # Spin in short slices: without rclpy's signal handlers, a blocking spin() would only notice
             # Ctrl-C at the next callback, and an idle node might have none.
+            # A node's ``between_spins`` runs here, in the one thread that builds the executor's wait sets, and
+            # never while one is being built: the only safe place to create or destroy entities while spinning
+            # (a destroy from another thread can pull a waitable out of a wait set under construction).
+            between_spins = getattr(node, "between_spins", None)
             while True:
                 executor.spin_once(timeout_sec=0.1)
+                if between_spins is not None:
+                    between_spins()
         finally:
             executor.shutdown(timeout_sec=1.0)
     except (KeyboardInterrupt, ExternalShutdownException):

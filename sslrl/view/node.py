@@ -150,8 +150,10 @@ class ViewNode(Node):
             self.encoder.add(channel_name, to_image, self._publisher(channel_name),
                              self.image_channels[channel_name].has_sinks)
         self._viewers: set[tuple[int, str]] = set()
-        self._image_subs: dict[str, object] = {}
+        self._image_subs: dict[str, object] = {}  # touched only by the spinning thread (between_spins)
         self._subs_lock = threading.Lock()
+        self._viewers_changed = False
+        self._wake = self.create_guard_condition(lambda: None)  # ends the executor's wait when viewers change
         for name in self._image_topics:
             self.counts[name] = 0
 
@@ -206,25 +208,34 @@ class ViewNode(Node):
         return publish
 
     # --- viewers' subscriptions (foxglove ServerListener) ---------------------------------------------
+    # The foxglove server calls these from its own thread. They only record who watches what and wake the
+    # executor; the ROS subscriptions are created and destroyed in ``between_spins``, on the spinning thread.
     def on_subscribe(self, client, channel) -> None:
         with self._subs_lock:
             self._viewers.add((client.id, channel.topic))
-        self._refresh_image_subscriptions()
+            self._viewers_changed = True
+        self._wake.trigger()
 
     def on_unsubscribe(self, client, channel) -> None:
         with self._subs_lock:
             self._viewers.discard((client.id, channel.topic))
-        self._refresh_image_subscriptions()
+            self._viewers_changed = True
+        self._wake.trigger()
 
-    def _refresh_image_subscriptions(self) -> None:
+    def between_spins(self) -> None:
+        """Subscribe the ROS image topics that feed a watched channel, unsubscribe the rest (run_node calls this
+        between the executor's waits)."""
         with self._subs_lock:
+            if not self._viewers_changed:
+                return
+            self._viewers_changed = False
             wanted = {self._feeds[t] for _, t in self._viewers if t in self._feeds}
-            for name in wanted - set(self._image_subs):
-                topic = self._image_topics[name]
-                self._image_subs[name] = self.create_subscription(
-                    topic.type, topic.name, lambda m, n=name: self._on_image(n, m), topic.qos_sub)
-            for name in set(self._image_subs) - wanted:
-                self.destroy_subscription(self._image_subs.pop(name))
+        for name in wanted - set(self._image_subs):
+            topic = self._image_topics[name]
+            self._image_subs[name] = self.create_subscription(
+                topic.type, topic.name, lambda m, n=name: self._on_image(n, m), topic.qos_sub)
+        for name in set(self._image_subs) - wanted:
+            self.destroy_subscription(self._image_subs.pop(name))
 
     def _on_image(self, ros_topic: str, msg) -> None:
         self.counts[ros_topic] += 1
