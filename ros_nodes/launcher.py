@@ -1,7 +1,13 @@
 """``sslrl up twin|robot``: every node of a stack as its own process, with its YAML parameters and the Fast DDS
 profile for large images. Output is prefixed with the node's name and kept in ``<log_dir>/<node>.log``.
-Ctrl-C stops everything cleanly; a node that dies stops the stack with a non-zero exit naming it; when the
-stack's main node (the learner) finishes, the others are stopped and its exit code is returned.
+Ctrl-C stops everything cleanly; a critical node that dies stops the stack with a non-zero exit naming it; when the
+stack's main node (the learner) finishes, the others are stopped and its exit code is returned. A stack stops
+through the learner's checkpoint: the learner is asked first (SIGINT) and waited for, while the robot still runs.
+
+A node marked ``critical: false`` (the view: anything that only watches) is supervised like systemd's
+``Restart=on-failure``: its death is logged and it is started again after a backoff, and the other nodes never
+notice; one that exits with code 2 (an expected failure: a taken port, a bad parameter) is not restarted, and the
+stack runs on without it.
 """
 
 from __future__ import annotations
@@ -22,6 +28,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config" / "ros"
 FASTDDS_PROFILE = CONFIG / "fastdds_localhost.xml"
 STOP_GRACE_S = 10.0
+LEARNER_STOP_S = 120.0  # the learner's checkpoint on the way out (replay included) may take a while
+RESTART_DELAYS_S = (0.5, 1.0, 2.0, 5.0, 10.0, 30.0)  # a non-critical node's backoff, after each death in a row
+STABLE_S = 60.0  # a non-critical node that ran this long starts its backoff over
 
 
 @dataclass
@@ -30,6 +39,7 @@ class NodeSpec:
     module: str
     main: bool = False
     parameters: dict = field(default_factory=dict)
+    critical: bool = True  # False: its death is logged and it is restarted; the stack runs on
 
 
 def load_stack(name_or_path: str, overrides: dict[str, dict] | None = None,
@@ -48,7 +58,8 @@ def load_stack(name_or_path: str, overrides: dict[str, dict] | None = None,
             raise ValueError(f"{path}: node {node_name!r} needs a module")
         merged = dict(params.get(node_name, {}) or {})
         merged.update((overrides or {}).get(node_name, {}))
-        specs.append(NodeSpec(node_name, entry["module"], bool(entry.get("main", False)), merged))
+        specs.append(NodeSpec(node_name, entry["module"], bool(entry.get("main", False)), merged,
+                              critical=bool(entry.get("critical", True))))
     unknown = set(overrides or {}) - {s.name for s in specs}
     if unknown:
         raise ValueError(f"--set names unknown node(s) {sorted(unknown)}; stack nodes: {[s.name for s in specs]}")
@@ -214,6 +225,10 @@ class Stack:
         self.echo = echo
         self.processes: dict[str, subprocess.Popen] = {}
         self._threads: list[threading.Thread] = []
+        self._started_at: dict[str, float] = {}
+        self._deaths: dict[str, int] = {}           # non-critical node -> deaths in a row
+        self._restart_at: dict[str, float] = {}     # non-critical node -> when it starts again
+        self.restarts: dict[str, int] = {}          # non-critical node -> how often it was restarted
         self.params_file = self.log_dir / "parameters.yaml"
         self.params_file.write_text(yaml.safe_dump(
             {f"/{s.name}": {"ros__parameters": s.parameters} for s in specs if s.parameters}, sort_keys=False))
@@ -223,7 +238,12 @@ class Stack:
                 "--params-file", str(self.params_file)]
 
     def start(self, spec: NodeSpec) -> subprocess.Popen:
-        log = open(self.log_dir / f"{spec.name}.log", "w")  # noqa: SIM115 - closed by the pump thread
+        again = spec.name in self._started_at  # a restart appends to the node's log
+        log = open(self.log_dir / f"{spec.name}.log", "a" if again else "w")  # noqa: SIM115 - closed by the pump
+        if again:
+            log.write(f"--- sslrl up: {spec.name} restarted ---\n")
+            log.flush()
+        self._started_at[spec.name] = time.monotonic()
         proc = subprocess.Popen(self.command(spec), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 env=stack_environment(), cwd=ROOT, text=True, bufsize=1)
         self.processes[spec.name] = proc
@@ -242,8 +262,22 @@ class Stack:
                     sys.stdout.flush()
 
     def stop(self, signum: int = signal.SIGINT) -> None:
-        """Send ``signum`` to every node (each shuts down cleanly: pump off, arm stopped), wait, then SIGKILL
-        stragglers. Nodes also exit by themselves if this process dies first (ros_nodes.node_main)."""
+        """Stop the main nodes first (the learner checkpoints on SIGINT while the robot, the cameras and the reward
+        still run), then send ``signum`` to every other node (each shuts down cleanly: pump off, arm stopped), wait,
+        then SIGKILL stragglers. Nodes also exit by themselves if this process dies first (ros_nodes.node_main)."""
+        self._restart_at.clear()
+        mains = [self.processes[s.name] for s in self.specs if s.main and s.name in self.processes]
+        for proc in mains:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + LEARNER_STOP_S
+        for proc in mains:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                print(f"sslrl up: the learner did not stop in {LEARNER_STOP_S:g} s; killing it", file=sys.stderr)
+                proc.kill()
+                proc.wait()
         for proc in self.processes.values():
             if proc.poll() is None:
                 proc.send_signal(signum)
@@ -298,18 +332,48 @@ class Stack:
                 signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def _supervise(self, mains: set[str]) -> int:
+        specs = {s.name: s for s in self.specs}
         while True:
-            for name, proc in self.processes.items():
+            for name, proc in list(self.processes.items()):
                 code = proc.poll()
-                if code is None:
+                if code is None or name in self._restart_at:
                     continue
                 if name in mains and code == 0:
                     print(f"sslrl up: {name} finished; stopping the stack", file=sys.stderr)
                     return 0
-                print(f"sslrl up: node {name!r} died with exit code {code}; stopping the stack "
-                      f"(log: {self.log_dir / (name + '.log')})", file=sys.stderr)
+                if not specs[name].critical:
+                    self._watcher_exited(specs[name], code)
+                    continue
+                print(f"sslrl up: node {name!r} died with exit code {code}; stopping the stack through the "
+                      f"learner's checkpoint (log: {self.log_dir / (name + '.log')})", file=sys.stderr)
                 return 1
-            time.sleep(0.2)
+            now = time.monotonic()
+            for name, due in list(self._restart_at.items()):
+                if now >= due:
+                    del self._restart_at[name]
+                    self.restarts[name] = self.restarts.get(name, 0) + 1
+                    self.start(specs[name])
+            time.sleep(0.1)
+
+    def _watcher_exited(self, spec: NodeSpec, code: int) -> None:
+        """A non-critical node ended: restart it after its backoff, or (exit code 2, an expected failure that a
+        restart would repeat) let the stack run on without it. The other nodes are not told."""
+        log = self.log_dir / f"{spec.name}.log"
+        if code == 2:
+            self.processes.pop(spec.name)
+            lines = [line for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+            reason = lines[-1].strip() if lines else "no output"
+            print(f"sslrl up: node {spec.name!r} cannot run ({reason}); the stack runs on without it "
+                  f"(log: {log})", file=sys.stderr)
+            return
+        if time.monotonic() - self._started_at[spec.name] >= STABLE_S:
+            self._deaths[spec.name] = 0
+        deaths = self._deaths.get(spec.name, 0)
+        delay = RESTART_DELAYS_S[min(deaths, len(RESTART_DELAYS_S) - 1)]
+        self._deaths[spec.name] = deaths + 1
+        self._restart_at[spec.name] = time.monotonic() + delay
+        print(f"sslrl up: node {spec.name!r} (not critical) died with exit code {code}; restarting it in "
+              f"{delay:g} s, the stack runs on (log: {log})", file=sys.stderr)
 
 
 def call_trigger(service: str, timeout_s: float) -> tuple[bool, str]:

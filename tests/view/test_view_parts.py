@@ -141,6 +141,7 @@ def test_dry_run_stack_has_a_read_only_driver_and_no_reset():
     viewed = adapt_stack(load_stack("twin"), view_port=9000)
     assert viewed[-1].module == "sslrl.view.node" and viewed[-1].parameters["port"] == 9000
     assert viewed[-1].parameters["host"] == "127.0.0.1"
+    assert viewed[-1].critical is False and all(s.critical for s in viewed[:-1])  # watching is not critical
 
 
 def test_read_only_backend_refuses_motion_and_pump_on():
