@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -13,7 +14,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                                       "config/foxglove/sslrl.json.")
     view.add_argument("--port", type=int, default=8765, help="WebSocket port (default 8765; 0: any free port)")
     view.add_argument("--host", default="127.0.0.1",
-                      help="address to bind (default 127.0.0.1; 0.0.0.0 exposes the control services to the network)")
+                      help="address to bind (default 127.0.0.1); beyond loopback the view is read-only unless "
+                           "--control and --token are both given")
+    view.add_argument("--token", help="the control token (default: $SSLRL_VIEW_TOKEN, else a fresh one printed at "
+                                      "start); the operator's services need ws://HOST:PORT/?token=TOKEN")
+    view.add_argument("--control", action="store_true",
+                      help="bound beyond loopback, serve the operator's services to connections with --token")
+    view.add_argument("--allow-origin", action="append", default=[], metavar="ORIGIN",
+                      help="also accept browser connections from ORIGIN (e.g. http://localhost:8080); the Foxglove "
+                           "app's https://app.foxglove.dev is accepted, native clients (no Origin) always are")
     view.add_argument("--image-rate", type=float, default=5.0, help="most JPEG frames per second per image stream")
     view.add_argument("--jpeg-quality", type=int, default=80, help="JPEG quality 1..100")
     view.add_argument("--camera-stream", choices=["small", "raw"], default="small",
@@ -45,8 +54,17 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port must be 0..65535, got {args.port}")
+    from sslrl.view.gate import FOXGLOVE_ORIGINS
+    from sslrl.view.node import TOKEN_ENV
+
     os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
+    if args.token is not None:
+        if not args.token.strip():
+            raise ValueError("--token must not be empty")
+        os.environ[TOKEN_ENV] = args.token
+    origins = ",".join(json.dumps(o) for o in (*FOXGLOVE_ORIGINS, *args.allow_origin))
     main(["sslrl-view", "--ros-args", "-p", f"port:={args.port}", "-p", f"host:={args.host}",
+          "-p", f"control:={'true' if args.control else 'false'}", "-p", f"allowed_origins:=[{origins}]",
           "-p", f"image_rate_hz:={float(args.image_rate)}", "-p", f"jpeg_quality:={args.jpeg_quality}",
           "-p", f"max_step_m:={float(args.max_step_m)}", "-p", f"camera_stream:={args.camera_stream}"])
     return 0

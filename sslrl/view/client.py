@@ -20,8 +20,10 @@ MESSAGE_DATA, SERVICE_CALL_REQUEST, SERVICE_CALL_RESPONSE = 0x01, 0x02, 0x03
 
 
 class FoxgloveClient:
-    def __init__(self, url: str, open_timeout: float = 20.0) -> None:
-        self.ws = connect(url, subprotocols=SUBPROTOCOLS, open_timeout=open_timeout, max_size=None)
+    def __init__(self, url: str, open_timeout: float = 20.0, origin: str | None = None) -> None:
+        """``url`` with ``?token=...`` for the operator's services; ``origin``: the Origin header a browser sends
+        (None: none, as a native client)."""
+        self.ws = connect(url, subprotocols=SUBPROTOCOLS, open_timeout=open_timeout, max_size=None, origin=origin)
         self.subprotocol = self.ws.subprotocol
         self.channels: dict[str, dict] = {}    # topic -> advertised channel
         self.services: dict[str, dict] = {}    # name -> advertised service
@@ -115,12 +117,17 @@ class FoxgloveClient:
             self._classes[name] = message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
         return self._classes[name].FromString(payload)
 
-    def call(self, service: str, request: dict | None = None, timeout: float = 30.0) -> dict:
-        advertised = self.wait(lambda: self.services.get(service), 20.0, f"service {service} to be advertised")
+    def call(self, service: str, request: dict | None = None, timeout: float = 30.0, body: bytes | None = None,
+             service_id: int | None = None) -> dict:
+        """Call an advertised service with ``request`` (JSON) or the raw ``body``; ``service_id`` calls an id
+        whether or not it was advertised to this client."""
+        if service_id is None:
+            service_id = self.wait(lambda: self.services.get(service), 20.0,
+                                   f"service {service} to be advertised")["id"]
         call_id = int(time.monotonic_ns() % 2**31)
         encoding = b"json"
-        payload = json.dumps(request or {}).encode()
-        self.ws.send(struct.pack("<BIII", SERVICE_CALL_REQUEST, advertised["id"], call_id, len(encoding)) + encoding
+        payload = json.dumps(request or {}).encode() if body is None else body
+        self.ws.send(struct.pack("<BIII", SERVICE_CALL_REQUEST, service_id, call_id, len(encoding)) + encoding
                      + payload)
         self.wait(lambda: call_id in self.responses or call_id in self.failures, timeout, f"the answer of {service}")
         if call_id in self.failures:

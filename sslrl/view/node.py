@@ -5,15 +5,20 @@ It subscribes to the stack's topics (names from ``ros_nodes.contract``) and logs
 services. JPEG encoding happens here, rate-limited and dropping frames (``sslrl.view.frames``), so a viewer costs
 the control loop nothing but this process's share of the CPU.
 
-Parameters: host (127.0.0.1), port (8765; 0 picks a free one), image_rate_hz, jpeg_quality, camera_stream
-(small: the learner's frames, as a recording holds them; raw: 640x480), niceness, scene_rate_hz, home_m,
-cube_size_m, max_step_m, call_timeout_s, reset_timeout_s.
+The public port is ``sslrl.view.gate``: it refuses foreign browser origins and serves the operator's services only
+to a connection that presents the control token (``$SSLRL_VIEW_TOKEN``, else one made and printed at start). Bound
+beyond loopback, the view is read-only unless ``control`` is true and a token is given in ``$SSLRL_VIEW_TOKEN``.
+
+Parameters: host (127.0.0.1), port (8765; 0 picks a free one), control, allowed_origins, image_rate_hz,
+jpeg_quality, camera_stream (small: the learner's frames, as a recording holds them; raw: 640x480), niceness,
+scene_rate_hz, home_m, cube_size_m, max_step_m, call_timeout_s, reset_timeout_s.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import secrets
 import sys
 import threading
 import time
@@ -23,7 +28,6 @@ import foxglove
 import numpy as np
 from foxglove.channels import CompressedImageChannel, SceneUpdateChannel
 from foxglove.messages import CompressedImage, Timestamp
-from foxglove.websocket import Capability
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -34,6 +38,7 @@ from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_settings
 from sslrl.view import topics
 from sslrl.view.frames import FrameEncoder
+from sslrl.view.gate import FOXGLOVE_ORIGINS, GateService, Peer, ViewGate
 from sslrl.view.geometry import query_driver_geometry
 from sslrl.view.scene import Box, SceneState, scene_update
 from sslrl.view.steps import StepTracker
@@ -49,17 +54,31 @@ _POINT_SCHEMA = {"type": "object", "properties": {
         "sec": {"type": "integer"}, "nanosec": {"type": "integer"}}}, "frame_id": {"type": "string"}}},
     "point": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"},
                                                 "z": {"type": "number"}}}}}
-_TRIGGER_SCHEMA = foxglove.ServiceSchema(
-    "std_srvs/Trigger",
-    request=foxglove.MessageSchema(encoding="json", schema=foxglove.Schema(
-        name="sslrl.view.Request", encoding="jsonschema", data=json.dumps({"type": "object"}).encode())),
-    response=foxglove.MessageSchema(encoding="json", schema=foxglove.Schema(
-        name="sslrl.view.Response", encoding="jsonschema", data=json.dumps({"type": "object", "properties": {
-            "success": {"type": "boolean"}, "message": {"type": "string"}}}).encode())))
+TOKEN_ENV = "SSLRL_VIEW_TOKEN"
+# The operator's services as the ws-protocol advertises them (the form foxglove-sdk's own server sends).
+_TRIGGER_ADVERTISEMENT = {
+    "type": "std_srvs/Trigger",
+    "request": {"encoding": "json", "schemaName": "sslrl.view.Request", "schemaEncoding": "jsonschema",
+                "schema": json.dumps({"type": "object", "maxProperties": 0})},
+    "response": {"encoding": "json", "schemaName": "sslrl.view.Response", "schemaEncoding": "jsonschema",
+                 "schema": json.dumps({"type": "object", "properties": {"success": {"type": "boolean"},
+                                                                        "message": {"type": "string"}}})}}
 
 
 def _ns(stamp) -> int:
     return contract.stamp_to_ns(stamp)
+
+
+def is_loopback(host: str) -> bool:
+    return host == "localhost" or host == "::1" or host.startswith("127.")
+
+
+def control_token(host: str, control: bool, given: str | None) -> str | None:
+    """The token that grants the operator's services, or None (read-only). On loopback: the given one, else a fresh
+    one (printed at start). Beyond loopback: only with ``control`` and a given token."""
+    if is_loopback(host):
+        return given or secrets.token_urlsafe(18)
+    return given if control and given else None
 
 
 def _header(stamp) -> dict:
@@ -74,6 +93,11 @@ class ViewNodeConfig:
                         flag=None)
     port: int = setting(8765, help="WebSocket port (0: any free port, printed at start)", low=0, high=65535,
                         flag=None)
+    control: bool = setting(False, help="bound beyond loopback, serve the operator's services to connections with "
+                            f"the token of ${TOKEN_ENV} (without both: read-only)", flag=None)
+    allowed_origins: list[str] = setting(default_factory=lambda: list(FOXGLOVE_ORIGINS), flag=None,
+                                         help="browser origins allowed to connect (no Origin, a native client, "
+                                              "always is)")
     image_rate_hz: float = setting(5.0, help="most JPEG frames per second per image stream", unit="Hz", low=0,
                                    low_open=True, high=60, flag=None)
     camera_stream: str = setting("small", help="camera views from the learner's small frames (small: what a "
@@ -102,6 +126,17 @@ class ViewNode(Node):
 
         p, _ = declare_settings(self, ViewNodeConfig)  # a bad value: a one-line ValueError naming it
         self.host, self.port = p["host"], p["port"]
+        token = control_token(self.host, p["control"], os.environ.get(TOKEN_ENV) or None)
+        services = [GateService(name, _TRIGGER_ADVERTISEMENT, self._handler(name)) for name in topics.SERVICES]
+        # The public port first: a taken one is a one-line refusal before anything else has started.
+        self.gate = ViewGate(self.host, self.port, 0, services, list(p["allowed_origins"]), token,
+                             self.get_logger())
+        try:
+            public_port = self.gate.start()
+        except OSError as exc:
+            self.gate.stop()
+            raise ValueError(f"cannot serve the view on {self.host}:{self.port}: {exc.strerror or exc} (another "
+                             "view running? choose another port: --port / --view-port)") from None
         image_rate_hz, camera_stream, niceness = p["image_rate_hz"], p["camera_stream"], p["niceness"]
         quality, scene_rate_hz = p["jpeg_quality"], p["scene_rate_hz"]
         self.home_m = np.array(p["home_m"], float)
@@ -179,14 +214,20 @@ class ViewNode(Node):
         self.create_timer(2.0, self._fetch_geometry, callback_group=group)
 
         self.encoder.start()
-        services = [foxglove.Service(name=name, schema=_TRIGGER_SCHEMA, handler=self._handler(name))
-                    for name in topics.SERVICES]
-        self.server = foxglove.start_server(name="sslrl", host=self.host, port=self.port,
-                                            capabilities=[Capability.Services], supported_encodings=["json"],
-                                            services=services, server_listener=self)
-        self.get_logger().info(f"Foxglove WebSocket server on ws://{self.host}:{self.server.port} "
-                               "(Foxglove: Open connection -> Foxglove WebSocket; layout config/foxglove/sslrl.json)")
-        print(f"view: listening on ws://{self.host}:{self.server.port}", flush=True)
+        # The SDK's server carries the data only, on a loopback port of its own behind the gate (no services).
+        self.server = foxglove.start_server(name="sslrl", host="127.0.0.1", port=0, supported_encodings=["json"],
+                                            server_listener=self)
+        self.gate.upstream_port = self.server.port
+        url = f"ws://{self.host}:{public_port}"
+        self.get_logger().info(f"Foxglove WebSocket server on {url} (Foxglove: Open connection -> Foxglove "
+                               "WebSocket; layout config/foxglove/sslrl.json); browser origins allowed: "
+                               f"{', '.join(p['allowed_origins'])}")
+        print(f"view: listening on {url}", flush=True)
+        if token is None:
+            print("view: READ-ONLY (bound beyond loopback: the operator's services need --control and a token)",
+                  flush=True)
+        else:
+            print(f"view: control (e-stop, resume, reset, ...) with the token: {url}/?token={token}", flush=True)
 
     # --- wiring ---------------------------------------------------------------------------------------
     def _subscribe(self, topic, callback, group) -> None:
@@ -380,22 +421,24 @@ class ViewNode(Node):
 
     # --- operator services ----------------------------------------------------------------------------
     def _handler(self, name: str):
-        def handle(request: foxglove.ServiceRequest) -> bytes:
+        """The call of one operator service by a client the gate let through (token and request checked)."""
+        def handle(peer: Peer) -> tuple[bool, str]:
             t0 = time.monotonic()
             try:
                 ok, message = self._operate(name)
             except Exception as exc:  # say what failed; the view stays up
                 ok, message = False, f"{type(exc).__name__}: {exc}"
-            entry = {"service": name, "client": request.client_id, "success": ok, "message": message,
-                     "seconds": round(time.monotonic() - t0, 3), "time": time.time()}
+            entry = {"service": name, "client": peer.id, "address": peer.address, "origin": peer.origin,
+                     "success": ok, "message": message, "seconds": round(time.monotonic() - t0, 3),
+                     "time": time.time()}
             self.calls.append(entry)
             self._log(topics.OPERATOR_LOG, entry)
-            line = f"operator {name} from Foxglove client {request.client_id}: {'OK' if ok else 'FAILED'}: {message}"
+            line = f"operator {name} from {peer}: {'OK' if ok else 'FAILED'}: {message}"
             if ok:
                 self.get_logger().warning(line)
             else:
                 self.get_logger().error(line)
-            return json.dumps({"success": ok, "message": message}).encode()
+            return ok, message
         return handle
 
     def _call(self, service, request, timeout_s: float | None = None, wait_s: float = 2.0) -> tuple[bool, str]:
@@ -452,6 +495,7 @@ class ViewNode(Node):
         raise ValueError(f"unknown view service {name}")
 
     def shutdown(self) -> None:
+        self.gate.stop()
         self.encoder.stop()
         self.server.stop()
 

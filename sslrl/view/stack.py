@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import os
+import secrets
+
 from ros_nodes.launcher import NodeSpec
+
+TOKEN_ENV = "SSLRL_VIEW_TOKEN"  # sslrl.view.node's (not imported here: it loads rclpy and foxglove)
 
 VIEW_MODULE = "sslrl.view.node"
 
@@ -11,7 +16,7 @@ def view_spec(port: int = 8765, host: str = "127.0.0.1", max_step_m: float | Non
     parameters = {"port": int(port), "host": host}
     if max_step_m is not None:
         parameters["max_step_m"] = float(max_step_m)
-    return NodeSpec("view", VIEW_MODULE, parameters=parameters)
+    return NodeSpec("view", VIEW_MODULE, parameters=parameters, critical=False)  # it only watches
 
 
 def adapt_stack(specs: list[NodeSpec], dry_run: bool = False, view_port: int | None = None) -> list[NodeSpec]:
@@ -24,5 +29,8 @@ def adapt_stack(specs: list[NodeSpec], dry_run: bool = False, view_port: int | N
             raise ValueError(f"--view-port must be 0..65535, got {view_port}")
         learner = next((s for s in specs if s.name == "learner"), None)
         step = learner.parameters.get("max_step_m") if learner is not None else None
+        # One control token for the stack's life (the view inherits the environment): a restarted view keeps
+        # the URL the operator has open.
+        os.environ.setdefault(TOKEN_ENV, secrets.token_urlsafe(18))
         specs = [*specs, view_spec(view_port, max_step_m=step)]
     return specs

@@ -55,6 +55,13 @@ def _port_from_log(log_dir, proc) -> int:
     return wait_for(port, 120, "the view's WebSocket server to start")
 
 
+def _token_from_log(log_dir) -> str:
+    """The control token the view printed at start (as Jupyter prints its URL)."""
+    match = re.search(r"with the token: ws://\S+\?token=(\S+)", (log_dir / "view.log").read_text())
+    assert match, (log_dir / "view.log").read_text()[-2000:]
+    return match.group(1)
+
+
 @pytest.fixture
 def viewed_stack(tmp_path):
     """Twin (real time, slow moves), target, calibration (saved twin map) and reset nodes, with the view."""
@@ -80,7 +87,7 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
     probe.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, results.append,
                                    contract.COMMAND_RESULT.qos_sub)
     goal_pub = probe.node.create_publisher(contract.GOAL.type, contract.GOAL.name, contract.GOAL.qos_pub)
-    client = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    client = FoxgloveClient(f"ws://127.0.0.1:{port}/?token={_token_from_log(logs)}")
     try:
         assert client.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
         camera = topics.camera_image("top")
