@@ -3,10 +3,14 @@ emulated firmware; jog and touch-off through the running driver."""
 
 from __future__ import annotations
 
+import json
+import os
 import re
+import signal
 import sys
 import threading
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -151,6 +155,61 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
     finally:
         client.close()
         probe.close()
+
+
+def _child_pid(parent: int, module: str) -> int | None:
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == parent and module.encode() in cmdline:
+            return int(entry.name)
+    return None
+
+
+@pytest.mark.slow
+def test_killing_the_view_never_stops_the_learner(tmp_path):
+    """`kill -9` of the view under `up twin --view` with a learner running: the view is started again within 5 s
+    and serves again, the learner reaches its step count, the stack never stops."""
+    logs, run = tmp_path / "logs", tmp_path / "run"
+    proc = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration,reset,learner", "--view",
+                 "--view-port", "0", "--quiet", "--log-dir", str(logs), "--set", f"learner.out={run}",
+                 "--set", "learner.steps=40", *FAST_STACK)
+    try:
+        _port_from_log(logs, proc)
+        view = wait_for(lambda: _child_pid(proc.pid, "sslrl.view.node"), 30, "the view's process")
+        assert proc.poll() is None and not (run / "train.jsonl").exists(), "the learner was done before the kill"
+        os.kill(view, signal.SIGKILL)
+        killed = time.monotonic()
+        # The launcher's part is strict: a new view process within 5 s (its first backoff is 0.5 s). Its start-up
+        # (Python, rclpy, discovery) takes ~2 s on an idle machine, longer on a loaded one: bounded loosely.
+        wait_for(lambda: _child_pid(proc.pid, "sslrl.view.node") not in (None, view), 5.0, "a new view process")
+        restarted_s = time.monotonic() - killed
+
+        def listening_again():
+            text = (logs / "view.log").read_text()
+            return "restarted" in text and re.search(r"listening on ws://127\.0\.0\.1:(\d+)",
+                                                     text.split("restarted", 1)[1])
+
+        port = int(wait_for(listening_again, 60.0, "the view to listen again", poll=0.05).group(1))
+        back_s = time.monotonic() - killed
+        client = FoxgloveClient(f"ws://127.0.0.1:{port}")
+        client.wait(lambda: len(client.channels) >= 15, 30, "the restarted view's channels")
+        client.close()
+        out = proc.communicate(timeout=400)[0]
+    finally:
+        stop(proc)
+    assert proc.returncode == 0, out[-3000:]
+    assert "node 'view' (not critical) died with exit code -9; restarting it" in out, out[-3000:]
+    assert "stopping the stack through" not in out
+    assert "learner finished" in out
+    episodes = [json.loads(line) for line in (run / "train.jsonl").read_text().splitlines()]
+    assert sum(e["episode_length"] for e in episodes) == 40, episodes
+    print(f"kill -9 of the view: a new view process after {restarted_s:.2f} s, listening after {back_s:.2f} s")
 
 
 def test_dry_run_driver_sends_no_motion_to_the_arm(tmp_path):
