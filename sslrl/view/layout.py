@@ -1,6 +1,11 @@
 """The Foxglove layout of the view, built with foxglove-sdk's layout types and shipped as
 ``config/foxglove/sslrl.json`` (``python -m sslrl.view.layout`` rewrites it; a test keeps the two equal).
 
+The file is in the form the Foxglove app's "Import layout" reads and its "Export layout" writes (``LayoutData`` of
+``@foxglove/studio-base``: ``configById`` keyed by ``PanelType!id``, a react-mosaic ``layout`` tree of binary
+splits, ``globalVariables``, ``userNodes``, ``playbackConfig``), not the SDK's own ``{"version", "content"}``
+form, which the app's import takes for an empty layout. ``app_layout`` converts one into the other.
+
 One screen: both cameras and the 3-D scene on top; the target's debug and mask images and the plots in the
 middle; the operator's buttons, the driver's stop state and the status panels at the bottom. Images and plots
 name the recording's topics too (``sslrl.view.topics``), so the same layout opens a bag."""
@@ -35,7 +40,8 @@ def _image(topic: str, title: str) -> fl.ImagePanel:
 
 def _plot(title: str, *series: tuple[str, str]) -> fl.PlotPanel:
     return fl.PlotPanel(title=title, config=fl.PlotConfig(
-        paths=[fl.PlotSeries(value=path, label=label) for path, label in series],
+        paths=[fl.PlotSeries(value=path, label=label, enabled=True, timestamp_method="receiveTime")
+               for path, label in series],
         show_legend=True, legend_display="top", time_window_mode="sliding", following_view_width=120.0))
 
 
@@ -78,8 +84,46 @@ def build_layout() -> fl.Layout:
         fl.SplitItem(proportion=2.2, content=status)]))
 
 
+# The SDK's panel types -> the app's (the 3-D panel is "3D" and the service call panel "CallService" there).
+APP_PANEL_TYPES = {"ThreeDee": "3D", "ServiceCall": "CallService", "Image": "Image", "Plot": "Plot",
+                   "Indicator": "Indicator", "RawMessages": "RawMessages"}
+PANEL_TITLE_KEY = "foxglovePanelTitle"  # where the app keeps a panel's own title in its config
+
+
+def app_layout(sdk_layout: dict) -> dict:
+    """The SDK's layout tree as the app's LayoutData: each panel gets an id and its config in ``configById``; an
+    n-way split becomes nested binary splits whose ``splitPercentage`` keeps the SDK's proportions."""
+    config_by_id: dict[str, dict] = {}
+
+    def node(content: dict):
+        if content["type"] == "panel":
+            panel_type = APP_PANEL_TYPES[content["panelType"]]
+            panel_id = f"{panel_type}!sslrl{len(config_by_id) + 1}"
+            config = dict(content.get("config", {}))
+            if content.get("title"):
+                config[PANEL_TITLE_KEY] = content["title"]
+            config_by_id[panel_id] = config
+            return panel_id
+        if content["type"] != "split":
+            raise ValueError(f"layout container {content['type']!r} has no conversion here")
+        items = content["items"]
+        weights = [float(i.get("proportion", 1.0)) for i in items]
+        return binary(content["direction"], [node(i["content"]) for i in items], weights)
+
+    def binary(direction: str, children: list, weights: list[float]):
+        if len(children) == 1:
+            return children[0]
+        return {"direction": direction, "first": children[0],
+                "second": binary(direction, children[1:], weights[1:]),
+                "splitPercentage": round(100.0 * weights[0] / sum(weights), 3)}
+
+    tree = node(sdk_layout["content"])
+    return {"configById": config_by_id, "globalVariables": sdk_layout.get("variables", {}), "userNodes": {},
+            "playbackConfig": {"speed": 1.0}, "layout": tree}
+
+
 def layout_json() -> str:
-    return json.dumps(json.loads(build_layout().to_json()), indent=2) + "\n"
+    return json.dumps(app_layout(json.loads(build_layout().to_json())), indent=2) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -101,6 +101,34 @@ def test_scene_holds_tip_cube_action_and_boxes_in_base_frame():
     assert end.x == pytest.approx(0.25)
 
 
+def test_shipped_layout_is_what_the_foxglove_app_imports():
+    """The app's LayoutData (what its "Export layout" writes): configById keyed PanelType!id, a mosaic tree of
+    binary splits whose leaves are exactly those ids, and the app's own panel types."""
+    data = json.loads(LAYOUT_PATH.read_text())
+    assert set(data) == {"configById", "layout", "globalVariables", "userNodes", "playbackConfig"}
+    leaves: list[str] = []
+
+    def walk(node):
+        if isinstance(node, str):
+            leaves.append(node)
+            return
+        assert set(node) == {"direction", "first", "second", "splitPercentage"}, node
+        assert node["direction"] in ("row", "column") and 0 < node["splitPercentage"] < 100
+        walk(node["first"])
+        walk(node["second"])
+
+    walk(data["layout"])
+    assert sorted(leaves) == sorted(data["configById"]) and len(set(leaves)) == len(leaves)
+    kinds = {panel_id.split("!")[0] for panel_id in leaves}
+    assert kinds == {"Image", "3D", "Plot", "Indicator", "CallService", "RawMessages"}
+    calls = [c for i, c in data["configById"].items() if i.startswith("CallService!")]
+    assert sorted(c["serviceName"] for c in calls) == sorted(topics.SERVICES)
+    assert all(c["requestPayload"] == "{}" for c in calls)  # the one body a Trigger accepts besides none
+    plots = [c for i, c in data["configById"].items() if i.startswith("Plot!")]
+    assert all(p["enabled"] for c in plots for p in c["paths"])  # the app hides a series without it
+    assert all(c.get("foxglovePanelTitle") for c in data["configById"].values())
+
+
 def test_shipped_layout_is_the_generated_one_and_names_only_served_topics():
     assert LAYOUT_PATH.read_text() == layout_json(), "run: python -m sslrl.view.layout"
     text = LAYOUT_PATH.read_text()
