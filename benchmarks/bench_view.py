@@ -6,7 +6,12 @@ tests) subscribed to every channel (both cameras, the target's debug image and t
 no viewer again; a viewer of the cameras, scene and plots only (no debug drawing, no 640x480 transport).
 Intervals across an episode reset (longer than 5x the phase median) are left out.
 
-Usage: python benchmarks/bench_view.py [--seconds 30] [--image-rate 5] [--step-period 0]
+Then the churn: --churn-cycles viewers one after another (connect, subscribe to every channel, receive, close) and
+--churn-crowd at once, while the learner trains; it reports the view's deaths (its process changing, restarts in
+view.log), the view's resident memory before and after, and the learner's moves during the churn.
+
+Usage: python benchmarks/bench_view.py [--seconds 30] [--image-rate 5] [--step-period 0] [--churn-cycles 200]
+       [--churn-crowd 20] [--churn-only]
 """
 
 from __future__ import annotations
@@ -44,11 +49,76 @@ def _summary(intervals: list[float]) -> dict:
             "mean_s": round(float(values.mean()), 4), "p90_s": round(float(np.percentile(values, 90)), 4)}
 
 
+def _view_pid(stack_pid: int) -> int | None:
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and b"sslrl.view.node" in (entry / "cmdline").read_bytes().split(b"\0") and \
+                    int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == stack_pid:
+                return int(entry.name)
+        except OSError:
+            continue
+    return None
+
+
+def _rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return round(int(line.split()[1]) / 1024, 1)
+    raise RuntimeError(f"no VmRSS for pid {pid}")
+
+
+def _one_viewer(url: str) -> None:
+    client = FoxgloveClient(url)
+    try:
+        client.wait(lambda: len(client.channels) >= 15, 30, "the view's channels")
+        for topic in list(client.channels):
+            client.subscribe(topic)
+        client.wait(lambda: any(client.messages.values()), 30, "a message")
+    finally:
+        client.close()
+
+
+def churn(url: str, stack_pid: int, logs: Path, cycles: int, crowd: int) -> dict:
+    """Viewers coming and going; the view's deaths and its memory before and after."""
+    pid = _view_pid(stack_pid)
+    rss_before = _rss_mb(pid)
+    errors: list[str] = []
+    t0 = time.monotonic()
+    for _ in range(cycles):
+        try:
+            _one_viewer(url)
+        except Exception as exc:  # a failed viewer is counted, the churn goes on
+            errors.append(f"{type(exc).__name__}: {exc}")
+    cycles_s = time.monotonic() - t0
+
+    def one() -> None:
+        try:
+            _one_viewer(url)
+        except Exception as exc:
+            errors.append(f"{type(exc).__name__}: {exc}")
+
+    threads = [threading.Thread(target=one) for _ in range(crowd)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=120)
+    time.sleep(2.0)  # the view's last unsubscriptions and frees
+    now = _view_pid(stack_pid)
+    restarts = (logs / "view.log").read_text().count("restarted ---")
+    return {"cycles": cycles, "crowd": crowd, "cycles_s": round(cycles_s, 1), "viewer_errors": len(errors),
+            "first_errors": errors[:3], "view_deaths": restarts + (1 if now is None else 0),
+            "view_pid_unchanged": now == pid, "view_rss_mb_before": rss_before,
+            "view_rss_mb_after": _rss_mb(now) if now else None}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=30.0, help="length of each phase")
     parser.add_argument("--image-rate", type=float, default=5.0, help="the view's JPEG frames/s per stream")
     parser.add_argument("--step-period", type=float, default=0.0, help="learner.step_period_s (0: free-running)")
+    parser.add_argument("--churn-cycles", type=int, default=200, help="viewers coming and going one by one")
+    parser.add_argument("--churn-crowd", type=int, default=20, help="viewers coming and going at once")
+    parser.add_argument("--churn-only", action="store_true", help="skip the step-period phases")
     args = parser.parse_args(argv)
 
     logs = Path(tempfile.mkdtemp(prefix="bench-view-"))
@@ -101,15 +171,22 @@ def main(argv: list[str] | None = None) -> int:
             client.close()
             return summary
 
-        result["without_viewer"] = _summary(phase())
-        result["viewer_all_channels"] = watched(None)
-        result["without_viewer_again"] = _summary(phase())
-        result["viewer_cameras_scene_plots"] = watched(
-            ["/sslrl/obs/top/image", "/sslrl/obs/front/image", "/sslrl/scene", "/sslrl/reward", "/sslrl/distance",
-             "/sslrl/step_period", "/sslrl/episode_return", "/sslrl/learner", "/sslrl/driver", "/sslrl/health"])
-        base = np.mean([result["without_viewer"]["median_s"], result["without_viewer_again"]["median_s"]])
-        for key in ("viewer_all_channels", "viewer_cameras_scene_plots"):
-            result[f"{key}_vs_without_median"] = round(float(result[key]["median_s"] / base), 3)
+        if not args.churn_only:
+            result["without_viewer"] = _summary(phase())
+            result["viewer_all_channels"] = watched(None)
+            result["without_viewer_again"] = _summary(phase())
+            result["viewer_cameras_scene_plots"] = watched(
+                ["/sslrl/obs/top/image", "/sslrl/obs/front/image", "/sslrl/scene", "/sslrl/reward",
+                 "/sslrl/distance", "/sslrl/step_period", "/sslrl/episode_return", "/sslrl/learner", "/sslrl/driver",
+                 "/sslrl/health"])
+            base = np.mean([result["without_viewer"]["median_s"], result["without_viewer_again"]["median_s"]])
+            for key in ("viewer_all_channels", "viewer_cameras_scene_plots"):
+                result[f"{key}_vs_without_median"] = round(float(result[key]["median_s"] / base), 3)
+        with lock:
+            moves_before = len(moves)
+        result["churn"] = churn(f"ws://127.0.0.1:{port}", stack.pid, logs, args.churn_cycles, args.churn_crowd)
+        with lock:
+            result["churn"]["learner_moves_during"] = len(moves) - moves_before
     finally:
         probe.close()
         stack.send_signal(signal.SIGINT)
