@@ -118,7 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--step-period", type=float, default=0.0, help="learner.step_period_s (0: free-running)")
     parser.add_argument("--churn-cycles", type=int, default=200, help="viewers coming and going one by one")
     parser.add_argument("--churn-crowd", type=int, default=20, help="viewers coming and going at once")
-    parser.add_argument("--churn-only", action="store_true", help="skip the step-period phases")
+    parser.add_argument("--churn-only", action="store_true",
+                        help="skip the step-period phases (and churn as soon as the view listens)")
     args = parser.parse_args(argv)
 
     logs = Path(tempfile.mkdtemp(prefix="bench-view-"))
@@ -149,9 +150,10 @@ def main(argv: list[str] | None = None) -> int:
             match = re.search(r"listening on ws://127\.0\.0\.1:(\d+)", text)
             port = int(match.group(1)) if match else None
             time.sleep(0.5)
-        while len(moves) < 150 and time.monotonic() < deadline:  # past the seed steps: updates are running
+        needed = 0 if args.churn_only else 150  # past the seed steps: updates are running
+        while len(moves) < needed and time.monotonic() < deadline:
             time.sleep(0.5)
-        if port is None or len(moves) < 150:
+        if port is None or len(moves) < needed:
             raise RuntimeError(f"the stack did not start training in 300 s (logs in {logs})")
 
         def phase() -> list[float]:

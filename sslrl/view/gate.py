@@ -174,8 +174,9 @@ class ViewGate:
 
     async def _to_client(self, peer: Peer, server, client) -> None:
         async for message in server:
-            if isinstance(message, str) and message.startswith('{"op":"serverInfo"') and peer.control:
-                info = json.loads(message)
+            info = json.loads(message) if peer.control and isinstance(message, str) and \
+                '"serverInfo"' in message[:64] else None
+            if info is not None and info.get("op") == "serverInfo":
                 info["capabilities"] = [*info.get("capabilities", []), "services"]
                 await client.send(json.dumps(info))
                 await client.send(json.dumps({"op": "advertiseServices", "services": [

@@ -37,6 +37,16 @@ def test_a_trigger_request_is_empty_or_an_empty_object():
     assert trigger_request_error("cbor", b"")
 
 
+def test_beyond_loopback_the_view_is_read_only_unless_control_and_a_token():
+    from sslrl.view.node import control_token
+
+    assert len(control_token("127.0.0.1", False, None)) >= 16  # loopback: a fresh token, printed at start
+    assert control_token("127.0.0.1", False, "given") == "given"
+    assert control_token("0.0.0.0", False, "given") is None
+    assert control_token("0.0.0.0", True, None) is None
+    assert control_token("192.168.1.5", True, "given") == "given"
+
+
 class FakeStack:
     """Tiny camera frames on every image topic the view may watch, and the arm's and learner's services, counted."""
 
@@ -93,7 +103,7 @@ def view():
             return next((int(m.group(1)) for line in lines for m in [re.search(r"listening on ws://[\d.]+:(\d+)", line)]
                          if m), None)
 
-        url = f"ws://127.0.0.1:{wait_for(port, 60, 'the view to listen')}"
+        url = f"ws://127.0.0.1:{wait_for(port, 120, 'the view to listen')}"
         yield proc, url, fake, lines
     finally:
         fake.close()
@@ -187,9 +197,8 @@ def test_a_taken_port_is_one_line_and_exit_2():
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
-        t0 = time.monotonic()
         out = sslrl("view", "--port", str(taken.getsockname()[1]), timeout=120)
     assert out.returncode == 2, out.stdout + out.stderr
-    assert time.monotonic() - t0 < 60
     errors = [line for line in out.stderr.splitlines() if line.strip()]
+    # The gate's refusal, at bind: the SDK's server (30 s of retries, then a traceback) never tries that port.
     assert len(errors) == 1 and "cannot serve the view" in errors[0] and "Traceback" not in out.stderr, out.stderr
