@@ -186,7 +186,8 @@ def test_killing_the_view_never_stops_the_learner(tmp_path):
         os.kill(view, signal.SIGKILL)
         killed = time.monotonic()
         # The launcher's part is strict: a new view process within 5 s (its first backoff is 0.5 s). Its start-up
-        # (Python, rclpy, discovery) takes ~2 s on an idle machine, longer on a loaded one: bounded loosely.
+        # (Python, rclpy, discovery) takes ~2 s on an idle machine, 10-60 s on this 2-core one under a load of
+        # 25-45 (measured): bounded loosely.
         wait_for(lambda: _child_pid(proc.pid, "sslrl.view.node") not in (None, view), 5.0, "a new view process")
         restarted_s = time.monotonic() - killed
 
@@ -195,7 +196,7 @@ def test_killing_the_view_never_stops_the_learner(tmp_path):
             return "restarted" in text and re.search(r"listening on ws://127\.0\.0\.1:(\d+)",
                                                      text.split("restarted", 1)[1])
 
-        port = int(wait_for(listening_again, 60.0, "the view to listen again", poll=0.05).group(1))
+        port = int(wait_for(listening_again, 240.0, "the view to listen again", poll=0.05).group(1))
         back_s = time.monotonic() - killed
         client = FoxgloveClient(f"ws://127.0.0.1:{port}")
         client.wait(lambda: len(client.channels) >= 15, 30, "the restarted view's channels")
