@@ -202,6 +202,8 @@ def test_killing_the_view_never_stops_the_learner(tmp_path):
         client.wait(lambda: len(client.channels) >= 15, 30, "the restarted view's channels")
         client.close()
         out = proc.communicate(timeout=400)[0]
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}\nthe stack said:\n{stop(proc)[-4000:]}") from None
     finally:
         stop(proc)
     assert proc.returncode == 0, out[-3000:]
