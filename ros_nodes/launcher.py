@@ -22,6 +22,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config" / "ros"
 FASTDDS_PROFILE = CONFIG / "fastdds_localhost.xml"
 STOP_GRACE_S = 10.0
+MAIN_STOP_GRACE_S = 60.0
+"""How long a main node (the learner) may take to stop: the step in flight, then its checkpoint (replay buffer
+included) is written."""
 
 
 @dataclass
@@ -243,19 +246,28 @@ class Stack:
 
     def stop(self, signum: int = signal.SIGINT) -> None:
         """Send ``signum`` to every node (each shuts down cleanly: pump off, arm stopped), wait, then SIGKILL
-        stragglers. Nodes also exit by themselves if this process dies first (ros_nodes.node_main)."""
-        for proc in self.processes.values():
+        stragglers. The main nodes (the learner) go first and the others keep serving them meanwhile: the learner
+        cuts its episode after the step in flight and checkpoints. Nodes also exit by themselves if this process
+        dies first (ros_nodes.node_main)."""
+        mains = {s.name for s in self.specs if s.main}
+        first = [p for name, p in self.processes.items() if name in mains]
+        self._signal_and_wait(first, signum, MAIN_STOP_GRACE_S)
+        self._signal_and_wait(list(self.processes.values()), signum, STOP_GRACE_S)
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+
+    @staticmethod
+    def _signal_and_wait(procs: list[subprocess.Popen], signum: int, grace_s: float) -> None:
+        for proc in procs:
             if proc.poll() is None:
                 proc.send_signal(signum)
-        deadline = time.monotonic() + STOP_GRACE_S
-        for proc in self.processes.values():
+        deadline = time.monotonic() + grace_s
+        for proc in procs:
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
-        for thread in self._threads:
-            thread.join(timeout=2.0)
 
     def run(self, before_main=None) -> int:
         """Start the support nodes, then (after ``before_main``) the main node; supervise until done.

@@ -18,7 +18,6 @@ the frame, and the learner says so.
 from __future__ import annotations
 
 import json
-import signal
 import sys
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from ros_nodes.params import declare_settings, refuse_unknown
 from ros_nodes.ros_env import ReacherEnvConfig, RosReacherEnv, open_node
 from sslrl_core.config import TrainConfig, load_agent_config
 from sslrl_core.run_config import RunOptions, agent_for_run, train_config_for
+from sslrl_core.stop import interrupt_on_signals, stop_signal
 from sslrl_core.workspace import CHECKPOINT, Workspace
 
 TWIN_RENDER = 100
@@ -67,9 +67,12 @@ def run(args: list[str] | None = None) -> dict:
         resume = (out / CHECKPOINT).exists()
         if resume:
             node.get_logger().info(f"resuming the run in {out}")
+        # SIGTERM, SIGHUP or Ctrl-C (the launcher stopping the stack): the episode in flight is cut after its step,
+        # the run checkpoints and the learner exits (sslrl_core.stop).
         workspace = Workspace(train_cfg, agent_cfg, lambda seed: env, out, resume=resume, progress="lines",
                               async_updates=options.mode == "async",
-                              max_updates_per_step=options.max_updates_per_step)
+                              max_updates_per_step=options.max_updates_per_step, graceful_stop=True,
+                              stop_cuts_episode=True)
         workspace.status_hooks.append(env.status.hook)
         if options.record_bag:
             from sslrl.recording.cli import recorder_for_workspace
@@ -90,20 +93,15 @@ def run(args: list[str] | None = None) -> dict:
             context.try_shutdown()
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(args: list[str] | None = None) -> None:
     from sslrl_core.errors import FaultLimitError
 
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-    signal.signal(signal.SIGHUP, _raise_interrupt)
+    interrupt_on_signals()  # before training starts, a stop signal ends the learner at once, quietly
     exit_with_parent()  # a dead `sslrl up` (or terminal) ends the learner too, checkpointing on the way out
     try:
         result = run(args if args is not None else sys.argv)
-    except KeyboardInterrupt:
-        return
+    except KeyboardInterrupt as exc:  # the workspace printed where the run stopped and how it resumes
+        sys.exit(128 + stop_signal(exc))
     except (ValueError, FileExistsError, FileNotFoundError, FaultLimitError) as exc:  # bad input, a robot that
         # kept failing (the run is checkpointed: `sslrl up` again resumes it)
         print(f"error: {exc}", file=sys.stderr, flush=True)

@@ -208,18 +208,34 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_command(args: argparse.Namespace) -> int:
     """Run a parsed subcommand under the error policy (``sslrl.errors``): expected failures are one line and
-    exit 2, bugs keep their traceback; Ctrl-C exits 130 with the command's hint."""
-    from sslrl.errors import EXIT_EXPECTED, EXIT_INTERRUPTED, expected_message
+    exit 2, bugs keep their traceback; Ctrl-C, SIGTERM and SIGHUP take one path (``sslrl_core.stop``: a training
+    checkpoints at the end of its episode) and exit 128 + the signal's number (130, 143, 129) with the command's
+    hint."""
+    import signal
+    import threading
 
+    from sslrl.errors import EXIT_EXPECTED, expected_message
+    from sslrl_core.stop import clear_stop_request, interrupt_on_signals, restore_handlers, stop_signal
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = {signum: signal.getsignal(signum) for signum in (signal.SIGTERM, signal.SIGHUP)}
+        interrupt_on_signals()
     try:
         return args.func(args)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        signum = stop_signal(exc)
         hint = getattr(args, "interrupt_hint", "")
-        print(f"sslrl {args.command}: interrupted{'; ' + hint if hint else ''}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        how = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
+        print(f"sslrl {args.command}: {how}{'; ' + hint if hint else ''}", file=sys.stderr)
+        return 128 + signum
     except Exception as exc:
         message = expected_message(exc)
         if message is None:
             raise
         print(f"sslrl {args.command}: error: {message}", file=sys.stderr)
         return EXIT_EXPECTED
+    finally:
+        clear_stop_request()
+        if previous is not None:
+            restore_handlers(previous)

@@ -220,6 +220,9 @@ class TrainConfig:
     eval_episodes: int = setting(10, help="episodes per evaluation", unit="episodes", low=1)
     checkpoint_every: int = setting(10_000, help="environment steps between checkpoints (taken at episode ends)",
                                     unit="env steps", low=1, ros_default=1000)
+    checkpoint_every_s: float = setting(600.0, help="also checkpoint at the first episode end this long after the "
+                                                    "last checkpoint (0: only by step count), so that a kill -9 or a "
+                                                    "power cut loses at most this much", unit="s", low=0)
     log_every: int = setting(1000, help="environment steps between progress lines", unit="env steps", low=1)
     device: str = setting("auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
     num_threads: int = setting(0, help="torch CPU threads (0: torch's default)", low=0, flag="--threads",

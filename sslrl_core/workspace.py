@@ -11,7 +11,6 @@ actions and no updates until the buffer again holds ``seed_steps`` transitions. 
 from __future__ import annotations
 
 import json
-import signal
 import sys
 import threading
 import time
@@ -48,6 +47,7 @@ from sslrl_core.logger import RunLogger
 from sslrl_core.metrics import MetricMeans
 from sslrl_core.observers import TransitionObserver
 from sslrl_core.run import CONFIG, checkpoint_files, env_spec_record
+from sslrl_core.stop import install_stop_handler, restore_handlers, stop_requested
 
 EnvFactory = Callable[[int], gym.Env]
 """Builds an env for a seed (the train env gets ``seed``, the eval env ``seed + EVAL_SEED_OFFSET``)."""
@@ -79,35 +79,6 @@ class FaultGuard(gym.Wrapper):
             return self.env.step(action)
         except EnvFault as fault:
             return None, 0.0, False, False, {FAULT: fault}
-
-
-class _StopRequest:
-    """Ctrl-C (SIGINT) while a workspace trains with ``graceful_stop``: the first one asks the run to checkpoint at
-    the end of the current episode and stop (KeyboardInterrupt then); a second one stops at once. Shared by the
-    process, so a grid worker that was asked to stop starts no further run (``stop_requested``)."""
-
-    requested = False
-
-    @classmethod
-    def handler(cls, signum: int, frame: Any) -> None:
-        if cls.requested:
-            if signum == signal.SIGINT:  # a second Ctrl-C: stop now (a repeated SIGUSR1 changes nothing)
-                raise KeyboardInterrupt
-            return
-        cls.requested = True
-        print("Ctrl-C: checkpointing at the end of this episode, then stopping (Ctrl-C again to stop now)",
-              file=sys.stderr, flush=True)
-
-
-def stop_requested() -> bool:
-    return _StopRequest.requested
-
-
-def install_stop_handler() -> Any:
-    """Make SIGINT (and SIGUSR1, which a grid sends its workers) a graceful stop request in this process (main
-    thread only); returns the previous SIGINT handler."""
-    signal.signal(signal.SIGUSR1, _StopRequest.handler)
-    return signal.signal(signal.SIGINT, _StopRequest.handler)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -171,10 +142,15 @@ class Workspace:
     def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
                  out_dir: str | Path, resume: bool = False, progress: bool | str = True,
                  observers: list[TransitionObserver] | None = None, async_updates: bool = False,
-                 max_updates_per_step: float = 1.0, graceful_stop: bool = False) -> None:
+                 max_updates_per_step: float = 1.0, graceful_stop: bool = False,
+                 stop_cuts_episode: bool = False) -> None:
         self.cfg = train_cfg
         self.graceful_stop = graceful_stop
-        """Ctrl-C checkpoints at the end of the current episode before stopping (a second Ctrl-C stops at once)."""
+        """Ctrl-C, SIGTERM and SIGHUP checkpoint at the end of the current episode before stopping (a second one
+        stops at once; ``sslrl_core.stop``)."""
+        self.stop_cuts_episode = stop_cuts_episode
+        """A stop request cuts the current episode after the step in flight, as an environment fault does, and
+        checkpoints then (the robot: its episode cannot wait while its stack is being stopped)."""
         self.observers = list(observers or [])
         self.status_hooks: list[Callable[[str, str, dict[str, Any]], None]] = []
         """Called with (state, message, values) as the run's state changes: running, fault, retrying, finished,
@@ -228,6 +204,8 @@ class Workspace:
         self.episode = 0
         self.next_eval = 0
         self.next_checkpoint = train_cfg.checkpoint_every
+        self._checkpoint_t = time.monotonic()
+        """When the last checkpoint was written (or the run started): ``checkpoint_every_s`` counts from it."""
         self.faults = 0
         self._faults_in_a_row = 0
         self.learn_from = 0
@@ -248,9 +226,9 @@ class Workspace:
     # --- the loop ------------------------------------------------------------------------------------
     def train(self) -> dict[str, Any]:
         cfg = self.cfg
-        previous_handler = None
+        previous_handlers = None
         if self.graceful_stop and threading.current_thread() is threading.main_thread():
-            previous_handler = install_stop_handler()
+            previous_handlers = install_stop_handler()
         # progress: True, a tqdm bar; "lines", one printed line per episode and evaluation (for logs that a
         # launcher prefixes line by line); False, silent.
         bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=self.progress is not True,
@@ -305,7 +283,13 @@ class Workspace:
                 self.agent_steps += 1
                 self.env_steps += self.action_repeat
                 bar.update(self.action_repeat)
-                if terminated or truncated:
+                if not (terminated or truncated) and self.stop_cuts_episode and stop_requested():
+                    obs = None  # the loop's next turn checkpoints (between episodes now) and stops
+                    self.episode += 1
+                    self.logger.log("train", {"step": self.env_steps, "episode": self.episode,
+                                              "episode_return": episode_return, "episode_length": episode_len,
+                                              "cut_by_stop": True})
+                elif terminated or truncated:
                     obs = None
                     self.episode += 1
                     duration = time.time() - episode_t0
@@ -331,8 +315,8 @@ class Workspace:
             self._status("fault", str(exc), action="fix the cause, then start the learner again: it resumes")
             raise
         finally:
-            if previous_handler is not None:
-                signal.signal(signal.SIGINT, previous_handler)
+            if previous_handlers is not None:
+                restore_handlers(previous_handlers)
             self._lock.close()  # the kernel also drops it when the process dies, even by SIGKILL
             bar.close()
             self.logger.close()
@@ -361,6 +345,8 @@ class Workspace:
                                    **({"needs_operator": True} if needs_operator else {})})
         if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
             self._save()
+        if stop_requested():  # asked to stop (a stack being stopped takes its nodes away): no hold, no retry
+            return
         action = getattr(fault, "action", "") or "none: the run retries by itself"
         self._status("fault", f"{where} failed at env step {self.env_steps}: {message}", action=action,
                      in_a_row=attempt)
@@ -414,6 +400,8 @@ class Workspace:
             self._save()
             while self.next_checkpoint <= self.env_steps:
                 self.next_checkpoint += self.cfg.checkpoint_every
+        elif 0 < self.cfg.checkpoint_every_s <= time.monotonic() - self._checkpoint_t and self.env_steps > 0:
+            self._save()  # a kill -9 or a power cut loses at most checkpoint_every_s (and the episode in flight)
 
     def _evaluate(self) -> None:
         if self.eval_history and self.eval_history[-1]["step"] == self.env_steps:
@@ -504,6 +492,7 @@ class Workspace:
         if self.cfg.save_buffer:
             writers[REPLAY] = self.replay.save
         write_checkpoint(self.out_dir, self.env_steps, writers)
+        self._checkpoint_t = time.monotonic()
 
     def _load(self) -> None:
         # the latest checkpoint, verified; an old-format run's checkpoint.pt and replay.npz side by side, unverified

@@ -38,6 +38,10 @@ def _train(extra: list[str], *stage: str) -> None:
     from sslrl.cli import main
 
     code = main(["train", *extra, *stage])
+    if code > 128:  # stopped by a signal (it checkpointed and said so): the whole pipeline stops the same way
+        from sslrl_core.stop import Stopped
+
+        raise Stopped(code - 128)
     if code != 0:
         raise ValueError(f"stage `sslrl train {' '.join(stage)}` failed (exit code {code}); see its error above")
 
@@ -143,7 +147,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("config", help="name (see `sslrl pretrain list`) or YAML file")
     p.add_argument("--out", required=True, help="experiment directory (data, encoder.pt, online run)")
     p.add_argument("--bag", help="pre-train on this recording instead of collecting one")
-    p.set_defaults(func=cmd_pretrain_run, passthrough=True)
+    p.set_defaults(func=cmd_pretrain_run, passthrough=True,
+                   interrupt_hint="rerun the same command: finished stages are skipped, a stopped training resumes")
     p = verbs.add_parser("encoder", help="train an encoder with an agent preset's SSL losses only, on a bag")
     p.add_argument("--bag", required=True, help="transition recording (sslrl train --record-bag)")
     p.add_argument("--agent", required=True, help="agent preset whose SSL losses train the encoder, e.g. curl")

@@ -332,33 +332,91 @@ def test_sigkill_at_20_random_moments_resumes_to_the_uninterrupted_result(tmp_pa
     assert json.loads((latest_checkpoint(killed) / MANIFEST).read_text())["step"] == steps
 
 
-# --- Ctrl-C -------------------------------------------------------------------------------------------------
+# --- stop signals ------------------------------------------------------------------------------------------
+def _episodes(out: Path) -> int:
+    return len(read_jsonl(out / "train.jsonl")) if (out / "train.jsonl").exists() else 0
+
+
+def _wait_for_episodes(out: Path, count: int, proc: subprocess.Popen | None = None, timeout: float = 240) -> None:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while _episodes(out) < count:
+        assert time.monotonic() < deadline and (proc is None or proc.poll() is None), f"no episode {count}"
+        time.sleep(0.02)
+
+
+def _timeless(run: Path) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in ("duration_s", "fps")} for r in read_jsonl(run / "train.jsonl")]
+
+
 @pytest.mark.slow
-def test_ctrl_c_checkpoints_at_the_episode_end_and_prints_the_resume_hint(tmp_path):
+def test_sigkill_after_a_time_checkpoint_and_sigterm_resume_bit_exact(tmp_path):
+    """A time checkpoint (--checkpoint-every-s) is what a kill -9 resumes from; SIGTERM (timeout, systemd,
+    Slurm) checkpoints at the episode end, prints the hint and exits 143; the resumed run ends exactly where an
+    uninterrupted one does."""
     import signal
     import time
 
-    out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "sslrl", "train", *TINY, "--steps", str(40 * EP), "--checkpoint-every",
-           str(100 * EP), "--out", str(out)]
+    steps = 4 * EP
+    argv = ["--steps", str(steps), "--checkpoint-every", str(100 * EP), "--checkpoint-every-s", "0.01",
+            "--eval-every", str(2 * EP)]
+    full, out = tmp_path / "full", tmp_path / "run"
+    cmd = [sys.executable, "-m", "sslrl", "train", *TINY, *argv, "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 240
-        while not ((out / "train.jsonl").exists() and read_jsonl(out / "train.jsonl")):
-            assert time.monotonic() < deadline and proc.poll() is None, "no episode finished"
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        stopped = time.monotonic()
+        while latest_checkpoint(out) is None:  # the first episode's end, 0.01 s after the start
+            assert time.monotonic() < deadline and proc.poll() is None, "no time checkpoint"
+            time.sleep(0.01)
+        proc.kill()  # SIGKILL: no handler runs; only the time checkpoint of an episode end is there
+        proc.communicate(timeout=60)
+        saved = load_checkpoint(out)["counters"]["env_steps"]
+        assert saved >= EP and saved % EP == 0, saved  # the step count alone would checkpoint at 100 episodes
+        done = _episodes(out)
+        proc = subprocess.Popen([*cmd, "--resume"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_for_episodes(out, done + 1, proc)
+        proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=120)
     finally:
         proc.kill()
-    assert proc.returncode == 130, err
-    assert time.monotonic() - stopped < 60
-    assert "sslrl train: interrupted; continue with the same command and --resume" in err
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "sslrl train: stopped by SIGTERM; continue with the same command and --resume" in err
+    last = read_jsonl(out / "train.jsonl")[-1]["step"]
+    assert last < steps and load_checkpoint(out)["counters"]["env_steps"] == last  # saved at the episode end
+    assert f"stopped at env step {last}; it resumes from its checkpoint at env step {last}" in err
+    assert train(out, steps, "--resume", *argv[2:]) == 0
+    assert train(full, steps, *argv[2:]) == 0
+    assert read_jsonl(full / "eval.jsonl") == read_jsonl(out / "eval.jsonl")
+    assert _timeless(full) == _timeless(out) and len(_timeless(full)) == 4
+    a, b = load_checkpoint(full)["agent"], load_checkpoint(out)["agent"]
+    for part in ("actor", "critic"):
+        assert all(torch.equal(a[part][k], b[part][k]) for k in a[part])
+    assert (latest_checkpoint(full) / REPLAY).read_bytes() == (latest_checkpoint(out) / REPLAY).read_bytes()
+
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGHUP"])
+def test_ctrl_c_and_sighup_checkpoint_at_the_episode_end_with_the_resume_hint(tmp_path, capsys, signame):
+    """In this process: the signal comes from a thread once the first episode is logged."""
+    import signal
+    import threading
+
+    signum = getattr(signal, signame)
+    out = tmp_path / "run"
+    sender = threading.Thread(target=lambda: (_wait_for_episodes(out, 1), os.kill(os.getpid(), signum)))
+    sender.start()
+    code = train(out, 40 * EP, "--checkpoint-every", str(100 * EP))
+    sender.join()
+    err = capsys.readouterr().err
+    assert code == 128 + signum, err
+    name = "Ctrl-C" if signame == "SIGINT" else signame
+    assert f"{name}: checkpointing at the end of this episode, then stopping ({name} again to stop now)" in err
+    how = "interrupted" if signame == "SIGINT" else "stopped by SIGHUP"
+    assert f"sslrl train: {how}; continue with the same command and --resume" in err
     last = read_jsonl(out / "train.jsonl")[-1]["step"]
     assert load_checkpoint(out)["counters"]["env_steps"] == last  # saved at the episode end, out of schedule
     assert f"stopped at env step {last}; it resumes from its checkpoint at env step {last}" in err
-    assert train(out, last + EP, "--resume", "--checkpoint-every", str(100 * EP)) == 0
+    assert signal.getsignal(signal.SIGHUP) is signal.SIG_DFL  # the handlers are given back
 
 
 def test_a_second_training_of_the_same_directory_is_refused(tmp_path, capsys):
