@@ -44,12 +44,18 @@ def cmd_train(args: argparse.Namespace) -> int:
     from sslrl.envs import env_factory
     from sslrl_core.workspace import Workspace
 
-    options = RunOptions(**given_settings(args, RunOptions))
+    run_given = given_settings(args, RunOptions)
+    options = RunOptions(**run_given)
     given = {**given_settings(args, TrainConfig), "env_kwargs": parse_overrides(args.env_arg)}
     agent_fields = parse_overrides(args.set)
-    preset = load_agent(options.agent, agent_fields)  # the file's and --set's problems, one line each
-    train_cfg = train_config_for(given, preset)
-    agent_cfg, notes = agent_for_run(options, train_cfg.image_size, agent_fields)
+    saved = saved_config(Path(options.out)) if args.resume else None
+    notes: list[str] = []
+    if saved is not None:  # --resume: the run's config.yaml, with what was given on top
+        train_cfg, agent_cfg = resumed_config(saved, given, run_given, agent_fields)
+    else:
+        preset = load_agent(options.agent, agent_fields)  # the file's and --set's problems, one line each
+        train_cfg = train_config_for(given, preset)
+        agent_cfg, notes = agent_for_run(options, train_cfg.image_size, agent_fields)
     validate_agent_bounds(agent_cfg)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
@@ -66,6 +72,54 @@ def cmd_train(args: argparse.Namespace) -> int:
     result = workspace.train()
     print(json.dumps({"out": options.out, **result}))
     return 0
+
+
+AGENT_OPTIONS = ("agent", "batch_size", "hidden_dim", "crop_size", "crop_magnitude")
+"""The run options that change the agent configuration."""
+
+
+def saved_config(out: Path) -> dict | None:
+    """A run directory's config.yaml (``train`` and ``agent`` sections), or None where it has none."""
+    from sslrl_core.run import CONFIG
+
+    path = out / CONFIG
+    if not path.is_file():
+        return None
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError):
+        raise ConfigError(f"{path}: not a readable run configuration (YAML)") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("train"), dict) or not isinstance(doc.get("agent"), dict):
+        raise ConfigError(f"{path}: not a run configuration (no train and agent sections)")
+    return doc
+
+
+def resumed_config(saved: dict, given: dict, run_given: dict, agent_fields: dict) -> tuple[TrainConfig, AgentConfig]:
+    """The configuration a ``--resume`` continues: the saved one, with the options given on top (a changed
+    architecture or env is then refused by name when the checkpoint loads)."""
+    import dataclasses
+
+    from sslrl_core.config import deep_merge, from_dict
+
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    train = {k: v for k, v in saved["train"].items() if k in known}  # a key of an older version is dropped
+    train.update({k: v for k, v in given.items() if k != "env_kwargs"})
+    if given.get("env_kwargs"):
+        train["env_kwargs"] = given["env_kwargs"]
+    train_cfg = from_dict(TrainConfig, train, "train")
+    if "agent" in run_given:  # another preset: built as a fresh run builds it (the checkpoint names what differs)
+        agent_cfg, _ = agent_for_run(RunOptions(**run_given), train_cfg.image_size, agent_fields)
+        return train_cfg, agent_cfg
+    fields = dict(agent_fields)
+    for name in ("batch_size", "hidden_dim"):
+        if name in run_given:
+            fields[name] = run_given[name]
+    for view in ("rl_aug", "ssl_aug"):
+        crop = {k: run_given[o] for k, o in (("out_size", "crop_size"), ("magnitude", "crop_magnitude"))
+                if o in run_given}
+        if crop:
+            fields[view] = {**fields.get(view, {}), **crop}
+    return train_cfg, from_dict(AgentConfig, deep_merge(saved["agent"], fields), "agent")
 
 
 def load_agent(spec: str, overrides: dict) -> AgentConfig:

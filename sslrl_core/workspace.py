@@ -127,6 +127,17 @@ def latest_step(out_dir: Path) -> int | None:
     return None if legacy is None else int(read_state(legacy)["counters"]["env_steps"])
 
 
+def config_differences(saved: Any, given: Any, prefix: str = "") -> list[str]:
+    """Each field where two configuration dicts differ: "agent encoder.feature_dim was 50, given 64"."""
+    if isinstance(saved, dict) and isinstance(given, dict):
+        out = []
+        for key in [*saved, *(k for k in given if k not in saved)]:
+            name = f"{prefix}{key}" if not prefix or prefix.endswith(" ") else f"{prefix}.{key}"
+            out += config_differences(saved.get(key), given.get(key), name)
+        return out
+    return [] if saved == given else [f"{prefix} was {saved!r}, given {given!r}"]
+
+
 def _env_state(env: gym.Env) -> dict[str, Any]:
     fn = getattr(env.unwrapped, "state_dict", None)
     return to_plain(fn()) if fn else {}
@@ -503,14 +514,14 @@ class Workspace:
         except (KeyError, TypeError, ValueError):
             raise CheckpointError(f"{self.out_dir}: the checkpoint is not a training run's checkpoint") from None
         mine = {"train": asdict(self.cfg), "agent": asdict(self.agent_cfg)}
-        for section in ("agent",):
-            if saved[section] != mine[section]:
-                raise ValueError(f"cannot resume {self.out_dir}: the {section} configuration differs from the run's "
-                                 "saved config.yaml; resume with the same options")
-        for key in ("env", "seed", "image_size", "frame_stack", "action_repeat", "replay_capacity"):
-            if saved["train"][key] != mine["train"][key]:
-                raise ValueError(f"cannot resume {self.out_dir}: train option {key} was {saved['train'][key]!r}, "
-                                 f"now {mine['train'][key]!r}")
+        differ = config_differences(saved["agent"], mine["agent"], "agent ")
+        differ += [f"train option {key} was {saved['train'][key]!r}, given {mine['train'][key]!r}"
+                   for key in ("env", "seed", "image_size", "frame_stack", "action_repeat", "replay_capacity")
+                   if saved["train"][key] != mine["train"][key]]
+        if differ:
+            more = f" (and {len(differ) - 3} more)" if len(differ) > 3 else ""
+            raise ValueError(f"cannot resume {self.out_dir}: {'; '.join(differ[:3])}{more}; leave those options out "
+                             "to resume with the run's saved config.yaml")
         self.agent.load_state_dict(state["agent"])
         self.env_steps = counters["env_steps"]
         self.agent_steps = counters["agent_steps"]

@@ -206,6 +206,27 @@ def test_an_old_format_run_resumes_and_moves_to_the_new_layout(tmp_path, finishe
     assert [r["step"] for r in read_jsonl(run / "train.jsonl")] == [EP, 2 * EP, 3 * EP]
 
 
+def test_resume_with_no_other_flag_continues_from_the_runs_config_yaml(tmp_path, finished_run):
+    run = copy_run(finished_run, tmp_path / "run")
+    assert main(["train", "--out", str(run), "--resume", "--steps", str(3 * EP)]) == 0
+    cfg = load_checkpoint(run)
+    assert cfg["counters"]["env_steps"] == 3 * EP
+    saved = json.loads(cfg["config"])
+    assert saved["train"]["image_size"] == 40 and saved["agent"]["hidden_dim"] == 32  # TINY's, not the defaults
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "hidden_dim=64"], "agent hidden_dim was 32, given 64"),
+    (["--set", "encoder.num_filters=16"], "agent encoder.num_filters was 8, given 16"),
+    (["--seed", "2"], "train option seed was 1, given 2"),
+    (["--agent", "curl", "--crop-size", "32", "--crop-magnitude", "40"], "agent name was"),
+])
+def test_a_resume_with_a_changed_option_names_it_with_both_values(tmp_path, capsys, finished_run, args, message):
+    run = copy_run(finished_run, tmp_path / "run")
+    err = one_line_error(capsys, main(["train", "--out", str(run), "--resume", "--quiet", *args]))
+    assert message in err and "leave those options out to resume with the run's saved config.yaml" in err
+
+
 def test_a_fresh_start_in_a_used_directory_without_a_checkpoint_truncates_its_logs(tmp_path, finished_run):
     run = copy_run(finished_run, tmp_path / "run")
     shutil.rmtree(run / CKPT_DIR)  # as if killed before its first checkpoint

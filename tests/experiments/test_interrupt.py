@@ -1,4 +1,5 @@
-"""Ctrl-C of ``sslrl bench``: running trainings checkpoint and stop, nothing new starts, the hint is printed."""
+"""SIGTERM of ``sslrl bench`` (``timeout``, Slurm, systemd; Ctrl-C takes the same path): running trainings checkpoint
+and stop, nothing new starts, the hint is printed."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from tests.experiments.helpers import ENV, TINY_AGENTS, TINY_SUITE, cli, wait_fo
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_a_grid_within_seconds(tmp_path):
+def test_sigterm_stops_a_grid_within_seconds(tmp_path):
     suite = write_suite(tmp_path / "tiny.yaml", {**TINY_SUITE, "train": {**TINY_SUITE["train"], "steps": 4000,
                                                                            "checkpoint_every": 100_000}})
     out = tmp_path / "grid"
@@ -26,14 +27,15 @@ def test_ctrl_c_stops_a_grid_within_seconds(tmp_path):
     try:
         wait_for(lambda: (first / "train.jsonl").exists() and read_jsonl(first / "train.jsonl"), 240,
                  "the first run's first episode", proc)
-        proc.send_signal(signal.SIGINT)  # as Ctrl-C in a terminal: the CLI forwards it to its workers
+        proc.send_signal(signal.SIGTERM)  # to the parent only: the CLI forwards the stop to its workers
         stopped = time.monotonic()
         _, err = proc.communicate(timeout=120)
     finally:
         proc.kill()
-    assert proc.returncode == 130, err
+    assert proc.returncode == 128 + signal.SIGTERM, err
     assert time.monotonic() - stopped < 60, err
-    assert "interrupted; rerun the same command to resume" in err
+    assert "sslrl bench: stopped by SIGTERM; rerun the same command to resume" in err
+    assert "leaked semaphore" not in err
     # the running training checkpointed at the end of its episode ...
     last = read_jsonl(first / "train.jsonl")[-1]["step"]
     assert verify_checkpoint(latest_checkpoint(first))["step"] == last
