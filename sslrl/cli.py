@@ -62,9 +62,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     if train_cfg.init_encoder and not os.path.isfile(train_cfg.init_encoder):
         raise FileNotFoundError(f"--init-encoder {train_cfg.init_encoder}: no such file")
     check_env_args(train_cfg)
-    workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), options.out, resume=args.resume,
-                          progress=not args.quiet, graceful_stop=True, async_updates=options.mode == "async",
-                          max_updates_per_step=options.max_updates_per_step)
+    out = Path(options.out)
+    existed = out.exists()
+    try:
+        workspace = Workspace(train_cfg, agent_cfg, env_factory(train_cfg), out, resume=args.resume,
+                              progress=not args.quiet, graceful_stop=True, async_updates=options.mode == "async",
+                              max_updates_per_step=options.max_updates_per_step)
+    except BaseException:
+        if not existed:  # refused while setting up (a bad encoder file, no such env): leave no empty run behind
+            remove_if_only_lock(out)
+        raise
     if options.record_bag:
         from sslrl.recording.cli import recorder_for_workspace
 
@@ -97,12 +104,9 @@ def saved_config(out: Path) -> dict | None:
 def resumed_config(saved: dict, given: dict, run_given: dict, agent_fields: dict) -> tuple[TrainConfig, AgentConfig]:
     """The configuration a ``--resume`` continues: the saved one, with the options given on top (a changed
     architecture or env is then refused by name when the checkpoint loads)."""
-    import dataclasses
+    from sslrl_core.config import deep_merge, from_dict, saved_train_fields
 
-    from sslrl_core.config import deep_merge, from_dict
-
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
-    train = {k: v for k, v in saved["train"].items() if k in known}  # a key of an older version is dropped
+    train = saved_train_fields(saved["train"])
     train.update({k: v for k, v in given.items() if k != "env_kwargs"})
     if given.get("env_kwargs"):
         train["env_kwargs"] = given["env_kwargs"]
@@ -120,6 +124,14 @@ def resumed_config(saved: dict, given: dict, run_given: dict, agent_fields: dict
         if crop:
             fields[view] = {**fields.get(view, {}), **crop}
     return train_cfg, from_dict(AgentConfig, deep_merge(saved["agent"], fields), "agent")
+
+
+def remove_if_only_lock(out: Path) -> None:
+    """Remove run directory ``out`` if it holds nothing but the training lock."""
+    lock = out / ".train.lock"
+    if out.is_dir() and {p.name for p in out.iterdir()} <= {lock.name}:
+        lock.unlink(missing_ok=True)
+        out.rmdir()
 
 
 def load_agent(spec: str, overrides: dict) -> AgentConfig:
@@ -184,10 +196,18 @@ def _add_calibrate(sub: argparse._SubParsersAction) -> None:
                                    "board.png` writes the ChArUco board, `sslrl calibrate intrinsics --camera top` "
                                    "fits a camera's lens from it.", add_help=False)
     p.add_argument("--twin", action="store_true", help="run against the MuJoCo twin without ROS")
-    p.set_defaults(func=cmd_calibrate, passthrough=True)
+    p.set_defaults(func=cmd_calibrate, passthrough=True, help_text=p.format_help)
+
+
+def _wants_help(args: argparse.Namespace) -> bool:
+    """``--help`` of a passthrough command that has no routine to hand it to (its own help is printed)."""
+    return any(a in ("-h", "--help") for a in args.extra)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    if not (args.extra and args.extra[0] in ("board", "intrinsics")) and not args.twin and _wants_help(args):
+        print(args.help_text(), end="")
+        return 0
     if args.extra and args.extra[0] in ("board", "intrinsics"):
         from calibration.intrinsics_cli import board_main, intrinsics_main
 
@@ -203,11 +223,16 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 def _add_target(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("target", help="`target tune`: propose the cube's HSV thresholds from a snapshot",
+                       description="`sslrl target tune --image SNAPSHOT.png --box X,Y,WIDTH,HEIGHT` proposes the "
+                                   "cube's HSV thresholds from a snapshot (see `sslrl target tune --help`).",
                        add_help=False)
-    p.set_defaults(func=cmd_target, passthrough=True)
+    p.set_defaults(func=cmd_target, passthrough=True, help_text=p.format_help)
 
 
 def cmd_target(args: argparse.Namespace) -> int:
+    if (not args.extra or args.extra[0] != "tune") and _wants_help(args):
+        print(args.help_text(), end="")
+        return 0
     if not args.extra or args.extra[0] != "tune":
         raise ValueError("usage: sslrl target tune --image SNAPSHOT.png --box X,Y,WIDTH,HEIGHT")
     from calibration.tune import tune_main
@@ -238,7 +263,9 @@ SUBCOMMAND_MODULES = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sslrl", description=__doc__)
+    from sslrl.errors import OneLineParser
+
+    parser = OneLineParser(prog="sslrl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     _add_train(sub)
     _add_agents(sub)
@@ -255,8 +282,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra and not getattr(args, "passthrough", False):
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        from sslrl.errors import EXIT_EXPECTED
+
+        print(f"sslrl {args.command}: error: unrecognized arguments: {' '.join(extra)} (see sslrl {args.command} "
+              "--help)", file=sys.stderr)
+        return EXIT_EXPECTED
     args.extra = extra
+    if getattr(args, "passthrough", False):
+        from sslrl.errors import one_line_argparse_errors
+
+        with one_line_argparse_errors():
+            return run_command(args)
     return run_command(args)
 
 

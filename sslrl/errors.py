@@ -12,7 +12,11 @@ Modules raise the expected kinds with a message that already names the file or o
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import errno
+from collections.abc import Iterator
+from typing import NoReturn
 
 from sslrl_core.errors import DiskFullError, FaultLimitError
 
@@ -22,6 +26,26 @@ EXIT_INTERRUPTED = 130
 EXPECTED = (ValueError, FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError, NotADirectoryError,
             FaultLimitError)
 """Exception types whose message is the whole story (ConfigError and CheckpointError are ValueErrors)."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argparse parser whose errors are one line naming the option and exit 2, without the usage block
+    (``--help`` shows it); the subcommands' parsers are of this class too."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_EXPECTED, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+@contextlib.contextmanager
+def one_line_argparse_errors() -> Iterator[None]:
+    """Every argparse parser made meanwhile errs in one line: the routines' own parsers that a passthrough
+    subcommand hands its arguments to (calibration, the serial emulator), which also run standalone."""
+    original = argparse.ArgumentParser.error
+    argparse.ArgumentParser.error = OneLineParser.error  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        argparse.ArgumentParser.error = original  # type: ignore[method-assign]
 
 
 def expected_message(exc: BaseException) -> str | None:

@@ -225,8 +225,8 @@ class TrainConfig:
                                                     "power cut loses at most this much", unit="s", low=0)
     log_every: int = setting(1000, help="environment steps between progress lines", unit="env steps", low=1)
     device: str = setting("auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
-    num_threads: int = setting(0, help="torch CPU threads (0: torch's default)", low=0, flag="--threads",
-                               ros_default=1)
+    num_threads: int | None = setting(None, help="torch CPU threads", low=1, flag="--threads", ros_default=1,
+                                      unset="torch's default (the CPU's cores)")
     save_buffer: bool = setting(True, help="save the replay buffer with checkpoints (without it a resume refills "
                                            "an empty buffer with seed_steps new random steps before updating: not "
                                            "exact)", flag="--no-buffer")
@@ -240,6 +240,16 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         validate_train_config(self)
+
+
+def saved_train_fields(data: dict[str, Any], drop_unknown: bool = True) -> dict[str, Any]:
+    """A saved run's train section as TrainConfig takes it today: old spellings of "unset" (num_threads 0) read
+    as None, and (``drop_unknown``) keys that this version no longer has dropped."""
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    out = {k: v for k, v in data.items() if k in known or not drop_unknown}
+    if out.get("num_threads") == 0:
+        out["num_threads"] = None
+    return out
 
 
 def validate_train_config(cfg: TrainConfig) -> None:

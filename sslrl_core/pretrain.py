@@ -182,6 +182,8 @@ def load_encoder(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"pre-trained encoder {path}: no such file") from None
     except (OSError, RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, KeyError, IndexError) as exc:
         detail = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        if "weights only" in detail.lower() or "weights_only" in detail:  # torch's advice to unpickle it anyway
+            detail = "it holds Python objects, not only tensors (not a file of `sslrl pretrain encoder`)"
         raise ValueError(f"cannot read pre-trained encoder {path}: {detail}") from None
     if not isinstance(state, dict) or state.get("format") != ENCODER_FORMAT or "encoder_cfg" not in state:
         raise ValueError(f"{path} is not a pre-trained encoder file (format {ENCODER_FORMAT})")

@@ -33,7 +33,7 @@ from sslrl_core.checkpoint import (
     read_state,
     verify_checkpoint,
 )
-from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, from_dict
+from sslrl_core.config import AgentConfig, ConfigError, TrainConfig, from_dict, saved_train_fields
 from sslrl_core.errors import CheckpointError
 from sslrl_core.protocols import Agent
 
@@ -175,7 +175,8 @@ def _configs(doc: dict[str, Any], where: str) -> tuple[TrainConfig, AgentConfig]
     missing = [name for name in ("train", "agent") if name not in doc]
     if missing:
         raise ConfigError(f"{where}: not a run configuration (no {' or '.join(missing)} section)")
-    return (from_dict(TrainConfig, doc["train"], f"{where}: train"),
+    train = saved_train_fields(doc["train"], drop_unknown=False) if isinstance(doc["train"], dict) else doc["train"]
+    return (from_dict(TrainConfig, train, f"{where}: train"),
             from_dict(AgentConfig, doc["agent"], f"{where}: agent"))
 
 

@@ -176,7 +176,7 @@ class Workspace:
                                   "or choose another --out")
         if resume and not has_checkpoint(self.out_dir):
             raise FileNotFoundError(f"nothing to resume: {self.out_dir} holds no checkpoint")
-        if train_cfg.num_threads > 0:
+        if train_cfg.num_threads is not None:
             torch.set_num_threads(train_cfg.num_threads)
         torch.manual_seed(train_cfg.seed)
         self.device = resolve_device(train_cfg.device)
@@ -200,7 +200,7 @@ class Workspace:
 
             self.agent = AsyncSACAgent(agent_cfg, self.obs_shape, int(np.prod(self.env.action_space.shape)),
                                        self.device, self.frame_stack, train_cfg.seed, train_cfg.replay_capacity,
-                                       max_updates_per_step, threads=max(1, train_cfg.num_threads))
+                                       max_updates_per_step, threads=train_cfg.num_threads or 1)
         else:
             self.agent = build_agent(agent_cfg, obs_space, self.env.action_space, self.device,
                                      frame_stack=self.frame_stack, seed=train_cfg.seed)

@@ -57,8 +57,15 @@ class ArmLink:
         self.goal_pub = n.create_publisher(contract.GOAL.type, contract.GOAL.name, contract.GOAL.qos_pub)
         self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
         self.executor.add_node(n)
-        self._spinner = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stop = threading.Event()
+        self._spinner = threading.Thread(target=self._spin, name="jog-spin", daemon=True)
         self._spinner.start()
+
+    def _spin(self) -> None:
+        # in short slices, so that close() can end the thread before the node goes away (a spin that outlives its
+        # node dies with a traceback)
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def _on_pose(self, msg) -> None:
         self.mail.update(lambda: setattr(self, "pose", msg))
@@ -115,8 +122,9 @@ class ArmLink:
     def close(self) -> None:
         import rclpy
 
-        self.executor.shutdown()
+        self._stop.set()
         self._spinner.join(timeout=5.0)
+        self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

@@ -107,7 +107,12 @@ def test_a_bad_init_encoder_file_is_one_line(tmp_path, capsys, finished_run):
     junk = tmp_path / "junk.pt"
     junk.write_bytes(np.random.default_rng(0).bytes(4096))
     err = one_line_error(capsys, train(tmp_path / "a", EP, "--init-encoder", str(junk)))
-    assert f"cannot read pre-trained encoder {junk}" in err
+    assert f"cannot read pre-trained encoder {junk}" in err and "weights_only" not in err
+    assert not (tmp_path / "a").exists()  # no empty run directory holding only the lock
+    pickled = tmp_path / "objects.pt"  # a torch file of Python objects: no advice to unpickle it anyway
+    torch.save({"args": __import__("argparse").Namespace(a=1)}, pickled)
+    err = one_line_error(capsys, train(tmp_path / "c", EP, "--init-encoder", str(pickled)))
+    assert "it holds Python objects, not only tensors" in err and "weights_only" not in err
     # a checkpoint is a torch file too, but not an encoder
     err = one_line_error(capsys, train(tmp_path / "b", EP, "--init-encoder", str(finished_run / STATE)))
     assert "is not a pre-trained encoder file" in err

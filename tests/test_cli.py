@@ -1,0 +1,89 @@
+"""The ``sslrl`` command line as a newcomer meets it: every subcommand's ``--help`` exits 0, and bad input is one
+line naming the option, exit 2, without a usage block. All in this process (``sslrl.cli.main``): parsing is cheap,
+a subprocess per case would cost seconds each."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from sslrl.cli import build_parser, main
+
+PASSTHROUGH_HELP = [["calibrate", "board"], ["calibrate", "intrinsics"], ["calibrate", "--twin"], ["target", "tune"],
+                    ["twin-serial"]]
+"""Subcommands that hand their arguments to a routine's own parser."""
+
+
+def subcommands(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()) -> list[list[str]]:
+    """Every (nested) subcommand of ``parser``, as the words that name it."""
+    out = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                out.append([*prefix, name])
+                out += subcommands(sub, (*prefix, name))
+    return out
+
+
+ALL = subcommands(build_parser())
+
+
+def run(capsys, argv: list[str]) -> tuple[int, str, str]:
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's --help and errors
+        code = exc.code if isinstance(exc.code, int) else 1
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_the_subcommands_are_found():
+    names = {" ".join(c) for c in ALL}
+    assert {"train", "bench", "report", "search", "up", "doctor", "calibrate", "target", "jog", "pretrain encoder",
+            "analysis", "bag"} <= names, names
+
+
+@pytest.mark.parametrize("words", ALL + PASSTHROUGH_HELP, ids=" ".join)
+def test_every_subcommand_help_exits_0(capsys, words):
+    code, out, err = run(capsys, [*words, "--help"])
+    assert code == 0, err
+    assert "usage:" in out or words[0] in ("calibrate", "target") and out.strip(), out
+
+
+BAD_INPUTS = [
+    (["train", "--out", "RUN", "--steps", "abc"], "argument --steps: invalid int value: 'abc'"),
+    (["train", "--out", "RUN", "--fault-backoff-s", "abc"], "argument --fault-backoff-s: invalid float value"),
+    (["train", "--out", "RUN", "--threads", "0"], "num_threads (--threads) must be >= 1, got 0"),
+    (["train", "--out", "RUN", "--checkpoint-every-s", "-1"], "checkpoint_every_s (--checkpoint-every-s) must be"),
+    (["train", "--steps", "5"], "the following arguments are required: --out"),
+    (["train", "--out", "RUN", "--bogus"], "sslrl train: error: unrecognized arguments: --bogus"),
+    (["train", "--out", "RUN", "--mode", "fast"], "argument --mode: invalid choice: 'fast'"),
+    (["train", "--out", "RUN", "--set", "hidden_dim"], "override 'hidden_dim' is not KEY=VALUE"),
+    (["bench", "--workers", "abc"], "argument --workers: invalid int value: 'abc'"),
+    (["pretrain", "encoder", "--bag", "B", "--agent", "curl", "--out", "F"], "required: --updates"),
+    (["pretrain", "nothing"], "argument pretrain_command: invalid choice: 'nothing'"),
+    (["jog", "z", "abc"], "argument mm: invalid float value: 'abc'"),
+    (["jog", "q", "5"], "argument axis: invalid choice: 'q'"),
+    (["up", "nosuchstack"], "unknown stack 'nosuchstack'"),
+    (["view", "--image-rate", "abc"], "argument --image-rate: invalid float value: 'abc'"),
+    (["doctor", "--twin", "--latency", "--latency-at", "a,b,c"], "--latency-at must be X,Y,Z in mm"),
+    (["calibrate", "--twin", "--grid", "axb"], "--grid wants STRETCHxANGLE counts"),
+    (["calibrate", "intrinsics", "--views", "abc"], "argument --views: invalid int value: 'abc'"),
+    (["calibrate"], "use --twin to calibrate the twin here"),
+    (["target", "tune", "--image", "x.png", "--box", "a,b,c,d"], "--box wants X,Y,WIDTH,HEIGHT"),
+    (["target"], "usage: sslrl target tune"),
+    (["twin-serial", "--bogus"], "unrecognized arguments: --bogus"),
+    (["status", "--bogus"], "sslrl status: error: unrecognized arguments: --bogus"),
+    (["nosuchcommand"], "argument command: invalid choice: 'nosuchcommand'"),
+]
+
+
+@pytest.mark.parametrize("argv, message", BAD_INPUTS, ids=lambda v: " ".join(v) if isinstance(v, list) else None)
+def test_bad_input_is_one_line_naming_the_cause_and_exit_2(tmp_path, capsys, argv, message):
+    argv = [str(tmp_path / "run") if a == "RUN" else a for a in argv]
+    code, _, err = run(capsys, argv)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, err
+    assert message in lines[0] and "usage:" not in lines[0].split(message)[0], lines[0]
+    assert not (tmp_path / "run").exists()
