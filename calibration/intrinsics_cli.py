@@ -155,7 +155,9 @@ def collect_views(frames: Iterator[np.ndarray], detector: BoardDetector, image_s
         accepted.append(view)
         coverage.add(view)
         hint = "" if coverage.complete else ": move the board towards the '.' cells, tilted"
-        log(f"view {len(accepted)}/{views}: {len(view.object_points)} corners, {coverage.render()}{hint}")
+        # past the asked-for count only coverage is missing: say so rather than "view 9/8"
+        count = f"view {len(accepted)}/{views}" if len(accepted) <= views else f"extra view {len(accepted) - views}"
+        log(f"{count}: {len(view.object_points)} corners, {coverage.render()}{hint}")
         if len(accepted) >= views and coverage.complete:
             break
     return accepted, coverage

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
+import cv2.utils.logging
 import numpy as np
 
 
@@ -137,6 +138,8 @@ class FrameGrabber:
             self.last_error = f"video file {self.device} does not exist"
             return None
         source = int(self.device) if self.device.isdigit() else self.device
+        # OpenCV's own warnings for a missing camera (two per try) would bury the one line below that names it
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
         cap = cv2.VideoCapture(source) if self.is_file else cv2.VideoCapture(source, cv2.CAP_V4L2)
         if not cap.isOpened():
             self.last_error = f"cannot open camera {self.device!r} (unplugged, busy, or no permission?)"

@@ -273,7 +273,8 @@ class Stack:
         """Start the support nodes, then (after ``before_main``) the main node; supervise until done.
         SIGTERM, SIGHUP and SIGINT are forwarded to every node, and the launcher waits for them to exit."""
         mains = [s for s in self.specs if s.main]
-        forwarded = signal.SIGINT
+        forwarded = signal.SIGTERM  # the stack ends by itself (a node died, the learner finished): SIGTERM, which
+        # also ends quietly a node still starting (SIGINT would be a KeyboardInterrupt traceback in its imports)
 
         def on_signal(signum, frame):
             raise _Interrupted(signum)

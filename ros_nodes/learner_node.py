@@ -18,8 +18,13 @@ the frame, and the learner says so.
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
+
+if __name__ == "__main__":  # stopped while importing torch (a stack that stops at once): nothing to save, no traceback
+    for _signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(_signum, lambda signum, frame: sys.exit(128 + signum))
 
 from ros_nodes.node_main import exit_with_parent
 from ros_nodes.params import declare_settings, refuse_unknown

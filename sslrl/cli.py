@@ -7,6 +7,7 @@ import importlib
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -76,9 +77,29 @@ def cmd_train(args: argparse.Namespace) -> int:
         from sslrl.recording.cli import recorder_for_workspace
 
         workspace.observers.append(recorder_for_workspace(workspace, options.record_bag, options.record_split_mb))
+    t0 = time.monotonic()
     result = workspace.train()
     print(json.dumps({"out": options.out, **result}))
+    print(human_summary(out, result, workspace.eval_history, time.monotonic() - t0), file=sys.stderr)
     return 0
+
+
+def human_summary(out: Path, result: dict, evals: list[dict], wall_s: float) -> str:
+    """What a person wants at the end of a run, beside the JSON line: time, steps, the evaluations, where
+    everything is, and how to look at the curves."""
+    from sslrl_core.checkpoint import latest_checkpoint
+    from sslrl_core.workspace import format_duration
+
+    lines = [f"done in {format_duration(wall_s)}: {result['env_steps']} env steps, {result['episodes']} episodes"
+             + (f", {result['faults']} fault(s) ridden through" if result.get("faults") else "")]
+    if evals:
+        final, best = evals[-1], max(evals, key=lambda e: e["mean_return"])
+        lines.append(f"evaluation: final {final['mean_return']:.2f} (+- {final['std_return']:.2f} over "
+                     f"{len(final['returns'])} episodes at step {final['step']}), best {best['mean_return']:.2f} "
+                     f"at step {best['step']}")
+    lines.append(f"logs: {out / 'train.jsonl'}, {out / 'eval.jsonl'}; checkpoint: {latest_checkpoint(out)}")
+    lines.append(f"TensorBoard: {out / 'tb'} (open with: tensorboard --logdir {out / 'tb'})")
+    return "\n".join(lines)
 
 
 AGENT_OPTIONS = ("agent", "batch_size", "hidden_dim", "crop_size", "crop_magnitude")

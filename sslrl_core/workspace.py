@@ -115,6 +115,34 @@ def _lock_run(out_dir: Path) -> Any:
     return fh
 
 
+class ProgressLines:
+    """Progress where no terminal shows a bar: one plain line every ``every`` env steps (steps, steps/s, ETA, the
+    last episode's return) on stderr."""
+
+    def __init__(self, total: int, start: int, every: int) -> None:
+        self.total, self.start, self.every = total, start, every
+        self.t0 = time.monotonic()
+        self.next = (start // every + 1) * every
+        self.last_return: float | None = None
+
+    def update(self, step: int) -> None:
+        if step < self.next:
+            return
+        self.next = (step // self.every + 1) * self.every
+        rate = (step - self.start) / max(time.monotonic() - self.t0, 1e-9)
+        eta = format_duration((self.total - step) / rate) if rate > 0 else "?"
+        ret = "" if self.last_return is None else f", last return {self.last_return:.2f}"
+        print(f"step {step}/{self.total} ({100 * step / self.total:.0f}%), {rate:.1f} steps/s, ETA {eta}{ret}",
+              file=sys.stderr, flush=True)
+
+
+def format_duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+    return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
+
+
 def latest_step(out_dir: Path) -> int | None:
     """The env step of a run's latest checkpoint (None without one)."""
     ckpt = latest_checkpoint(out_dir)
@@ -240,10 +268,14 @@ class Workspace:
         previous_handlers = None
         if self.graceful_stop and threading.current_thread() is threading.main_thread():
             previous_handlers = install_stop_handler()
-        # progress: True, a tqdm bar; "lines", one printed line per episode and evaluation (for logs that a
-        # launcher prefixes line by line); False, silent.
-        bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=self.progress is not True,
+        # progress: True, a tqdm bar on a terminal, else (a file, a pipe, a batch system) a plain line every
+        # log_every env steps; "lines", one printed line per episode and evaluation (for logs that a launcher
+        # prefixes line by line); False, silent.
+        live = self.progress is True and sys.stderr.isatty()
+        bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=not live,
                    desc=f"{self.agent_cfg.name} {cfg.env} s{cfg.seed}", dynamic_ncols=True)
+        lines = ProgressLines(cfg.steps, self.env_steps, cfg.log_every) if self.progress is True and not live \
+            else None
         obs = None
         episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
         metrics = MetricMeans()  # read from the device once per episode, not once per update
@@ -294,6 +326,8 @@ class Workspace:
                 self.agent_steps += 1
                 self.env_steps += self.action_repeat
                 bar.update(self.action_repeat)
+                if lines is not None:
+                    lines.update(self.env_steps)
                 if not (terminated or truncated) and self.stop_cuts_episode and stop_requested():
                     obs = None  # the loop's next turn checkpoints (between episodes now) and stops
                     self.episode += 1
@@ -310,6 +344,8 @@ class Workspace:
                     record.update(metrics.means())
                     self.logger.log("train", record)
                     bar.set_postfix(ret=f"{episode_return:.1f}", ep=self.episode)
+                    if lines is not None:
+                        lines.last_return = episode_return
                     if self.progress == "lines":
                         print(f"episode {self.episode}: return {episode_return:.3f} over {episode_len} steps, "
                               f"{record['fps']:.1f} steps/s, env step {self.env_steps}/{cfg.steps}", flush=True)

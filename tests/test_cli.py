@@ -87,3 +87,20 @@ def test_bad_input_is_one_line_naming_the_cause_and_exit_2(tmp_path, capsys, arg
     assert code == 2 and len(lines) == 1, err
     assert message in lines[0] and "usage:" not in lines[0].split(message)[0], lines[0]
     assert not (tmp_path / "run").exists()
+
+
+def test_progress_off_a_terminal_is_a_line_every_log_every_steps_and_a_summary_ends_the_run(tmp_path, capsys):
+    from tests.core.test_checkpoint_faults import EP, TINY
+
+    out = tmp_path / "run"
+    argv = [a for a in TINY if a != "--quiet"]
+    assert main(["train", *argv, "--steps", str(2 * EP), "--log-every", "50", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    steps = [int(line.split()[1].split("/")[0]) for line in err.splitlines() if line.startswith("step ")]
+    assert steps == [56, 104, 152, 200], err  # the first step at or past each multiple of 50 (8 env steps a step)
+    assert "steps/s, ETA " in err and "last return " in err
+    assert "done in " in err and f"{2 * EP} env steps, 2 episodes" in err
+    assert "evaluation: final " in err and f"at step {2 * EP}" in err
+    assert f"TensorBoard: {out / 'tb'} (open with: tensorboard --logdir {out / 'tb'})" in err
+    assert f"checkpoint: {out / 'ckpt'}" in err

@@ -207,6 +207,15 @@ def _camera_result(name: str, frames: int, fps: float, size) -> CheckResult:
     return CheckResult(name, True, detail)
 
 
+def _twin_render_result(name: str, frames: int, fps: float, size) -> CheckResult:
+    """The twin's camera: its frames and size are checked like a camera's, its rate is information (it measures
+    this machine's renderer, not a camera, and no advice about light or USB applies)."""
+    if frames == 0 or size != CAMERA_SIZE:
+        return _camera_result(name, frames, fps, size)
+    return CheckResult(name, True, f"{size[0]}x{size[1]}, rendered at {fps:.1f} fps on this machine (information: "
+                                   "the rate is this machine's renderer's, not a camera's)")
+
+
 def usb_bus_of(device: str) -> tuple[str, float] | None:
     """(usb bus, its speed in Mbit/s) of a /dev/videoN node, from sysfs."""
     real = os.path.realpath(f"/sys/class/video4linux/{Path(device).name}/device")
@@ -428,7 +437,7 @@ def twin_checks(calibration_dir: Path, camera_seconds: float = 1.0) -> list[Chec
                     return emulator.twin.render(camera, *CAMERA_SIZE)
 
             frames, fps, size = measure_frames(grab, camera_seconds)
-            results.append(_camera_result(f"camera {camera} (twin render)", frames, fps, size))
+            results.append(_twin_render_result(f"camera {camera} (twin render)", frames, fps, size))
         for camera in CAMERAS:
             results.append(check_calibration(calibration_dir, "twin", camera, frame_size=CAMERA_SIZE))
             if results[-1].ok:

@@ -14,8 +14,10 @@ image track with the pose stream.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,8 +78,9 @@ def _tag_centre(detector: TagDetector, image: np.ndarray, tag_id: int):
 
 def record_twin(twin, cameras, tag_id: int, targets: np.ndarray, fps: float = 30.0, size=(640, 480),
                 speed_mm_per_s: float = SPEED_MM_PER_S, pause_s: float = PAUSE_S,
-                detector: TagDetector | None = None) -> LatencyRecording:
-    """Stroke the twin's arm through ``targets`` in simulated time, with every camera delivering frames."""
+                detector: TagDetector | None = None, progress: Callable[[str], None] | None = None) -> LatencyRecording:
+    """Stroke the twin's arm through ``targets`` in simulated time, with every camera delivering frames;
+    ``progress`` gets a line per stroke."""
     detector = detector or TagDetector(upsample=2)
     recording = LatencyRecording()
     tick = twin.config.control_period_steps * twin.model.opt.timestep
@@ -99,17 +102,30 @@ def record_twin(twin, cameras, tag_id: int, targets: np.ndarray, fps: float = 30
                     recording.add_frame(camera, twin.time_s, _tag_centre(detector, image, tag_id))
 
     run(pause_s)
-    for target in targets[1:]:
+    for i, target in enumerate(targets[1:], 1):
+        _say(progress, f"latency: stroke {i}/{len(targets) - 1} (twin, simulated time)")
         duration = twin.begin_move(target, speed_mm_per_s)
         run(duration + tick)
         run(pause_s)
     return recording
 
 
+def _say(progress: Callable[[str], None] | None, line: str) -> None:
+    if progress is not None:
+        progress(line)
+
+
+def print_progress(line: str) -> None:
+    """Progress lines on stderr, so that a long measurement is not silent."""
+    print(line, file=sys.stderr, flush=True)
+
+
 def record_robot(port: str, grabs: dict, tag_id: int, targets: np.ndarray,
                  speed_mm_per_s: float = SPEED_MM_PER_S, pause_s: float = PAUSE_S,
-                 detector: TagDetector | None = None) -> LatencyRecording:
-    """Stroke the real arm over its serial port while each camera is read in its own thread.
+                 detector: TagDetector | None = None,
+                 progress: Callable[[str], None] | None = None) -> LatencyRecording:
+    """Stroke the real arm over its serial port while each camera is read in its own thread (``progress``: a line
+    per stroke and for the detection afterwards).
 
     ``grabs``: camera name -> function returning the camera's next frame (blocking until it comes; None when
     the camera stops), stamped here when it returns, as the camera node stamps its reads. A grab's ``close()``,
@@ -166,7 +182,8 @@ def record_robot(port: str, grabs: dict, tag_id: int, targets: np.ndarray,
         for thread in threads.values():
             thread.start()
         time.sleep(0.5 + pause_s)
-        for target in targets[1:]:
+        for i, target in enumerate(targets[1:], 1):
+            _say(progress, f"latency: stroke {i}/{len(targets) - 1} (the arm moves the tag)")
             backend.move_to(target, speed_mm_per_s)
             time.sleep(pause_s)
     finally:
@@ -178,6 +195,7 @@ def record_robot(port: str, grabs: dict, tag_id: int, targets: np.ndarray,
                 thread.join(timeout=5.0)
         backend.close()
     detector = detector or TagDetector(upsample=2)
+    _say(progress, f"latency: finding the tag in {sum(len(t) for t in frames.values())} frames")
     for name, taken in frames.items():
         for t, gray in taken:
             recording.add_frame(name, t, _tag_centre(detector, gray, tag_id))
@@ -239,7 +257,7 @@ def twin_latency_checks(seed: int = 0, centre_mm=CENTRE_MM, strokes: int = 10, f
 
     with UArmTwin(TwinConfig(fast_render=True, realism=RealismConfig()), seed=seed) as twin:
         recording = record_twin(twin, twin.camera_names, TAG_ID, stroke_targets(centre_mm, strokes=strokes),
-                                fps=fps, size=size)
+                                fps=fps, size=size, progress=print_progress)
         truth = {c: twin.camera_latency_s(c) for c in twin.camera_names}
         return latency_checks(recording, twin.camera_names, truth)
 
@@ -253,7 +271,8 @@ def robot_latency_checks(port: str, camera_specs: list[str], tag_id: int, centre
     try:
         for name, spec in zip(names, camera_specs, strict=True):
             grabs[name] = OpenCVCamera(spec)
-        recording = record_robot(port, grabs, tag_id, stroke_targets(centre_mm, strokes=strokes))
+        recording = record_robot(port, grabs, tag_id, stroke_targets(centre_mm, strokes=strokes),
+                                 progress=print_progress)
     except Exception as exc:  # noqa: BLE001 - any failure to move the arm or read a camera is this check's finding
         if len(grabs) < len(names):  # record_robot closes those it was given
             for camera in grabs.values():

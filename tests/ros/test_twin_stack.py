@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
 import time
 
 import numpy as np
@@ -47,25 +48,36 @@ def test_twin_stack_calibrates_and_trains_two_episodes_with_resets(tmp_path):
 
 
 @pytest.mark.slow
-def test_learner_resumes_after_a_kill(tmp_path, support_stack):
+def test_learner_checkpoints_on_sigterm_and_resumes(tmp_path, support_stack):
+    """SIGTERM (the launcher stopping the stack, systemd): the learner cuts its episode after the step in flight,
+    checkpoints there (no step-count checkpoint is due) and exits 143; started again, it resumes."""
+    import signal
+
     run = tmp_path / "run"
-    args = ["-m", "ros_nodes.learner_node", "--ros-args", "-p", f"out:={run}", "-p", "steps:=80",
+    args = ["-m", "ros_nodes.learner_node", "--ros-args", "-p", f"out:={run}", "-p", "steps:=40",
             "-p", "seed_steps:=30", "-p", "batch_size:=8", "-p", "hidden_dim:=32", "-p", "episode_steps:=20",
-            "-p", "eval_every:=0", "-p", "eval_episodes:=1", "-p", "checkpoint_every:=20",
+            "-p", "eval_every:=0", "-p", "eval_episodes:=1", "-p", "checkpoint_every:=1000",
             "-p", "image_size:=48", "-p", "crop_size:=40"]
     learner = start(*args)
-    wait_for(lambda: (run / "checkpoint.pt").exists(), 240, "the learner's first checkpoint")
-    learner.kill()
-    learner.wait()
+    wait_for(lambda: (run / "train.jsonl").exists() and read_jsonl(run / "train.jsonl"), 240,
+             "the learner's first episode")
+    learner.send_signal(signal.SIGTERM)
+    out = learner.communicate(timeout=60)[0]
+    assert learner.returncode == 128 + signal.SIGTERM, out[-3000:]
     saved = load_checkpoint(run / "checkpoint.pt")["counters"]["env_steps"]
-    assert 0 < saved < 80
+    assert 20 <= saved < 40 and "Traceback" not in out, out[-3000:]
+    assert f"stopped at env step {saved}; it resumes from its checkpoint at env step {saved}" in out
+    assert read_jsonl(run / "train.jsonl")[-1]["step"] == saved
     resumed = start(*args)
-    out = resumed.communicate(timeout=300)[0]
+    try:
+        out = resumed.communicate(timeout=300)[0]
+    except subprocess.TimeoutExpired:
+        raise AssertionError(f"the resumed learner did not finish:\n{stop(resumed)[-3000:]}") from None
     assert resumed.returncode == 0, out[-3000:]
     assert "resuming the run" in out
     summary = _last_json(out)
-    assert summary["env_steps"] == 80
-    assert summary["env_stats"]["steps"] == 80 - saved + 20  # only the lost part is redone, plus the evaluation
+    assert summary["env_steps"] == 40
+    assert summary["env_stats"]["steps"] == 40 - saved + 20  # only the lost part is redone, plus the evaluation
 
 
 @pytest.mark.slow
