@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -86,7 +87,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def add_report(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="tables (Markdown, LaTeX) and plots (PNG) from a grid directory",
                        description="IQM and standard deviation over seeds per task and agent, the Relative Score, "
-                                   "evaluation curves with 95%% bootstrap bands.")
+                                   "evaluation curves with 95% bootstrap bands.")
     p.add_argument("--grid", required=True, help="directory written by `sslrl bench`")
     p.add_argument("--out", help="where to write the report (default <grid>/report)")
     p.add_argument("--caption", default="", help="LaTeX table caption")
@@ -102,6 +103,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     from sslrl.experiments.report import write_report
 
     paths = write_report(args.grid, args.out, plots=not args.no_plots, caption=args.caption, against=args.against)
+    for note in json.loads(paths["json"].read_text()).get("caveats", []):
+        print(f"note: {note}", file=sys.stderr)
     print(paths["markdown"].read_text())
     if "paper_markdown" in paths:
         print(paths["paper_markdown"].read_text())

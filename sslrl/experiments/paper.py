@@ -34,6 +34,8 @@ class PaperTable:
     std: dict[str, dict[str, float]]
     paper_names: dict[str, str]
     seeds: int
+    steps: int | None = None
+    """The training budget of every run of the table (env steps), where the file says."""
 
 
 def load_paper_table(name: str, paper_dir: Path = PAPER_DIR) -> PaperTable:
@@ -45,7 +47,8 @@ def load_paper_table(name: str, paper_dir: Path = PAPER_DIR) -> PaperTable:
         iqm = {a: {e: float(c["iqm"]) for e, c in row["scores"].items()} for a, row in data["agents"].items()}
         std = {a: {e: float(c["std"]) for e, c in row["scores"].items()} for a, row in data["agents"].items()}
         names = {a: str(row.get("paper_name", a)) for a, row in data["agents"].items()}
-        return PaperTable(path.stem, str(data["table"]), list(data["envs"]), iqm, std, names, int(data["seeds"]))
+        return PaperTable(path.stem, str(data["table"]), list(data["envs"]), iqm, std, names, int(data["seeds"]),
+                          int(data["steps"]) if data.get("steps") is not None else None)
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"{path}: not a paper score table ({exc!r}); it needs table, envs, seeds and "
                           "agents.NAME.scores.ENV.{iqm, std}") from exc

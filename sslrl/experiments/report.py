@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from sslrl.experiments.caveats import budget_caveats, partial_grid
 from sslrl.experiments.plots import plot_curves, plot_relative_scores
 from sslrl.experiments.results import load_grid
 from sslrl.experiments.tables import latex_table, markdown_table, score_table
@@ -21,26 +22,36 @@ def write_report(grid_dir: str | Path, out_dir: str | Path | None = None, plots:
     out = Path(out_dir) if out_dir is not None else Path(grid_dir) / "report"
     out.mkdir(parents=True, exist_ok=True)
     table = score_table(results)
+    partial = partial_grid(Path(grid_dir), results)
+    caveats = [partial] if partial else []
+    paper = None
+    if against is not None:
+        from sslrl.experiments.paper import best_paper_table, load_paper_table
+
+        paper = best_paper_table(table.envs) if against == "paper" else load_paper_table(against)
+        caveats += budget_caveats(results, paper.label, paper.steps, paper.seeds)
+    notes = "".join(f"> **Note**: {c}\n" for c in caveats) + ("\n" if caveats else "")
     paths = {"markdown": out / "results.md", "latex": out / "results.tex", "json": out / "scores.json"}
-    paths["markdown"].write_text(markdown_table(table))
+    paths["markdown"].write_text(notes + markdown_table(table))
     paths["latex"].write_text(latex_table(table, caption=caption))
     paths["json"].write_text(json.dumps({
         "agents": table.agents, "envs": table.envs, "iqm": table.iqm, "std": table.std, "seeds": table.seeds,
         "relative_score": table.relative,
         "seed_scores": {a: {e: {str(s): v for s, v in cell.items()} for e, cell in envs.items()}
                         for a, envs in results.scores.items()},
+        "caveats": caveats,
     }, indent=1))
-    if against is not None:
-        from sslrl.experiments.paper import best_paper_table, compare, comparison_markdown, load_paper_table
+    if paper is not None:
+        from sslrl.experiments.paper import compare, comparison_markdown
 
-        paper = best_paper_table(table.envs) if against == "paper" else load_paper_table(against)
         comparison = compare(table, paper)
         paths["paper_markdown"] = out / "paper_comparison.md"
-        paths["paper_markdown"].write_text(comparison_markdown(comparison))
+        paths["paper_markdown"].write_text(notes + comparison_markdown(comparison))
         paths["paper_json"] = out / "paper_comparison.json"
         paths["paper_json"].write_text(json.dumps({"paper_table": paper.label, "paper_file": paper.name,
                                                    "rows": comparison.rows,
-                                                   "not_in_paper": comparison.missing_agents}, indent=1))
+                                                   "not_in_paper": comparison.missing_agents,
+                                                   "caveats": caveats}, indent=1))
     if plots:
         paths["curves"] = plot_curves(results, out / "curves.png")
         paths["relative_scores"] = plot_relative_scores(table.relative, out / "relative_scores.png")

@@ -85,3 +85,42 @@ def test_env_labels():
     assert env_label("dmc:ball_in_cup-catch") == "ball_in_cup, catch"
     assert env_label("dmc:ball_in_cup-catch", latex=True) == r"ball\_in\_cup,~catch"
     assert env_label("twin:reacher") == "reacher (twin)"
+
+
+def test_equal_relative_scores_get_a_readable_axis_and_curves_say_each_tasks_seeds(grid, tmp_path):
+    import matplotlib.pyplot as plt
+
+    from sslrl.experiments.plots import curves_figure, relative_scores_figure
+
+    fig = relative_scores_figure({"a": 1e-16, "b": -1e-16})  # two agents with the same scores
+    assert fig.axes[0].get_xlim() == (-1.0, 1.0) and fig.axes[0].get_title() == "all agents score the same"
+    plt.close(fig)
+    write_fake_run(grid, "drq", "dmc:walker-walk", 0, 7.0)  # one seed on a third task
+    fig = curves_figure(load_grid(grid), n_resamples=50)
+    titles = [ax.get_title() for ax in fig.axes[:3]]
+    assert titles[0] == "cheetah, run (n=4 seeds)" and titles[2] == "walker, walk (n=1 seed)", titles
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["drq", "curl", "sac-aug-100"]
+    plt.close(fig)
+    write_fake_run(grid, "curl", "dmc:walker-walk", 0, 7.0)
+    write_fake_run(grid, "curl", "dmc:walker-walk", 1, 7.0)
+    fig = curves_figure(load_grid(grid), n_resamples=50)
+    assert fig.axes[2].get_title() == "walker, walk (drq n=1, curl n=2)"
+    plt.close(fig)
+
+
+def test_a_partial_grid_and_a_smaller_budget_than_the_papers_are_said(grid, tmp_path, capsys):
+    import json
+
+    from sslrl.experiments.grid import MANIFEST
+
+    manifest = json.loads((grid / MANIFEST).read_text())
+    (grid / MANIFEST).write_text(json.dumps({**manifest, "seeds": [0, 1, 2, 3, 4]}))  # seed 4 never finished
+    out = tmp_path / "report"
+    assert main(["report", "--grid", str(grid), "--out", str(out), "--no-plots", "--against", "dmc6"]) == 0
+    err = capsys.readouterr().err
+    assert "note: partial grid: 24 of 30 runs finished (missing: drq dmc:cheetah-run seed 4" in err
+    assert "note: budget: these runs trained 200 env steps, the paper's tab:DMC 100000" in err
+    assert "note: seeds: 4 per task here, 10 in the paper's tab:DMC" in err
+    assert (out / "results.md").read_text().startswith("> **Note**: partial grid")
+    assert "budget: these runs trained 200" in (out / "paper_comparison.md").read_text()
+    assert len(json.loads((out / "scores.json").read_text())["caveats"]) == 3
