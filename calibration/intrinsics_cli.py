@@ -48,13 +48,17 @@ def _spec(args: argparse.Namespace) -> CharucoSpec:
     return CharucoSpec(args.squares[0], args.squares[1], args.square_mm, args.marker_mm, args.dictionary)
 
 
-def board_main(argv: list[str] | None = None) -> int:
+def board_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sslrl calibrate board", description="Write the printable ChArUco board.")
     parser.add_argument("--out", type=Path, required=True, help="PNG file to write")
     parser.add_argument("--dpi", type=int, default=300, help="print resolution stored in the PNG")
     parser.add_argument("--margin-mm", type=float, default=10.0, help="white margin around the board")
     _board_args(parser)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def board_main(argv: list[str] | None = None) -> int:
+    args = board_parser().parse_args(argv)
     try:
         spec = _spec(args)
         path = write_board_png(spec, args.out, args.dpi, args.margin_mm)
@@ -163,7 +167,7 @@ def collect_views(frames: Iterator[np.ndarray], detector: BoardDetector, image_s
     return accepted, coverage
 
 
-def intrinsics_main(argv: list[str] | None = None) -> int:
+def intrinsics_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sslrl calibrate intrinsics",
                                      description="Fit a camera's matrix and lens distortion from ChArUco views.")
     parser.add_argument("--camera", required=True, help="camera name (top, front)")
@@ -179,7 +183,11 @@ def intrinsics_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fit-k3", action="store_true", help="also fit k3 (strong wide-angle lenses, many views)")
     parser.add_argument("--seed", type=int, default=0, help="--twin: board poses and noise")
     _board_args(parser)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def intrinsics_main(argv: list[str] | None = None) -> int:
+    args = intrinsics_parser().parse_args(argv)
     try:
         spec = _spec(args)
     except ValueError as exc:

@@ -82,7 +82,7 @@ def _box(text: str) -> tuple[int, int, int, int]:
     return values  # type: ignore[return-value]
 
 
-def tune_main(argv: list[str] | None = None) -> int:
+def tune_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sslrl target tune",
         description="Propose the target node's HSV thresholds from a snapshot (`sslrl snapshot`) and a box "
@@ -91,7 +91,11 @@ def tune_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--image", type=Path, required=True, help="snapshot PNG of the target camera")
     parser.add_argument("--box", type=_box, required=True, help="X,Y,WIDTH,HEIGHT around the cube, pixels")
     parser.add_argument("--hue-margin", type=int, default=4, help="widen the hue bounds by this (OpenCV units)")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def tune_main(argv: list[str] | None = None) -> int:
+    args = tune_parser().parse_args(argv)
     bgr = cv2.imread(str(args.image), cv2.IMREAD_COLOR)
     if bgr is None:
         print(f"--image {args.image}: not a readable image", file=sys.stderr)

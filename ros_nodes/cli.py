@@ -12,7 +12,9 @@ from sslrl_core.config import parse_overrides
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     up = sub.add_parser("up", help="start a ROS 2 stack (twin or robot), each node in its own process",
                         description="Start every node of config/ros/STACK.yaml; Ctrl-C stops them all.")
-    up.add_argument("stack", help="twin, robot, or a stack YAML file")
+    from ros_nodes.launcher import known_stacks
+
+    up.add_argument("stack", help=f"{', '.join(known_stacks())} (config/ros/), or a stack YAML file")
     up.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                     help="override a node parameter, e.g. --set learner.steps=2000 --set twin.real_time=false")
     up.add_argument("--only", help="comma-separated nodes to start (e.g. twin,target for a viewer session)")

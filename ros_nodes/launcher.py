@@ -35,13 +35,18 @@ class NodeSpec:
     parameters: dict = field(default_factory=dict)
 
 
+def known_stacks() -> list[str]:
+    """The stacks of config/ros/ (``sslrl up NAME``)."""
+    return sorted(p.stem for p in CONFIG.glob("*.yaml") if not p.stem.startswith("safety"))
+
+
 def load_stack(name_or_path: str, overrides: dict[str, dict] | None = None,
                only: list[str] | None = None) -> list[NodeSpec]:
     path = Path(name_or_path)
     if not path.suffix:
         path = CONFIG / f"{name_or_path}.yaml"
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in CONFIG.glob("*.yaml") if not p.stem.startswith("safety")))
+        known = ", ".join(known_stacks())
         raise ValueError(f"unknown stack {name_or_path!r}; known stacks: {known} (or a YAML path)")
     doc = yaml.safe_load(path.read_text()) or {}
     params = doc.get("parameters", {}) or {}

@@ -5,6 +5,9 @@ a subprocess per case would cost seconds each."""
 from __future__ import annotations
 
 import argparse
+import re
+import shlex
+from pathlib import Path
 
 import pytest
 
@@ -104,3 +107,81 @@ def test_progress_off_a_terminal_is_a_line_every_log_every_steps_and_a_summary_e
     assert "evaluation: final " in err and f"at step {2 * EP}" in err
     assert f"TensorBoard: {out / 'tb'} (open with: tensorboard --logdir {out / 'tb'})" in err
     assert f"checkpoint: {out / 'ckpt'}" in err
+
+
+# --- the README's commands parse ----------------------------------------------------------------------------
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def readme_commands() -> list[tuple[int, str]]:
+    """(line, text after `sslrl`) of every `sslrl ...` command in the README's shell code blocks."""
+    found, block, pending = [], None, ""
+    for number, line in enumerate(README.read_text().splitlines(), 1):
+        if line.startswith("```"):
+            block = line[3:].strip() if block is None else None
+            continue
+        if block not in ("bash", "sh", ""):
+            continue
+        line = pending + line.strip()
+        if line.endswith("\\"):
+            pending = line[:-1] + " "
+            continue
+        pending = ""
+        match = re.match(r"(?:\S*/)?sslrl\s+(.*)", line)
+        if match:
+            found.append((number, re.sub(r"\s+#.*$", "", match.group(1))))
+    return found
+
+
+def variants(text: str) -> list[str]:
+    """A synopsis as commands: without its optional ``[...]`` parts, and with each alternative of them."""
+    groups = re.findall(r"\[([^\[\]]*)\]", text)
+    bare = re.sub(r"\s*\[[^\[\]]*\]", "", text)
+    if not groups:
+        return [bare]
+    widest = max(len(g.split(" | ")) for g in groups)
+    full = [re.sub(r"\[([^\[\]]*)\]", lambda m, i=i: m.group(1).split(" | ")[min(i, m.group(1).count(" | "))],
+                   text) for i in range(widest)]
+    return [bare, *full]
+
+
+def parse_like_sslrl(argv: list[str]) -> None:
+    """Parse as ``sslrl`` would, including the routine's own parser behind a passthrough subcommand."""
+    from calibration.cli import build_parser as calibrate_parser
+    from calibration.intrinsics_cli import board_parser, intrinsics_parser
+    from calibration.tune import tune_parser
+    from sim_twin.serial_emulator import build_arg_parser as emulator_parser
+    from sslrl.recording.pretrain_cli import _train_args
+
+    args, extra = build_parser().parse_known_args(argv)
+    if args.command == "calibrate" and extra and extra[0] in ("board", "intrinsics"):
+        (board_parser if extra[0] == "board" else intrinsics_parser)().parse_args(extra[1:])
+    elif args.command == "calibrate":
+        calibrate_parser().parse_args(extra)
+    elif args.command == "target":
+        assert extra[:1] == ["tune"], argv
+        tune_parser().parse_args(extra[1:])
+    elif args.command == "twin-serial":
+        emulator_parser().parse_args(extra)
+    elif args.command == "pretrain" and args.pretrain_command == "run":
+        _train_args(extra)
+    else:
+        assert not extra, f"unrecognized arguments: {extra}"
+
+
+COMMANDS = readme_commands()
+
+
+def test_the_readme_has_its_commands():
+    assert len(COMMANDS) >= 30 and {c.split()[0] for _, c in COMMANDS} >= {"train", "up", "doctor", "bench"}
+
+
+@pytest.mark.parametrize("line, command", COMMANDS, ids=[f"README:{n}" for n, _ in COMMANDS])
+def test_every_readme_command_parses(line, command, capsys):
+    for text in variants(command):
+        argv = [w for w in shlex.split(text) if w != "..."]
+        argv = [w[:-3] if w.endswith("...") else w for w in argv]
+        try:
+            parse_like_sslrl(argv)
+        except SystemExit:
+            raise AssertionError(f"README.md:{line}: `sslrl {text}`: {capsys.readouterr().err.strip()}") from None
