@@ -290,6 +290,7 @@ def test_jog_moves_by_millimetres_refuses_outside_the_workspace_and_touches_off(
     def jog(*args, code=0):
         out = sslrl("jog", *args, timeout=300)
         assert out.returncode == code, out.stdout + out.stderr
+        assert "Traceback" not in out.stderr, out.stderr  # the spin thread ends before the node (a refusal too)
         return out
 
     try:
