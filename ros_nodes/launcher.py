@@ -28,7 +28,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config" / "ros"
 FASTDDS_PROFILE = CONFIG / "fastdds_localhost.xml"
 STOP_GRACE_S = 10.0
-LEARNER_STOP_S = 120.0  # the learner's checkpoint on the way out (replay included) may take a while
+MAIN_STOP_GRACE_S = 120.0
+"""How long a main node (the learner) may take to stop: the step in flight, then its checkpoint (replay buffer
+included) is written."""
 RESTART_DELAYS_S = (0.5, 1.0, 2.0, 5.0, 10.0, 30.0)  # a non-critical node's backoff, after each death in a row
 STABLE_S = 60.0  # a non-critical node that ran this long starts its backoff over
 
@@ -42,13 +44,18 @@ class NodeSpec:
     critical: bool = True  # False: its death is logged and it is restarted; the stack runs on
 
 
+def known_stacks() -> list[str]:
+    """The stacks of config/ros/ (``sslrl up NAME``)."""
+    return sorted(p.stem for p in CONFIG.glob("*.yaml") if not p.stem.startswith("safety"))
+
+
 def load_stack(name_or_path: str, overrides: dict[str, dict] | None = None,
                only: list[str] | None = None) -> list[NodeSpec]:
     path = Path(name_or_path)
     if not path.suffix:
         path = CONFIG / f"{name_or_path}.yaml"
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in CONFIG.glob("*.yaml") if not p.stem.startswith("safety")))
+        known = ", ".join(known_stacks())
         raise ValueError(f"unknown stack {name_or_path!r}; known stacks: {known} (or a YAML path)")
     doc = yaml.safe_load(path.read_text()) or {}
     params = doc.get("parameters", {}) or {}
@@ -262,40 +269,37 @@ class Stack:
                     sys.stdout.flush()
 
     def stop(self, signum: int = signal.SIGINT) -> None:
-        """Stop the main nodes first (the learner checkpoints on SIGINT while the robot, the cameras and the reward
-        still run), then send ``signum`` to every other node (each shuts down cleanly: pump off, arm stopped), wait,
-        then SIGKILL stragglers. Nodes also exit by themselves if this process dies first (ros_nodes.node_main)."""
+        """Send ``signum`` to every node (each shuts down cleanly: pump off, arm stopped), wait, then SIGKILL
+        stragglers. The main nodes (the learner) go first and the others keep serving them meanwhile: the learner
+        cuts its episode after the step in flight and checkpoints. Nodes also exit by themselves if this process
+        dies first (ros_nodes.node_main). A non-critical node due to restart is not started again."""
         self._restart_at.clear()
-        mains = [self.processes[s.name] for s in self.specs if s.main and s.name in self.processes]
-        for proc in mains:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        deadline = time.monotonic() + LEARNER_STOP_S
-        for proc in mains:
-            try:
-                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                print(f"sslrl up: the learner did not stop in {LEARNER_STOP_S:g} s; killing it", file=sys.stderr)
-                proc.kill()
-                proc.wait()
-        for proc in self.processes.values():
-            if proc.poll() is None:
-                proc.send_signal(signum)
-        deadline = time.monotonic() + STOP_GRACE_S
-        for proc in self.processes.values():
-            try:
-                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        mains = {s.name for s in self.specs if s.main}
+        first = [p for name, p in self.processes.items() if name in mains]
+        self._signal_and_wait(first, signum, MAIN_STOP_GRACE_S)
+        self._signal_and_wait(list(self.processes.values()), signum, STOP_GRACE_S)
         for thread in self._threads:
             thread.join(timeout=2.0)
+
+    @staticmethod
+    def _signal_and_wait(procs: list[subprocess.Popen], signum: int, grace_s: float) -> None:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.send_signal(signum)
+        deadline = time.monotonic() + grace_s
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
     def run(self, before_main=None) -> int:
         """Start the support nodes, then (after ``before_main``) the main node; supervise until done.
         SIGTERM, SIGHUP and SIGINT are forwarded to every node, and the launcher waits for them to exit."""
         mains = [s for s in self.specs if s.main]
-        forwarded = signal.SIGINT
+        forwarded = signal.SIGTERM  # the stack ends by itself (a node died, the learner finished): SIGTERM, which
+        # also ends quietly a node still starting (SIGINT would be a KeyboardInterrupt traceback in its imports)
 
         def on_signal(signum, frame):
             raise _Interrupted(signum)

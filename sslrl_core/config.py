@@ -232,10 +232,13 @@ class TrainConfig:
     eval_episodes: int = setting(10, help="episodes per evaluation", unit="episodes", low=1)
     checkpoint_every: int = setting(10_000, help="environment steps between checkpoints (taken at episode ends)",
                                     unit="env steps", low=1, ros_default=1000)
+    checkpoint_every_s: float = setting(600.0, help="also checkpoint at the first episode end this long after the "
+                                                    "last checkpoint (0: only by step count), so that a kill -9 or a "
+                                                    "power cut loses at most this much", unit="s", low=0)
     log_every: int = setting(1000, help="environment steps between progress lines", unit="env steps", low=1)
     device: str = setting("auto", help="auto (CUDA when available), cpu, cuda, cuda:1, ...")
-    num_threads: int = setting(0, help="torch CPU threads (0: torch's default)", low=0, flag="--threads",
-                               ros_default=1)
+    num_threads: int | None = setting(None, help="torch CPU threads", low=1, flag="--threads", ros_default=1,
+                                      unset="torch's default (the CPU's cores)")
     deterministic: bool = setting(False, help="reproducible seed for seed: torch's deterministic algorithms, cuDNN "
                                               "deterministic, a fixed thread count (--threads, else 1) and every "
                                               "generator seeded, so two runs with one seed give identical logs; "
@@ -253,6 +256,16 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         validate_train_config(self)
+
+
+def saved_train_fields(data: dict[str, Any], drop_unknown: bool = True) -> dict[str, Any]:
+    """A saved run's train section as TrainConfig takes it today: old spellings of "unset" (num_threads 0) read
+    as None, and (``drop_unknown``) keys that this version no longer has dropped."""
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    out = {k: v for k, v in data.items() if k in known or not drop_unknown}
+    if out.get("num_threads") == 0:
+        out["num_threads"] = None
+    return out
 
 
 def validate_train_config(cfg: TrainConfig) -> None:

@@ -33,7 +33,7 @@ CUBLAS_WORKSPACE = ":4096:8"
 """cuBLAS's deterministic workspace setting (needed for deterministic CUDA matmuls since CUDA 10.2)."""
 
 
-def make_deterministic(seed: int, num_threads: int) -> int:
+def make_deterministic(seed: int, num_threads: int | None) -> int:
     """Pin the process for a reproducible run; returns the torch thread count used (``num_threads``, else 1)."""
     os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", CUBLAS_WORKSPACE)  # read when cuBLAS starts
     for name in ("MKL_DYNAMIC", "OMP_DYNAMIC"):  # no thread count lowered under load (child processes)
@@ -41,7 +41,7 @@ def make_deterministic(seed: int, num_threads: int) -> int:
     torch.use_deterministic_algorithms(True)
     torch.backends.cudnn.deterministic = True
     torch.backends.cudnn.benchmark = False
-    threads = num_threads if num_threads > 0 else 1
+    threads = num_threads or 1
     torch.set_num_threads(threads)
     seed_everything(seed)
     return threads

@@ -11,7 +11,6 @@ actions and no updates until the buffer again holds ``seed_steps`` transitions. 
 from __future__ import annotations
 
 import json
-import signal
 import sys
 import threading
 import time
@@ -56,6 +55,7 @@ from sslrl_core.logger import RunLogger
 from sslrl_core.metrics import MetricMeans
 from sslrl_core.observers import TransitionObserver
 from sslrl_core.run import CONFIG, checkpoint_files, env_spec_record
+from sslrl_core.stop import install_stop_handler, restore_handlers, stop_requested
 
 EnvFactory = Callable[[int], gym.Env]
 """Builds an env for a seed (the train env gets ``seed``, the eval env ``seed + EVAL_SEED_OFFSET``)."""
@@ -87,35 +87,6 @@ class FaultGuard(gym.Wrapper):
             return self.env.step(action)
         except EnvFault as fault:
             return None, 0.0, False, False, {FAULT: fault}
-
-
-class _StopRequest:
-    """Ctrl-C (SIGINT) while a workspace trains with ``graceful_stop``: the first one asks the run to checkpoint at
-    the end of the current episode and stop (KeyboardInterrupt then); a second one stops at once. Shared by the
-    process, so a grid worker that was asked to stop starts no further run (``stop_requested``)."""
-
-    requested = False
-
-    @classmethod
-    def handler(cls, signum: int, frame: Any) -> None:
-        if cls.requested:
-            if signum == signal.SIGINT:  # a second Ctrl-C: stop now (a repeated SIGUSR1 changes nothing)
-                raise KeyboardInterrupt
-            return
-        cls.requested = True
-        print("Ctrl-C: checkpointing at the end of this episode, then stopping (Ctrl-C again to stop now)",
-              file=sys.stderr, flush=True)
-
-
-def stop_requested() -> bool:
-    return _StopRequest.requested
-
-
-def install_stop_handler() -> Any:
-    """Make SIGINT (and SIGUSR1, which a grid sends its workers) a graceful stop request in this process (main
-    thread only); returns the previous SIGINT handler."""
-    signal.signal(signal.SIGUSR1, _StopRequest.handler)
-    return signal.signal(signal.SIGINT, _StopRequest.handler)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -152,6 +123,34 @@ def _lock_run(out_dir: Path) -> Any:
     return fh
 
 
+class ProgressLines:
+    """Progress where no terminal shows a bar: one plain line every ``every`` env steps (steps, steps/s, ETA, the
+    last episode's return) on stderr."""
+
+    def __init__(self, total: int, start: int, every: int) -> None:
+        self.total, self.start, self.every = total, start, every
+        self.t0 = time.monotonic()
+        self.next = (start // every + 1) * every
+        self.last_return: float | None = None
+
+    def update(self, step: int) -> None:
+        if step < self.next:
+            return
+        self.next = (step // self.every + 1) * self.every
+        rate = (step - self.start) / max(time.monotonic() - self.t0, 1e-9)
+        eta = format_duration((self.total - step) / rate) if rate > 0 else "?"
+        ret = "" if self.last_return is None else f", last return {self.last_return:.2f}"
+        print(f"step {step}/{self.total} ({100 * step / self.total:.0f}%), {rate:.1f} steps/s, ETA {eta}{ret}",
+              file=sys.stderr, flush=True)
+
+
+def format_duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+    return f"{seconds // 60}m{seconds % 60:02d}s" if seconds >= 60 else f"{seconds}s"
+
+
 def latest_step(out_dir: Path) -> int | None:
     """The env step of a run's latest checkpoint (None without one)."""
     ckpt = latest_checkpoint(out_dir)
@@ -162,6 +161,17 @@ def latest_step(out_dir: Path) -> int | None:
             return None
     legacy = legacy_checkpoint(out_dir)
     return None if legacy is None else int(read_state(legacy)["counters"]["env_steps"])
+
+
+def config_differences(saved: Any, given: Any, prefix: str = "") -> list[str]:
+    """Each field where two configuration dicts differ: "agent encoder.feature_dim was 50, given 64"."""
+    if isinstance(saved, dict) and isinstance(given, dict):
+        out = []
+        for key in [*saved, *(k for k in given if k not in saved)]:
+            name = f"{prefix}{key}" if not prefix or prefix.endswith(" ") else f"{prefix}.{key}"
+            out += config_differences(saved.get(key), given.get(key), name)
+        return out
+    return [] if saved == given else [f"{prefix} was {saved!r}, given {given!r}"]
 
 
 def _env_state(env: gym.Env) -> dict[str, Any]:
@@ -179,11 +189,16 @@ class Workspace:
     def __init__(self, train_cfg: TrainConfig, agent_cfg: AgentConfig, env_factory: EnvFactory,
                  out_dir: str | Path, resume: bool = False, progress: bool | str = True,
                  observers: list[TransitionObserver] | None = None, async_updates: bool = False,
-                 max_updates_per_step: float = 1.0, graceful_stop: bool = False) -> None:
+                 max_updates_per_step: float = 1.0, graceful_stop: bool = False,
+                 stop_cuts_episode: bool = False) -> None:
         agent_cfg = rainbow_for_env(agent_cfg, train_cfg.env)  # the authors' per-game Rainbow SSL coefficient
         self.cfg = train_cfg
         self.graceful_stop = graceful_stop
-        """Ctrl-C checkpoints at the end of the current episode before stopping (a second Ctrl-C stops at once)."""
+        """Ctrl-C, SIGTERM and SIGHUP checkpoint at the end of the current episode before stopping (a second one
+        stops at once; ``sslrl_core.stop``)."""
+        self.stop_cuts_episode = stop_cuts_episode
+        """A stop request cuts the current episode after the step in flight, as an environment fault does, and
+        checkpoints then (the robot: its episode cannot wait while its stack is being stopped)."""
         self.observers = list(observers or [])
         self.status_hooks: list[Callable[[str, str, dict[str, Any]], None]] = []
         """Called with (state, message, values) as the run's state changes: running, fault, retrying, finished,
@@ -202,7 +217,7 @@ class Workspace:
             if async_updates:
                 raise ConfigError("--deterministic needs --mode sync: asynchronous updates depend on timing")
             make_deterministic(train_cfg.seed, train_cfg.num_threads)
-        elif train_cfg.num_threads > 0:
+        elif train_cfg.num_threads is not None:
             torch.set_num_threads(train_cfg.num_threads)
         torch.manual_seed(train_cfg.seed)
         self.device = resolve_device(train_cfg.device)
@@ -225,7 +240,7 @@ class Workspace:
 
             self.agent = AsyncSACAgent(agent_cfg, self.obs_shape, int(np.prod(self.env.action_space.shape)),
                                        self.device, self.frame_stack, train_cfg.seed, train_cfg.replay_capacity,
-                                       max_updates_per_step, threads=max(1, train_cfg.num_threads))
+                                       max_updates_per_step, threads=train_cfg.num_threads or 1)
         else:
             self.agent = build_agent(agent_cfg, obs_space, self.env.action_space, self.device,
                                      frame_stack=self.frame_stack, seed=train_cfg.seed)
@@ -240,6 +255,8 @@ class Workspace:
         self.episode = 0
         self.next_eval = 0
         self.next_checkpoint = train_cfg.checkpoint_every
+        self._checkpoint_t = time.monotonic()
+        """When the last checkpoint was written (or the run started): ``checkpoint_every_s`` counts from it."""
         self.faults = 0
         self._faults_in_a_row = 0
         self.learn_from = 0
@@ -260,13 +277,17 @@ class Workspace:
     # --- the loop ------------------------------------------------------------------------------------
     def train(self) -> dict[str, Any]:
         cfg = self.cfg
-        previous_handler = None
+        previous_handlers = None
         if self.graceful_stop and threading.current_thread() is threading.main_thread():
-            previous_handler = install_stop_handler()
-        # progress: True, a tqdm bar; "lines", one printed line per episode and evaluation (for logs that a
-        # launcher prefixes line by line); False, silent.
-        bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=self.progress is not True,
+            previous_handlers = install_stop_handler()
+        # progress: True, a tqdm bar on a terminal, else (a file, a pipe, a batch system) a plain line every
+        # log_every env steps; "lines", one printed line per episode and evaluation (for logs that a launcher
+        # prefixes line by line); False, silent.
+        live = self.progress is True and sys.stderr.isatty()
+        bar = tqdm(total=cfg.steps, initial=self.env_steps, unit="step", disable=not live,
                    desc=f"{self.agent_cfg.name} {cfg.env} s{cfg.seed}", dynamic_ncols=True)
+        lines = ProgressLines(cfg.steps, self.env_steps, cfg.log_every) if self.progress is True and not live \
+            else None
         obs = None
         episode_return, episode_len, episode_t0 = 0.0, 0, time.time()
         metrics = MetricMeans()  # read from the device once per episode, not once per update
@@ -317,7 +338,15 @@ class Workspace:
                 self.agent_steps += 1
                 self.env_steps += self.action_repeat
                 bar.update(self.action_repeat)
-                if terminated or truncated:
+                if lines is not None:
+                    lines.update(self.env_steps)
+                if not (terminated or truncated) and self.stop_cuts_episode and stop_requested():
+                    obs = None  # the loop's next turn checkpoints (between episodes now) and stops
+                    self.episode += 1
+                    self.logger.log("train", {"step": self.env_steps, "episode": self.episode,
+                                              "episode_return": episode_return, "episode_length": episode_len,
+                                              "cut_by_stop": True})
+                elif terminated or truncated:
                     obs = None
                     self.episode += 1
                     duration = time.time() - episode_t0
@@ -327,6 +356,8 @@ class Workspace:
                     record.update(metrics.means())
                     self.logger.log("train", record)
                     bar.set_postfix(ret=f"{episode_return:.1f}", ep=self.episode)
+                    if lines is not None:
+                        lines.last_return = episode_return
                     if self.progress == "lines":
                         print(f"episode {self.episode}: return {episode_return:.3f} over {episode_len} steps, "
                               f"{record['fps']:.1f} steps/s, env step {self.env_steps}/{cfg.steps}", flush=True)
@@ -343,8 +374,8 @@ class Workspace:
             self._status("fault", str(exc), action="fix the cause, then start the learner again: it resumes")
             raise
         finally:
-            if previous_handler is not None:
-                signal.signal(signal.SIGINT, previous_handler)
+            if previous_handlers is not None:
+                restore_handlers(previous_handlers)
             self._lock.close()  # the kernel also drops it when the process dies, even by SIGKILL
             bar.close()
             self.logger.close()
@@ -373,6 +404,8 @@ class Workspace:
                                    **({"needs_operator": True} if needs_operator else {})})
         if self.env_steps > 0 and latest_step(self.out_dir) != self.env_steps:
             self._save()
+        if stop_requested():  # asked to stop (a stack being stopped takes its nodes away): no hold, no retry
+            return
         action = getattr(fault, "action", "") or "none: the run retries by itself"
         self._status("fault", f"{where} failed at env step {self.env_steps}: {message}", action=action,
                      in_a_row=attempt)
@@ -426,6 +459,8 @@ class Workspace:
             self._save()
             while self.next_checkpoint <= self.env_steps:
                 self.next_checkpoint += self.cfg.checkpoint_every
+        elif 0 < self.cfg.checkpoint_every_s <= time.monotonic() - self._checkpoint_t and self.env_steps > 0:
+            self._save()  # a kill -9 or a power cut loses at most checkpoint_every_s (and the episode in flight)
 
     def _evaluate(self) -> None:
         if self.eval_history and self.eval_history[-1]["step"] == self.env_steps:
@@ -516,6 +551,7 @@ class Workspace:
         if self.cfg.save_buffer:
             writers[REPLAY] = self.replay.save
         write_checkpoint(self.out_dir, self.env_steps, writers)
+        self._checkpoint_t = time.monotonic()
 
     def _load(self) -> None:
         # the latest checkpoint, verified; an old-format run's checkpoint.pt and replay.npz side by side, unverified
@@ -526,14 +562,14 @@ class Workspace:
         except (KeyError, TypeError, ValueError):
             raise CheckpointError(f"{self.out_dir}: the checkpoint is not a training run's checkpoint") from None
         mine = {"train": asdict(self.cfg), "agent": asdict(self.agent_cfg)}
-        for section in ("agent",):
-            if saved[section] != mine[section]:
-                raise ValueError(f"cannot resume {self.out_dir}: the {section} configuration differs from the run's "
-                                 "saved config.yaml; resume with the same options")
-        for key in ("env", "seed", "image_size", "frame_stack", "action_repeat", "replay_capacity"):
-            if saved["train"][key] != mine["train"][key]:
-                raise ValueError(f"cannot resume {self.out_dir}: train option {key} was {saved['train'][key]!r}, "
-                                 f"now {mine['train'][key]!r}")
+        differ = config_differences(saved["agent"], mine["agent"], "agent ")
+        differ += [f"train option {key} was {saved['train'][key]!r}, given {mine['train'][key]!r}"
+                   for key in ("env", "seed", "image_size", "frame_stack", "action_repeat", "replay_capacity")
+                   if saved["train"][key] != mine["train"][key]]
+        if differ:
+            more = f" (and {len(differ) - 3} more)" if len(differ) > 3 else ""
+            raise ValueError(f"cannot resume {self.out_dir}: {'; '.join(differ[:3])}{more}; leave those options out "
+                             "to resume with the run's saved config.yaml")
         self.agent.load_state_dict(state["agent"])
         self.env_steps = counters["env_steps"]
         self.agent_steps = counters["agent_steps"]

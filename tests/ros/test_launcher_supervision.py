@@ -1,6 +1,6 @@
 """The launcher's supervision with stand-in nodes (``tests.ros.fake_node``, plain processes): a node that only
 watches dies and comes back while the stack runs on; one that cannot run is left out; a critical node's death stops
-the stack through the learner, which is asked to stop first."""
+the stack through the learner, which is asked to stop first (SIGTERM: the stack ended by itself)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def test_a_watcher_killed_is_restarted_and_the_other_nodes_never_notice(tmp_path
     starts = [t for name, what, t in events if (name, what) == ("view", "started")]
     assert len(starts) == 2 and starts[1] - killed[0] < 5.0, events
     assert stack.restarts == {"view": 1}
-    assert [what for name, what, _ in events if name == "arm"] == ["started", "SIGINT", "exited"], events
+    assert [what for name, what, _ in events if name == "arm"] == ["started", "SIGTERM", "exited"], events
     assert "restarted" in (tmp_path / "logs" / "view.log").read_text()
 
 
@@ -60,4 +60,4 @@ def test_a_critical_death_stops_the_learner_first_then_the_rest(tmp_path, capfd)
     assert "node 'arm' died with exit code 1; stopping the stack through the learner's checkpoint" in \
         capfd.readouterr().err
     at = {(name, what): t for name, what, t in _events(record)}
-    assert at[("learner", "SIGINT")] < at[("learner", "exited")] <= at[("camera", "SIGINT")], at
+    assert at[("learner", "SIGTERM")] < at[("learner", "exited")] <= at[("camera", "SIGTERM")], at
