@@ -37,7 +37,7 @@ from calibration.routine import (
 from calibration.storage import CameraCalibration, save_calibration
 from calibration.tags import TagDetector
 from calibration.target import TargetLocator
-from calibration.twin_eval import TwinCubePlacer
+from calibration.twin_eval import TwinCubePlacer, wait_for_fresh_frames
 from calibration.twin_eval import on_table_spots as on_table_spots_for
 
 
@@ -79,11 +79,10 @@ def run_twin_calibration(
         if show_progress and (index % 10 == 0 or index == total - 1):
             print(f"calibration pose {index + 1}/{total}", file=sys.stderr, flush=True)
 
-    # Wait (simulated time) for the arm to stop ringing and for frames exposed after the stop.
-    latency = max((getattr(twin, "camera_latency_s", lambda c: 0.0)(c) for c in cameras), default=0.0)
-
+    # Wait (simulated time) for the arm to stop ringing, then for frames exposed after that.
     def settle() -> None:
-        twin.run_for(settle_s + latency + 0.02)
+        twin.run_for(settle_s)
+        wait_for_fresh_frames(twin)
 
     collection = collect_tag_samples(
         twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress,

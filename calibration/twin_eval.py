@@ -2,7 +2,7 @@
 
 Shared by the twin tests and ``benchmarks/bench_calibration.py`` so both measure the same thing. The twin
 must offer ``place_cube``, ``hide_cube``, ``show_cube``, ``cube_position_mm``, ``settle``, ``move_to``,
-``is_reachable``, ``set_light_scale`` and ``render``.
+``is_reachable``, ``set_light_scale`` and ``render`` (and ``wait_for_fresh_frames`` where its frames lag the scene).
 """
 
 from __future__ import annotations
@@ -39,6 +39,14 @@ def random_cube_spot(
     return float(r * np.cos(a)), float(r * np.sin(a))
 
 
+def wait_for_fresh_frames(twin: Any) -> None:
+    """After the scene changed, run the twin until its cameras show the change: a realistic twin's frame shows
+    the scene a latency ago (up to ~150 ms), longer than the cube takes to come to rest."""
+    wait = getattr(twin, "wait_for_fresh_frames", None)
+    if wait is not None:
+        wait()
+
+
 def park_arm(twin: Any, away_from_y: float) -> None:
     """Move the arm to the park pose on the other side of the workspace."""
     x, y, z = PARK_MM
@@ -48,8 +56,9 @@ def park_arm(twin: Any, away_from_y: float) -> None:
 class TwinCubePlacer:
     """``CubePlacer`` on the twin: the cube is set down where the arm would release it.
 
-    The arm's belief is the spot itself; the cube lands off it by the twin's arm error (``arm_error_mm``,
-    zero on the clean twin), as a real arm misplaces what it believes it placed exactly.
+    The arm's belief is the spot itself: its reported tip is there, so its true tip, and the cube under it, is
+    at the spot minus the twin's arm error (``arm_error_mm``: reported - true; zero on the clean twin), as a real
+    arm misplaces what it believes it placed exactly. The frames after the call show the cube at rest there.
     """
 
     def __init__(self, twin: Any, settle_s: float = 1.0) -> None:
@@ -59,8 +68,9 @@ class TwinCubePlacer:
         error = np.asarray(getattr(self.twin, "arm_error_mm", lambda: np.zeros(3))(), dtype=float)
         park_arm(self.twin, y_mm)
         self.twin.show_cube()
-        self.twin.place_cube(x_mm + error[0], y_mm + error[1], yaw_deg=0.0)
+        self.twin.place_cube(x_mm - error[0], y_mm - error[1], yaw_deg=0.0)
         self.twin.settle(self.settle_s)
+        wait_for_fresh_frames(self.twin)
         return np.array([x_mm, y_mm, self.twin.table_height_mm + self.twin.cube_size_mm / 2.0])
 
 
@@ -89,6 +99,7 @@ def measure_localisation(
         park_arm(twin, y)
         twin.place_cube(x, y, yaw_deg=float(rng.uniform(0.0, 90.0)))
         twin.settle(settle_s)
+        wait_for_fresh_frames(twin)
         location = locator.locate(twin.render(camera, width=width, height=height))
         if location.found:
             detected += 1

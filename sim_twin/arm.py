@@ -404,6 +404,21 @@ class UArmTwin:
         realism = self._camera_realism.get(camera)
         return 0.0 if realism is None else realism.latency_s
 
+    def max_frame_age_s(self, camera: str | None = None) -> float:
+        """How far in the past a frame rendered now may show the scene (its latency, jitter and half exposure,
+        plus one control tick of state history); of the slowest camera when none is named. 0 on the ideal twin."""
+        cameras = self.camera_names if camera is None else (camera,)
+        ages = [self._camera_realism[c].max_frame_age_s() for c in cameras if c in self._camera_realism]
+        tick = self.config.control_period_steps * self.model.opt.timestep
+        return max(ages) + tick if ages else 0.0
+
+    def wait_for_fresh_frames(self, camera: str | None = None) -> None:
+        """Run the physics until every frame rendered from now on was exposed after this call: a scene changed
+        just before (a cube placed, an arm stopped) is then what the camera shows, not the one before it."""
+        age = self.max_frame_age_s(camera)
+        if age > 0:
+            self.run_for(age)
+
     def camera_matrix(self, camera: str, width: int = 640, height: int = 480) -> np.ndarray:
         """3x4 projection from robot-frame mm (homogeneous) to pixels (OpenCV convention, centres at ints)."""
         if camera not in self.camera_names:

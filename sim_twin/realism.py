@@ -102,6 +102,11 @@ class CameraRealism:
         jitter = self.rng.uniform(-self.config.latency_jitter_s, self.config.latency_jitter_s)
         return max(0.0, self.latency_s + jitter)
 
+    def max_frame_age_s(self) -> float:
+        """The oldest moment a frame delivered now may show: latency, its jitter and the first half of the
+        exposure. A routine that changed the scene waits this long before it believes a frame."""
+        return self.latency_s + self.config.latency_jitter_s + 0.5 * self.config.exposure_time_s
+
     def sample_offsets_s(self) -> np.ndarray:
         """Times within the exposure, relative to its middle (so the blurred frame shows the arm then)."""
         n, half = self.config.blur_samples, 0.5 * self.config.exposure_time_s
