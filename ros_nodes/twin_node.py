@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,11 +68,39 @@ def build_twin(node, geometry: SafetyGeometry, **config) -> UArmTwin:
     return twin
 
 
+class SimWallClock:
+    """Which wall-clock moment (ns, the stamps' clock) a simulated time was current at, from (sim, wall) pairs
+    the physics thread records. On a loaded machine the twin runs slower than real time (rendering a realistic
+    640x480 frame costs ~0.2 s), so "now minus the latency" would stamp a frame later than what it shows."""
+
+    def __init__(self, span: int = 512) -> None:
+        self._pairs: deque[tuple[float, int]] = deque(maxlen=span)
+
+    def record(self, sim_s: float, wall_ns: int) -> None:
+        if self._pairs and sim_s < self._pairs[-1][0]:
+            self._pairs.clear()  # the twin was reset: its time starts again
+        self._pairs.append((float(sim_s), int(wall_ns)))
+
+    def wall_ns_at(self, sim_s: float) -> int:
+        """The wall time when the simulation was at ``sim_s``: interpolated between the recorded pairs; before
+        the first one it keeps the first pair's offset, after the last one the last's (at least one pair
+        recorded)."""
+        sims = np.array([p[0] for p in self._pairs])
+        walls = np.array([p[1] for p in self._pairs], dtype=np.float64)
+        if sim_s <= sims[0]:
+            return int(walls[0] - (sims[0] - sim_s) * 1e9)
+        if sim_s >= sims[-1]:
+            return int(walls[-1] + (sim_s - sims[-1]) * 1e9)
+        return int(np.interp(sim_s, sims, walls))
+
+
 class TwinWorld:
     """The twin plus the thread that advances it; everything else talks to the twin through ``lock``."""
 
-    def __init__(self, twin: UArmTwin, real_time: bool = True, step_physics: bool = True) -> None:
+    def __init__(self, twin: UArmTwin, real_time: bool = True, step_physics: bool = True,
+                 wall_clock_ns=time.time_ns) -> None:
         self.twin = twin
+        self.wall_clock_ns = wall_clock_ns  # the stamps' clock (the nodes' ROS time is the system time)
         self.real_time = real_time
         self.step_physics = step_physics  # False when another thread (the serial emulator) steps the twin
         self.lock = threading.Lock()
@@ -80,6 +109,7 @@ class TwinWorld:
         self._stop = threading.Event()
         self.wake = threading.Event()  # set to run the next tick at once (frames wanted after a move)
         self.arrived = threading.Event()  # set by this thread when the move in progress has finished
+        self.clock = SimWallClock()
 
     def run(self, on_tick) -> None:
         """Physics loop. Idle: real-time pace. Moving in fast mode: as fast as the CPU allows."""
@@ -98,6 +128,8 @@ class TwinWorld:
                     if self.moving.is_set() and not self.twin.is_moving():
                         self.moving.clear()
                         self.arrived.set()
+            with self.lock:
+                self.clock.record(self.twin.time_s, self.wall_clock_ns())
             on_tick()
             next_wall += _PHYSICS_CHUNK_S
             if self.real_time or not self.moving.is_set():
@@ -110,6 +142,14 @@ class TwinWorld:
                     next_wall = time.monotonic()  # fell behind: do not burst to catch up
             else:
                 next_wall = time.monotonic()
+
+    def exposure_stamp_ns(self, camera: str) -> int:
+        """(Lock held.) The stamp of a frame rendered now: the wall time at which the oldest state it may show
+        (its latency, jitter and half exposure back in simulated time) was current, so that a frame stamped after
+        a moment shows nothing from before it, however fast the simulation runs against the wall clock."""
+        twin = self.twin
+        self.clock.record(twin.time_s, self.wall_clock_ns())
+        return self.clock.wall_ns_at(twin.time_s - twin.max_frame_age_s(camera))
 
     def stop(self) -> None:
         self._stop.set()
@@ -218,13 +258,11 @@ class TwinCameras:
 
     def _publish_frames(self, pubs, width: int, height: int) -> None:
         with self.world.lock:
-            now_ns = self.node.get_clock().now().nanoseconds
-            frames = {c: self.world.twin.render(c, width, height) for c in pubs}
-            latency_ns = {c: int(self.world.twin.camera_latency_s(c) * 1e9) for c in pubs}
-        for camera, frame in frames.items():
             # Stamped when it was exposed, as the camera node stamps with its measured latency_s subtracted.
-            stamp = Time(nanoseconds=now_ns - latency_ns[camera]).to_msg()
-            pubs[camera].publish(to_msg(frame, stamp, f"{camera}_camera"))
+            stamps = {c: self.world.exposure_stamp_ns(c) for c in pubs}
+            frames = {c: self.world.twin.render(c, width, height) for c in pubs}
+        for camera, frame in frames.items():
+            pubs[camera].publish(to_msg(frame, Time(nanoseconds=stamps[camera]).to_msg(), f"{camera}_camera"))
 
     def stop(self) -> None:
         self.world.stop()
