@@ -4,6 +4,11 @@ Pipeline: RGB -> HSV, threshold (hue may wrap around 0 for red), open then close
 components within the area limits, take the largest, report its centroid. "No target" is a normal result
 with a reason, never an exception: the reset routine uses it to decide to look again.
 
+The detector refuses what it cannot be sure of: a second cube-sized blob (another red object: which is the
+cube?) and a blob touching the image edge (cut off: its centroid is off by up to half the cube) are "no target"
+with the reason, never the larger or the nearer guess. A blob the arm may be covering is the tracker's to judge
+(``calibration.tracking``: it knows where the arm is).
+
 Thresholds are on hue and saturation first; value has a low floor only. Scaling the light scales V (and
 barely moves H and S), so a detector tuned this way keeps working with the scene 30% darker or brighter.
 
@@ -67,10 +72,16 @@ class TargetDetectorConfig:
     close_kernel_px: int = 5  # fills small holes (specular highlights, edges)
     min_area_px: int = 40  # smaller blobs are noise
     max_area_px: int = 60_000  # larger blobs are not the cube (a red object in the background, a lit wall)
+    # A second blob at least this fraction of the largest's area is another cube candidate: "no target".
+    max_second_blob_ratio: float = 0.3
+    edge_margin_px: int = 1  # a blob within this of the image border is cut off: "no target" (0: allowed)
 
     def __post_init__(self) -> None:
         if self.open_kernel_px < 0 or self.close_kernel_px < 0:
             raise ValueError("kernel sizes must be >= 0 (0 disables the step)")
+        if not 0 < self.max_second_blob_ratio <= 1 or self.edge_margin_px < 0:
+            raise ValueError(f"need 0 < max_second_blob_ratio <= 1 and edge_margin_px >= 0, got "
+                             f"{self.max_second_blob_ratio}, {self.edge_margin_px}")
         if not 0 <= self.min_area_px <= self.max_area_px:
             raise ValueError(
                 f"need 0 <= min_area_px <= max_area_px, got {self.min_area_px}, {self.max_area_px}"
@@ -81,12 +92,13 @@ class TargetDetectorConfig:
         """Build from a YAML mapping such as ``{hsv: {hue: [170, 10], ...}, min_area_px: 40}``."""
         doc = dict(doc)
         hsv_doc = doc.pop("hsv", {}) or {}
-        unknown = set(doc) - {"open_kernel_px", "close_kernel_px", "min_area_px", "max_area_px"}
+        unknown = set(doc) - {"open_kernel_px", "close_kernel_px", "min_area_px", "max_area_px",
+                              "max_second_blob_ratio", "edge_margin_px"}
         unknown |= {f"hsv.{k}" for k in set(hsv_doc) - {"hue", "saturation", "value"}}
         if unknown:
             raise ValueError(f"unknown target detector settings {sorted(unknown)}")
         hsv = HsvRange(**{k: tuple(int(x) for x in v) for k, v in hsv_doc.items()})
-        return cls(hsv=hsv, **{k: int(v) for k, v in doc.items()})
+        return cls(hsv=hsv, **{k: float(v) if k == "max_second_blob_ratio" else int(v) for k, v in doc.items()})
 
 
 @dataclass(frozen=True)
@@ -142,15 +154,38 @@ class TargetDetector:
                 f"[{self.config.min_area_px}, {self.config.max_area_px}] px "
                 f"(largest {int(areas.max())} px)",
             )
-        best = within[np.argmax(areas[within])] + 1
+        order = within[np.argsort(areas[within])[::-1]]
+        best = order[0] + 1
         x, y, w, h = (int(v) for v in stats[best, :4])
-        return TargetDetection(
+        found = TargetDetection(
             True,
             centroid_px=np.asarray(centroids[best], dtype=np.float64),
             area_px=int(stats[best, cv2.CC_STAT_AREA]),
             bbox=(x, y, w, h),
             candidates=int(within.size),
         )
+        c = self.config
+        if order.size > 1 and areas[order[1]] >= c.max_second_blob_ratio * areas[order[0]]:
+            second = order[1] + 1
+            return refused(found, f"two cube-sized blobs of the target colour ({int(areas[order[0]])} px at "
+                           f"{_at(centroids[best])} and {int(areas[order[1]])} px at {_at(centroids[second])}): "
+                           "another red object in view? remove it or narrow the colour thresholds")
+        height, width = mask.shape[:2]
+        m = c.edge_margin_px
+        if m and (x < m or y < m or x + w > width - m or y + h > height - m):
+            return refused(found, f"the target's blob at {_at(centroids[best])} touches the image edge: cut off, "
+                           "its centre is not the cube's (keep the cube inside the view)")
+        return found
+
+
+def _at(centroid) -> str:
+    return f"({centroid[0]:.0f}, {centroid[1]:.0f}) px"
+
+
+def refused(detection: TargetDetection, reason: str) -> TargetDetection:
+    """The same blob, refused: not found, with the reason (centroid and bbox kept for the debug image)."""
+    return TargetDetection(False, detection.centroid_px, detection.area_px, detection.bbox, detection.candidates,
+                           reason=reason)
 
 
 @dataclass(frozen=True)

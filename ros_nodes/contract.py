@@ -110,7 +110,13 @@ TARGET = Topic("/target/position", PointStamped, DRIVER_QOS, SENSOR_QOS,
                "when no cube is found")
 REWARD = Topic("/target/reward", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
                "stamped with the pose it was computed from; status[0].values: reward, distance_m (nan when no "
-               "cube is found), success, target_found")
+               "cube is found), success, target_found, and target_reason when not found (status[0] then WARN, "
+               "its message the reason: the learner pauses the episode instead of learning from it)")
+TARGET_STATUS = Topic("/target/status", DiagnosticStatus, DRIVER_QOS, COMMAND_QOS,
+                      "one per target-camera frame, stamped in values.stamp with the image's: level OK found or "
+                      "held (message: held while the arm may be covering the cube), ERROR no target with the "
+                      "reason as message (two cube-sized blobs, a blob at the image edge, the arm covering it, "
+                      "no cube in view); values found, held, stamp")
 
 TARGET_DEBUG = Topic("/target/debug_image", Image, DRIVER_QOS, SENSOR_QOS,
                      "rgb8 raw frame of the target camera annotated: the cube's bbox and centroid, the projected "
@@ -145,7 +151,8 @@ LEARNER_STATUS = Topic("/learner/status", DiagnosticStatus, LATCHED_QOS, LATCHED
                        "step_p50_s, step_p95_s, and retry_in_s while retrying; level OK running/finished, WARN "
                        "paused/latched/retrying/stopped, ERROR fault")
 
-TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_DEBUG,
+TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_STATUS,
+          TARGET_DEBUG,
           TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]

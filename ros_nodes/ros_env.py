@@ -43,6 +43,12 @@ _FAULT_ACTIONS = {
 }
 
 
+class NoTarget(EnvFault):
+    """The target node could not be sure where the cube is (two cube-sized blobs, a blob at the image edge or
+    under the arm, no cube in view): the step's reward would be a guess, so it is not a transition. The workspace
+    cuts the episode there and retries with a reset, as for any transient fault."""
+
+
 class ArmFault(EnvFault):
     """The driver reported a link loss or no power for a move: the step did not happen as commanded, and no
     retry clears it (``needs_operator``): the learner latches the arm's stop and waits for ``sslrl resume``."""
@@ -145,7 +151,7 @@ class RosReacherEnv(gym.Env):
         self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
         self._spinner.start()
         self.stats = {"steps": 0, "refused_moves": 0, "latched_waits": 0, "step_wait_s": 0.0, "arm_faults": 0,
-                      "operator_holds": 0}
+                      "no_target": 0, "operator_holds": 0}
 
     # --- callbacks --------------------------------------------------------------------------------------
     def _store(self, table: dict, key: str, msg) -> None:
@@ -337,6 +343,11 @@ class RosReacherEnv(gym.Env):
             since = contract.stamp_to_ns(msg.header.stamp)
         obs = self._frames_after(since, self.step_timeout_s)
         reward_values = self._reward_after(since)
+        if reward_values.get("target_found") != "True":
+            self.stats["no_target"] += 1
+            raise NoTarget(f"no target for step {self._t + 1}: {reward_values.get('target_reason', 'no cube found')}",
+                           action="none unless it repeats: then clear the table of red objects and keep the cube "
+                                  "in the camera's view")
         self._t += 1
         self.stats["steps"] += 1
         end = time.monotonic()
