@@ -100,11 +100,13 @@ class BoardDetector:
         self.spec, self.min_corners = spec, min_corners
         self._board = spec.board()
         self._detector = cv2.aruco.CharucoDetector(self._board)
+        self.last_markers = 0  # markers of the dictionary in the last image, board or not
 
     def detect(self, image: np.ndarray) -> BoardView | None:
         """Corners of the board in an RGB or grey image; None with fewer than ``min_corners``."""
         grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-        corners, ids, _, _ = self._detector.detectBoard(grey)
+        corners, ids, _, marker_ids = self._detector.detectBoard(grey)
+        self.last_markers = 0 if marker_ids is None else len(marker_ids)
         if corners is None or ids is None or len(ids) < self.min_corners:
             return None
         obj, img = self._board.matchImagePoints(corners, ids)
@@ -139,6 +141,14 @@ class Coverage:
     @property
     def complete(self) -> bool:
         return self.covered == self.counts.size
+
+    def missing(self) -> list[str]:
+        """The cells still needed, in words ("top left", "middle centre-right", ...)."""
+        rows = {3: ("top", "middle", "bottom")}.get(self.cells[1], tuple(f"row {i + 1}" for i in range(self.cells[1])))
+        cols = {4: ("left", "centre-left", "centre-right", "right"), 3: ("left", "centre", "right")}.get(
+            self.cells[0], tuple(f"column {i + 1}" for i in range(self.cells[0])))
+        return [f"{rows[r]} {cols[c]}" for r, c in zip(*np.nonzero(self.counts < self.min_corners_per_cell),
+                                                         strict=True)]
 
     def render(self) -> str:
         """One line, rows separated by '/': '#' covered, '.' still needed (top row first)."""

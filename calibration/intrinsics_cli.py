@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -137,13 +138,50 @@ def _is_new_view(view: BoardView, accepted: list[BoardView], min_shift_px: float
     return True
 
 
+WRONG_BOARD = "markers from the dictionary were seen but no board corners: check --squares and --dictionary"
+
+
+@dataclass
+class ViewTally:
+    """What the collection saw, for the progress line and the diagnosis of a failed collection."""
+
+    frames: int = 0
+    board_frames: int = 0  # board corners found
+    marker_frames: int = 0  # markers of the dictionary found but no board corners
+
+    def diagnosis(self, dictionary: str) -> str:
+        """Why no board view came in, in one line (empty when the board was seen)."""
+        if self.board_frames:
+            return ""
+        if self.marker_frames:
+            return f"{WRONG_BOARD} (markers in {self.marker_frames} of {self.frames} frames)"
+        return (f"no marker of {dictionary} in {self.frames} frames: is the board in view, lit, and printed from "
+                "this --dictionary?")
+
+
 def collect_views(frames: Iterator[np.ndarray], detector: BoardDetector, image_size: tuple[int, int], views: int,
-                  log=print, min_shift_px: float = 40.0) -> tuple[list[BoardView], Coverage]:
-    """Accept distinct, sharp board views until ``views`` are in and every coverage cell is filled."""
+                  log=print, min_shift_px: float = 40.0, progress_every_s: float = 1.0, clock=time.monotonic,
+                  tally: ViewTally | None = None) -> tuple[list[BoardView], Coverage]:
+    """Accept distinct, sharp board views until ``views`` are in and every coverage cell is filled. Every
+    ``progress_every_s`` (``clock``) one progress line: views so far, where the board is still missing, and a
+    wrong board's diagnosis while no corner has been found; ``tally`` (if given) counts what was seen."""
     accepted: list[BoardView] = []
     coverage = Coverage(image_size)
+    tally = tally if tally is not None else ViewTally()
+    start = next_report = clock()
     for frame in frames:
         view = detector.detect(frame)
+        tally.frames += 1
+        tally.board_frames += view is not None
+        tally.marker_frames += view is None and detector.last_markers > 0
+        now = clock()
+        if now >= next_report + progress_every_s:
+            next_report = now
+            missing = coverage.missing()
+            where = f"; board still missing at {', '.join(missing)}" if missing else ""
+            wrong = tally.diagnosis(detector.spec.dictionary)
+            log(f"{now - start:.0f} s: {len(accepted)}/{views} views from {tally.frames} frames "
+                f"(board in {tally.board_frames}){where}" + (f"; {wrong}" if wrong else ""))
         if view is None or not _is_new_view(view, accepted, min_shift_px):
             continue
         grey = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY)
@@ -193,7 +231,11 @@ def intrinsics_main(argv: list[str] | None = None) -> int:
             device = args.device or (f"/dev/cam_{args.camera}" if Path(f"/dev/cam_{args.camera}").exists() else "0")
             frames, identity = _device_frames(device, *size, args.timeout), camera_identity(device)
             print(f"show the board to camera {args.camera} ({device}); views are taken when it moved and is sharp")
-        views, coverage = collect_views(frames, detector, size, args.views)
+        tally = ViewTally()
+        views, coverage = collect_views(frames, detector, size, args.views, tally=tally)
+        if not views and tally.frames:
+            raise CalibrationError(f"camera {args.camera}: no board view in {tally.frames} frames: "
+                                   f"{tally.diagnosis(spec.dictionary)}")
         if not coverage.complete:
             print(f"warning: {coverage.render()}: the corners of the image are not covered, the distortion there "
                   "is extrapolated", file=sys.stderr)
@@ -206,7 +248,9 @@ def intrinsics_main(argv: list[str] | None = None) -> int:
           f"({result.views_rejected} rejected); fx {k[0, 0]:.1f} fy {k[1, 1]:.1f} cx {k[0, 2]:.1f} cy {k[1, 2]:.1f}; "
           f"k1 {d[0]:+.4f} k2 {d[1]:+.4f} p1 {d[2]:+.5f} p2 {d[3]:+.5f}")
     if result.rms_px > 1.0:
-        print("warning: RMS above 1 px: blurred or moving views, a board that is not flat, or a wrong --square-mm",
+        # --square-mm only scales the board (and the distances the views were taken at): it cannot change the RMS.
+        print("warning: RMS above 1 px: blurred or moving views (hold the board still), a board that is not flat "
+              "(glue it on card), a wrong --marker-mm, or a lens the model does not fit (try --fit-k3)",
               file=sys.stderr)
     print(f"saved {save_intrinsics(result, intrinsics_path(args.out, prefix, args.camera))}")
     return 0

@@ -97,3 +97,35 @@ def test_sslrl_calibrate_board_and_twin_intrinsics(tmp_path, capsys) -> None:
     # The fitted lens bends the image like the twin's own lens, to a fraction of a pixel, corners included.
     np.testing.assert_allclose(saved.lens.undistort_pixels(grid), truth.undistort_pixels(grid), atol=1.0)
     assert main(["calibrate", "board", "--out", str(tmp_path / "b.png"), "--marker-mm", "40"]) == 2
+
+
+def test_a_wrong_board_names_its_cause(tmp_path, capsys, monkeypatch) -> None:
+    from calibration import intrinsics_cli
+    from calibration.intrinsics_cli import WRONG_BOARD, intrinsics_main
+
+    # The camera shows the printed 7x5 board whatever the command is told: told 8x6, it sees the markers and never
+    # the board's corners; told another dictionary, nothing.
+    render = intrinsics_cli._twin_frames
+    monkeypatch.setattr(intrinsics_cli, "_twin_frames", lambda camera, _spec, *a: render(camera, CharucoSpec(), *a))
+    argv = ["--camera", "top", "--twin", "--views", "3", "--out", str(tmp_path), "--squares", "8x6"]
+    assert intrinsics_main(argv) == 1
+    err = capsys.readouterr().err
+    assert WRONG_BOARD in err and "no board view in 12 frames" in err, err
+    assert intrinsics_main([*argv[:-2], "--dictionary", "DICT_4X4_50"]) == 1
+    assert "no marker of DICT_4X4_50 in 12 frames" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_collection_reports_progress_every_second() -> None:
+    from calibration.intrinsics_cli import ViewTally, _twin_frames, collect_views
+
+    spec = CharucoSpec()
+    ticks = iter(np.arange(0.0, 100.0, 0.4))  # a frame every 0.4 s
+    lines, tally = [], ViewTally()
+    views, coverage = collect_views(_twin_frames("top", spec, 640, 480, 0, 8), BoardDetector(spec), (640, 480),
+                                    20, log=lines.append, clock=lambda: next(ticks), tally=tally)
+    progress = [line for line in lines if " views from " in line]
+    assert len(progress) == 2  # 8 frames over 3.2 s: a line at 1.2 s and at 2.4 s
+    assert progress[0].startswith("1 s: ") and "board still missing at" in progress[-1], progress
+    assert any(cell in progress[-1] for cell in coverage.missing()), progress
+    assert tally.frames == 8 and tally.board_frames >= len(views) > 0
