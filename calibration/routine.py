@@ -67,6 +67,17 @@ class CameraSamples:
     pixels: list[np.ndarray] = field(default_factory=list)
     decision_margins: list[float] = field(default_factory=list)
     missed_poses: int = 0  # poses where this camera did not see the tag
+    # Commanded tool height of every visited pose, and whether this camera saw the tag there: which heights
+    # it sees the tag at, for the advice when it has too few points.
+    pose_heights_mm: list[float] = field(default_factory=list)
+    pose_seen: list[bool] = field(default_factory=list)
+
+    def seen_by_height(self) -> str:
+        """"30 mm 2/25, 70 mm 8/25, ...": detections per commanded tool height (empty when none recorded)."""
+        heights = np.round(np.asarray(self.pose_heights_mm, float), -1)
+        seen = np.asarray(self.pose_seen, bool)
+        return ", ".join(f"{h:.0f} mm {int(seen[heights == h].sum())}/{int((heights == h).sum())}"
+                         for h in np.unique(heights))
 
     def __len__(self) -> int:
         return len(self.points_mm)
@@ -186,6 +197,8 @@ def collect_tag_samples(
                     "during calibration; fix the camera mode and rerun"
                 )
             detection = detector.detect_id(frame, tag_id)
+            samples.pose_heights_mm.append(float(target[2]))
+            samples.pose_seen.append(detection is not None)
             if detection is None:
                 samples.missed_poses += 1
                 continue
@@ -223,9 +236,13 @@ def fit_camera_calibration(
         "and improve the lighting (no glare on the tag)"
     )
     if seen < thresholds.min_points or samples.image_size is None:
+        where = samples.seen_by_height()
+        where = (f"; it saw the tag at tool heights {where}: add poses at the heights and over the part of the "
+                 "workspace it sees (heights_m and grid, or --heights and --grid), or aim it at the workspace; "
+                 if where else ": ")
         raise CalibrationError(
             f"camera {name!r}: only {seen} tag detections ({missed} poses without a "
-            f"detection), need at least {thresholds.min_points}: {advice}"
+            f"detection), need at least {thresholds.min_points}{where}{advice}"
         )
     points, pixels = samples.arrays()
     rng = np.random.default_rng(seed)

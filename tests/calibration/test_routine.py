@@ -129,3 +129,19 @@ def test_camera_sources_and_twin_adapter() -> None:
         TwinCamera(Renderer(), "side")
     with pytest.raises(TypeError, match="grab"):
         as_camera_source(42)
+
+
+def test_a_camera_that_lacks_points_is_named_with_the_heights_it_sees_the_tag_at(collection) -> None:
+    samples = collection.cameras["front"]
+    assert len(samples.pose_heights_mm) == collection.visited_poses == len(samples.pose_seen)
+    # As the twin's oblique front camera: the tag only seen from the higher poses.
+    heights = np.repeat([30.0, 70.0, 110.0, 150.0], 10)
+    seen = np.array([False] * 20 + [True] * 4 + [False] * 6 + [True] * 8 + [False] * 2)
+    few = CameraSamples("front", (640, 480), samples.points_mm[:12], samples.pixels[:12], missed_poses=28,
+                        pose_heights_mm=list(heights), pose_seen=list(seen))
+    with pytest.raises(CalibrationError) as refused:
+        fit_camera_calibration(few, TAG_ID, TAG_OFFSET_MM)
+    message = str(refused.value)
+    assert message.startswith("camera 'front': only 12 tag detections (28 poses without a detection), need at least 24")
+    assert "tool heights 30 mm 0/10, 70 mm 0/10, 110 mm 4/10, 150 mm 8/10" in message, message
+    assert "heights_m and grid, or --heights and --grid" in message and "\n" not in message
