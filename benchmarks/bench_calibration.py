@@ -1,16 +1,22 @@
-"""Calibration and target figures on the realistic twin next to the clean twin, both cameras; one JSON object.
+"""Calibration and target figures on the realistic twin over seeds next to the clean twin, both cameras; JSON.
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/bench_calibration.py [--placements 100] [--twins clean,realistic]
+    MUJOCO_GL=egl .venv/bin/python benchmarks/bench_calibration.py [--seeds 0-9] [--placements 40] [--webcam]
+
+Every figure of the realistic twin is reported over ``--seeds`` (default 10): the accept rate of the default
+gates, mean and worst over the seeds, and the accepted fits that the twin's ground truth says are worse than the
+gates (``accepted_but_truth_beyond_gates``: the top camera's cube error against the on-table gates, the front
+camera's true map error at the tag heights against the held-out gates). ``--webcam``: the webcam profile.
 
 Per twin: intrinsics of both cameras from rendered ChArUco views through the camera's lens (RMS); the tag
 routine (default pose grid 5 x 5 x 4 heights, 25% held out; with the fitted lens on the realistic twin, a 3x4
 map with a radial estimate on the clean one) and the on-table check of the top camera. Held-out 3-D error over
 every held-out point = |back-project(detected pixel, reported height) - reported tag point|.
 Target: the cube at ``--placements`` random spots (random yaw), located with each camera's map, error against
-the twin's true cube centre. Reward: at each placement the arm goes to ``--poses`` random poses in the
-reacher's move box; the success decision from the arm's reported tip and the located cube (30 mm) is
-compared with the one from the true tip and the true cube. Clean twin only: the same at light x0.7 / x1.3
-and false detections on scenes without a cube.
+the twin's true cube centre. Reward: at each placement the arm goes to ``--poses`` poses, half uniform in the
+reacher's move box, half 15-45 mm from the cube; the success decision from the arm's reported tip and the
+located cube (30 mm) is compared with the one from the true tip and the true cube, apart inside and outside the
++-3 mm band around the threshold. Clean twin only: the same at light x0.7 / x1.3 and false detections on scenes
+without a cube.
 """
 
 from __future__ import annotations
@@ -137,7 +143,8 @@ def _truth_errors(twin, camera: str, calibration) -> dict:
 
 
 def bench_twin(realistic: bool, seed: int, args) -> dict:
-    config = sim_twin.TwinConfig(fast_render=args.fast_render, realism=RealismConfig() if realistic else None)
+    profile = RealismConfig.webcam() if args.webcam else RealismConfig()
+    config = sim_twin.TwinConfig(fast_render=args.fast_render, realism=profile if realistic else None)
     twin = sim_twin.UArmTwin(config=config, seed=seed)
     out: dict = {"seed": seed, "intrinsics": {}, "calibration": {}, "cube": {},
                  "latency_ms": {c: round(twin.camera_latency_s(c) * 1000, 1) for c in ("top", "front")}}
@@ -289,9 +296,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="realistic twin seeds: 0-9 or 0,3,5 (the clean twin: the first)")
     parser.add_argument("--out", help="also write the JSON here, updated after every seed")
     parser.add_argument("--fast-render", action="store_true", help="the twin's cheaper renderer")
+    parser.add_argument("--webcam", action="store_true", help="the realistic twin's webcam profile "
+                        "(RealismConfig.webcam: blur, demosaicing, shot noise, vignetting, auto-exposure, flicker, "
+                        "JPEG)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    result: dict = {"image_size": [640, 480], "fast_render": args.fast_render}
+    result: dict = {"image_size": [640, 480], "fast_render": args.fast_render,
+                    "profile": "webcam" if args.webcam else "basic", "placements": args.placements, "poses": args.poses}
     for kind in (k.strip() for k in args.twins.split(",")):
         if kind not in ("clean", "realistic"):
             parser.error(f"--twins takes clean and/or realistic, got {kind!r}")

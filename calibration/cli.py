@@ -184,6 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--realism", action="store_true",
                         help="the realistic twin (lens distortion, noise, latency, blur, arm report error)")
+    parser.add_argument("--webcam", action="store_true",
+                        help="with --realism: the webcam profile (blur, demosaicing, shot noise, vignetting, "
+                             "auto-exposure, flicker, JPEG)")
     parser.add_argument("--no-intrinsics", action="store_true",
                         help="ignore <prefix>_<camera>_intrinsics.yaml in --out (fit a 3x4 map with a radial "
                              "estimate instead of the lens model)")
@@ -209,7 +212,7 @@ def calibrate_twin_main(argv: list[str] | None = None) -> int:
     import sim_twin  # lazy: calibration must not depend on the twin
     from sim_twin.realism import RealismConfig
 
-    realism = RealismConfig() if args.realism else None
+    realism = (RealismConfig.webcam() if args.webcam else RealismConfig()) if args.realism else None
     twin = sim_twin.UArmTwin(config=sim_twin.TwinConfig(fast_render=args.fast_render, realism=realism),
                              seed=args.seed)
     unknown = [c for c in cameras if c not in twin.camera_names]

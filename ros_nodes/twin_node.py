@@ -35,6 +35,8 @@ class TwinRealismSettings:
     realism: bool = setting(False, help="the realistic twin: lens distortion, sensor noise, blur, exposure, camera "
                             "latency, arm position error and backlash, random light and cube hue", flag=None)
     seed: int = setting(0, help="seed of the twin's random draws (the realism's)", flag=None)
+    webcam: bool = setting(False, help="with realism: the webcam profile (lens blur, demosaicing, shot noise, "
+                           "vignetting, auto-exposure, mains flicker, MJPG blocking, dropped frames)", flag=None)
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,7 @@ def build_twin(node, geometry: SafetyGeometry, **config) -> UArmTwin:
     the webcam and arm imperfections of ``sim_twin.realism`` (lens, noise, latency, arm error...), drawn from
     ``seed``."""
     p, _ = declare_settings(node, TwinRealismSettings)
-    realism = RealismConfig() if p["realism"] else None
+    realism = (RealismConfig.webcam() if p["webcam"] else RealismConfig()) if p["realism"] else None
     twin_config = TwinConfig(fast_render=True, table_height_mm=geometry.table_z_m * 1000.0, realism=realism,
                              **config)
     twin = UArmTwin(twin_config, seed=p["seed"])
@@ -259,8 +261,9 @@ class TwinCameras:
     def _publish_frames(self, pubs, width: int, height: int) -> None:
         with self.world.lock:
             # Stamped when it was exposed, as the camera node stamps with its measured latency_s subtracted.
-            stamps = {c: self.world.exposure_stamp_ns(c) for c in pubs}
-            frames = {c: self.world.twin.render(c, width, height) for c in pubs}
+            due = [c for c in pubs if not self.world.twin.drops_frame(c)]  # a webcam drops some frames
+            stamps = {c: self.world.exposure_stamp_ns(c) for c in due}
+            frames = {c: self.world.twin.render(c, width, height) for c in due}
         for camera, frame in frames.items():
             pubs[camera].publish(to_msg(frame, Time(nanoseconds=stamps[camera]).to_msg(), f"{camera}_camera"))
 

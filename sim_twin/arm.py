@@ -101,9 +101,10 @@ class UArmTwin:
         rng = np.random.default_rng([0x5EA1, 0 if seed is None else seed])
         self._realism_rng = rng
         self._arm_error = ArmReportError(realism, rng)
-        for name in self.camera_names:
+        for index, name in enumerate(self.camera_names):
             native = intrinsic_matrix(self.model, name, 640, 480)
-            self._camera_realism[name] = CameraRealism(realism, rng, native)
+            effects = np.random.default_rng([0x3EBC, 0 if seed is None else seed, index])  # the webcam effects'
+            self._camera_realism[name] = CameraRealism(realism, rng, native, effects)
         self._base_light_diffuse *= rng.uniform(*realism.light_scale)
         self.set_light_scale(1.0)
         cube_material = self.model.geom_matid[self._cube_geom]
@@ -367,7 +368,7 @@ class UArmTwin:
             states = states[:1]  # nothing moved during the exposure: one rendering is the blurred one
         images = [self._render_state(renderer, camera, q) for q in states]
         image = images[0] if len(images) == 1 else np.mean(images, axis=0).astype(np.uint8)
-        return realism.process(image, intrinsic_matrix(self.model, camera, width, height))
+        return realism.process(image, intrinsic_matrix(self.model, camera, width, height), exposed)
 
     def _state_at(self, time_s: float) -> np.ndarray:
         """qpos at time_s: the recorded state (one per control tick, and now) nearest to it in time, so a
@@ -399,6 +400,11 @@ class UArmTwin:
         """The ground-truth lens of a camera (None on the ideal twin: a pinhole)."""
         realism = self._camera_realism.get(camera)
         return None if realism is None else realism.lens(intrinsic_matrix(self.model, camera, width, height))
+
+    def drops_frame(self, camera: str) -> bool:
+        """Whether the camera drops the frame due now (the webcam profile's ``drop_rate``; never otherwise)."""
+        realism = self._camera_realism.get(camera)
+        return realism is not None and realism.drops_frame()
 
     def camera_latency_s(self, camera: str) -> float:
         realism = self._camera_realism.get(camera)
