@@ -37,7 +37,7 @@ from calibration.routine import (
 from calibration.storage import CameraCalibration, save_calibration
 from calibration.tags import TagDetector
 from calibration.target import TargetLocator
-from calibration.twin_eval import TwinCubePlacer
+from calibration.twin_eval import TwinCubePlacer, wait_for_fresh_frames
 from calibration.twin_eval import on_table_spots as on_table_spots_for
 
 
@@ -79,11 +79,10 @@ def run_twin_calibration(
         if show_progress and (index % 10 == 0 or index == total - 1):
             print(f"calibration pose {index + 1}/{total}", file=sys.stderr, flush=True)
 
-    # Wait (simulated time) for the arm to stop ringing and for frames exposed after the stop.
-    latency = max((getattr(twin, "camera_latency_s", lambda c: 0.0)(c) for c in cameras), default=0.0)
-
+    # Wait (simulated time) for the arm to stop ringing, then for frames exposed after that.
     def settle() -> None:
-        twin.run_for(settle_s + latency + 0.02)
+        twin.run_for(settle_s)
+        wait_for_fresh_frames(twin)
 
     collection = collect_tag_samples(
         twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress,
@@ -185,6 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--realism", action="store_true",
                         help="the realistic twin (lens distortion, noise, latency, blur, arm report error)")
+    parser.add_argument("--webcam", action="store_true",
+                        help="with --realism: the webcam profile (blur, demosaicing, shot noise, vignetting, "
+                             "auto-exposure, flicker, JPEG)")
     parser.add_argument("--no-intrinsics", action="store_true",
                         help="ignore <prefix>_<camera>_intrinsics.yaml in --out (fit a 3x4 map with a radial "
                              "estimate instead of the lens model)")
@@ -208,7 +210,7 @@ def calibrate_twin_main(argv: list[str] | None, make_twin: TwinFactory) -> int:
         print("--stretch and --angle take two numbers: min,max", file=sys.stderr)
         return 2
     cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
-    twin, tag_id, tag_offset_mm = make_twin(args.fast_render, args.realism, args.seed)
+    twin, tag_id, tag_offset_mm = make_twin(args.fast_render, args.realism, args.seed, webcam=args.webcam)
     unknown = [c for c in cameras if c not in twin.camera_names]
     if unknown:
         print(f"the twin has no camera(s) {unknown}; it has {list(twin.camera_names)}", file=sys.stderr)

@@ -101,9 +101,10 @@ class UArmTwin:
         rng = np.random.default_rng([0x5EA1, 0 if seed is None else seed])
         self._realism_rng = rng
         self._arm_error = ArmReportError(realism, rng)
-        for name in self.camera_names:
+        for index, name in enumerate(self.camera_names):
             native = intrinsic_matrix(self.model, name, 640, 480)
-            self._camera_realism[name] = CameraRealism(realism, rng, native)
+            effects = np.random.default_rng([0x3EBC, 0 if seed is None else seed, index])  # the webcam effects'
+            self._camera_realism[name] = CameraRealism(realism, rng, native, effects)
         self._base_light_diffuse *= rng.uniform(*realism.light_scale)
         self.set_light_scale(1.0)
         cube_material = self.model.geom_matid[self._cube_geom]
@@ -367,7 +368,7 @@ class UArmTwin:
             states = states[:1]  # nothing moved during the exposure: one rendering is the blurred one
         images = [self._render_state(renderer, camera, q) for q in states]
         image = images[0] if len(images) == 1 else np.mean(images, axis=0).astype(np.uint8)
-        return realism.process(image, intrinsic_matrix(self.model, camera, width, height))
+        return realism.process(image, intrinsic_matrix(self.model, camera, width, height), exposed)
 
     def _state_at(self, time_s: float) -> np.ndarray:
         """qpos at time_s: the recorded state (one per control tick, and now) nearest to it in time, so a
@@ -400,9 +401,29 @@ class UArmTwin:
         realism = self._camera_realism.get(camera)
         return None if realism is None else realism.lens(intrinsic_matrix(self.model, camera, width, height))
 
+    def drops_frame(self, camera: str) -> bool:
+        """Whether the camera drops the frame due now (the webcam profile's ``drop_rate``; never otherwise)."""
+        realism = self._camera_realism.get(camera)
+        return realism is not None and realism.drops_frame()
+
     def camera_latency_s(self, camera: str) -> float:
         realism = self._camera_realism.get(camera)
         return 0.0 if realism is None else realism.latency_s
+
+    def max_frame_age_s(self, camera: str | None = None) -> float:
+        """How far in the past a frame rendered now may show the scene (its latency, jitter and half exposure,
+        plus one control tick of state history); of the slowest camera when none is named. 0 on the ideal twin."""
+        cameras = self.camera_names if camera is None else (camera,)
+        ages = [self._camera_realism[c].max_frame_age_s() for c in cameras if c in self._camera_realism]
+        tick = self.config.control_period_steps * self.model.opt.timestep
+        return max(ages) + tick if ages else 0.0
+
+    def wait_for_fresh_frames(self, camera: str | None = None) -> None:
+        """Run the physics until every frame rendered from now on was exposed after this call: a scene changed
+        just before (a cube placed, an arm stopped) is then what the camera shows, not the one before it."""
+        age = self.max_frame_age_s(camera)
+        if age > 0:
+            self.run_for(age)
 
     def camera_matrix(self, camera: str, width: int = 640, height: int = 480) -> np.ndarray:
         """3x4 projection from robot-frame mm (homogeneous) to pixels (OpenCV convention, centres at ints)."""
