@@ -31,9 +31,13 @@ def test_debug_images_and_snapshot_on_the_twin_stack(tmp_path):
         probe.node.create_subscription(contract.CALIBRATION_DEBUG.type, contract.CALIBRATION_DEBUG.name,
                                        calibration_debug.append, contract.CALIBRATION_DEBUG.qos_sub)
         wait_for(lambda: target_debug, 60, "an image on /target/debug_image")
+        assert from_msg(target_debug[-1]).shape == (480, 640, 3)
+
+        def with_the_cube() -> bool:  # the first images may precede the calibration: "no target" with its reason
+            return (from_msg(target_debug[-1]) == overlays.BBOX_COLOUR).all(axis=-1).sum() > 50
+
+        wait_for(with_the_cube, 60, "a /target/debug_image with the cube's bbox and centroid")
         image = from_msg(target_debug[-1])
-        assert image.shape == (480, 640, 3)
-        assert (image == overlays.BBOX_COLOUR).all(axis=-1).sum() > 50  # the cube's bbox and centroid
         assert (image == overlays.BOX_COLOUR).all(axis=-1).sum() > 200  # the move box
         assert (image[: 2 * overlays.BANNER_HEIGHT_PX] == overlays.TEXT_COLOUR).all(axis=-1).sum() > 100
 

@@ -18,6 +18,7 @@ from calibration.intrinsics import (
     write_board_png,
 )
 from calibration.simulated import random_board_poses, render_board_view, webcam_top_camera
+from sim_twin.calibration_twin import calibration_twin
 
 
 @pytest.fixture(scope="module")
@@ -108,10 +109,10 @@ def test_a_wrong_board_names_its_cause(tmp_path, capsys, monkeypatch) -> None:
     render = intrinsics_cli._twin_frames
     monkeypatch.setattr(intrinsics_cli, "_twin_frames", lambda camera, _spec, *a: render(camera, CharucoSpec(), *a))
     argv = ["--camera", "top", "--twin", "--views", "3", "--out", str(tmp_path), "--squares", "8x6"]
-    assert intrinsics_main(argv) == 1
+    assert intrinsics_main(argv, calibration_twin) == 1
     err = capsys.readouterr().err
     assert WRONG_BOARD in err and "no board view in 12 frames" in err, err
-    assert intrinsics_main([*argv[:-2], "--dictionary", "DICT_4X4_50"]) == 1
+    assert intrinsics_main([*argv[:-2], "--dictionary", "DICT_4X4_50"], calibration_twin) == 1
     assert "no marker of DICT_4X4_50 in 12 frames" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 
@@ -122,8 +123,9 @@ def test_collection_reports_progress_every_second() -> None:
     spec = CharucoSpec()
     ticks = iter(np.arange(0.0, 100.0, 0.4))  # a frame every 0.4 s
     lines, tally = [], ViewTally()
-    views, coverage = collect_views(_twin_frames("top", spec, 640, 480, 0, 8), BoardDetector(spec), (640, 480),
-                                    20, log=lines.append, clock=lambda: next(ticks), tally=tally)
+    frames = _twin_frames("top", spec, 640, 480, 0, 8, calibration_twin)
+    views, coverage = collect_views(frames, BoardDetector(spec), (640, 480), 20, log=lines.append,
+                                    clock=lambda: next(ticks), tally=tally)
     progress = [line for line in lines if " views from " in line]
     assert len(progress) == 2  # 8 frames over 3.2 s: a line at 1.2 s and at 2.4 s
     assert progress[0].startswith("1 s: ") and "board still missing at" in progress[-1], progress
