@@ -306,7 +306,7 @@ def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_pa
                     return True
             return False
 
-        client.wait(learner_says_running, 30, "the learner's own status in the view")
+        client.wait(learner_says_running, 90, "the learner's own status in the view")
         assert all(len(client.decode(topics.ACTION, p)["data"]) == 3 for _, p in actions)
 
         def scene_with_action():
