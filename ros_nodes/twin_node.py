@@ -51,7 +51,9 @@ class TwinCameraSettings:
     small_size: int = setting(100, help="side of the learner's square frames", unit="px", low=16, flag=None)
     raw_width: int = setting(640, help="native width", unit="px", low=16, flag=None)
     raw_height: int = setting(480, help="native height", unit="px", low=16, flag=None)
-    cube_xy_m: list[float] = setting(default_factory=lambda: [0.23, 0.0], length=2, unit="m",
+    # 70 mm beside the arm's line: at (0.23, 0) the home pose's tool tag hides part of the cube in the top view, and
+    # the target node rightly refuses it ("the arm may be covering the cube") until the arm moves away.
+    cube_xy_m: list[float] = setting(default_factory=lambda: [0.23, 0.07], length=2, unit="m",
                                      help="where the cube rests at start (x, y)", flag=None)
 
 

@@ -71,8 +71,15 @@ def build_layout() -> fl.Layout:
     stop = fl.IndicatorPanel(title="driver stop state", config=fl.IndicatorConfig(
         path=f"{topics.DRIVER}.stopped", style="background", fallback_color="#388e3c", fallback_label="running",
         rules=[fl.IndicatorRule(raw_value="true", operator="=", color="#d32f2f", label="STOPPED")]))
+    target = fl.IndicatorPanel(title="target", config=fl.IndicatorConfig(
+        path=f"{topics.TARGET_STATUS}.found", style="background", fallback_color="#757575",
+        fallback_label="no target status yet",
+        rules=[fl.IndicatorRule(raw_value="true", operator="=", color="#388e3c", label="cube found"),
+               fl.IndicatorRule(raw_value="false", operator="=", color="#d32f2f",
+                                label="NO TARGET (reason in the 3-D view)")]))
     status = _row(
         fl.SplitContainer(direction="column", items=[fl.SplitItem(content=stop, proportion=0.4),
+                                                     fl.SplitItem(content=target, proportion=0.4),
                                                      fl.SplitItem(content=buttons, proportion=3)]),
         fl.RawMessagesPanel(title="learner", config=fl.RawMessagesConfig(topic_path=topics.LEARNER)),
         fl.RawMessagesPanel(title="driver", config=fl.RawMessagesConfig(topic_path=topics.DRIVER)),

@@ -167,7 +167,8 @@ class ViewNode(Node):
             (topics.STEP_PERIOD, _VALUE_SCHEMA), (topics.SUCCESS, {"type": "object"}),
             (topics.ACTION, {"type": "object"}), (topics.EPISODE, {"type": "object"}),
             (topics.LEARNER, {"type": "object"}), (topics.HEALTH, {"type": "object"}),
-            (topics.DRIVER, {"type": "object"}), (topics.OPERATOR_LOG, {"type": "object"}))}
+            (topics.DRIVER, {"type": "object"}), (topics.TARGET_STATUS, {"type": "object"}),
+            (topics.OPERATOR_LOG, {"type": "object"}))}
         self._mask_detector = None
 
         # Image streams: the callback hands the message over; decoding and JPEG run on the encoder thread. A ROS
@@ -194,6 +195,7 @@ class ViewNode(Node):
 
         self._subscribe(contract.POSE, self._on_pose, group)
         self._subscribe(contract.TARGET, self._on_target, group)
+        self._subscribe(contract.TARGET_STATUS, self._on_target_status, group)
         self._subscribe(contract.REWARD, self._on_reward, group)
         self._subscribe(contract.MOVE, self._on_move, group)
         self._subscribe(contract.COMMAND_RESULT, self._on_result, group)
@@ -306,6 +308,14 @@ class ViewNode(Node):
             self.state.cube_m = np.array([msg.point.x, msg.point.y, msg.point.z])
         self._log(topics.TARGET, {"header": _header(msg.header.stamp), "point": {
             "x": msg.point.x, "y": msg.point.y, "z": msg.point.z}}, _ns(msg.header.stamp))
+
+    def _on_target_status(self, msg) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        found = values.get("found") == "True"
+        with self._lock:
+            self.state.no_target = None if found else msg.message
+        self._log(topics.TARGET_STATUS, {"found": found, "held": values.get("held") == "True",
+                                         "message": msg.message, "camera": msg.hardware_id})
 
     def _on_move(self, msg) -> None:
         stamp = _ns(msg.header.stamp)

@@ -46,6 +46,11 @@ class SceneState:
     workspace: Box | None = None
     keep_out: list[Box] = field(default_factory=list)
     stopped: bool = False
+    no_target: str | None = None
+    """The target node's refusal ("no target: two cube-sized red blobs ..."), None while it finds the cube."""
+
+
+NO_TARGET_AT_M = (0.22, 0.0, 0.06)  # where the refusal is written when no cube was ever seen (over the desk)
 
 
 def _pose(xyz) -> Pose:
@@ -92,8 +97,15 @@ def scene_update(state: SceneState, stamp_ns: int) -> SceneUpdate:
                 color=Color(r=1.0, g=0.8, b=0.0, a=1.0))]))
     if state.cube_m is not None:
         s = state.cube_size_m
+        # A refused target keeps its last position, drawn as a faint ghost: the learner is not rewarded from it.
+        color = Color(r=0.9, g=0.15, b=0.15, a=0.9) if state.no_target is None else Color(r=0.6, g=0.6, b=0.6, a=0.3)
         entities.append(_entity("cube", stamp, cubes=[CubePrimitive(
-            pose=_pose(state.cube_m), size=Vector3(x=s, y=s, z=s), color=Color(r=0.9, g=0.15, b=0.15, a=0.9))]))
+            pose=_pose(state.cube_m), size=Vector3(x=s, y=s, z=s), color=color)]))
+    if state.no_target is not None:
+        where = np.asarray(state.cube_m if state.cube_m is not None else NO_TARGET_AT_M, float) + [0, 0, 0.03]
+        entities.append(_entity("no_target", stamp, texts=[TextPrimitive(
+            pose=_pose(where), billboard=True, font_size=13.0, scale_invariant=True,
+            color=Color(r=1.0, g=0.35, b=0.2, a=1.0), text=state.no_target)]))
     boxes = [(state.workspace, Color(r=0.6, g=0.6, b=0.6, a=0.6)), (state.move_box, Color(r=0.2, g=0.9, b=0.3, a=1))]
     for box, color in boxes:
         if box is not None:

@@ -34,6 +34,7 @@ STEP_PERIOD = "/sslrl/step_period"              # {data}: seconds between the le
 LEARNER = "/sslrl/learner"                      # learner status
 HEALTH = "/sslrl/health"                        # which nodes run, topic rates
 DRIVER = "/sslrl/driver"                        # the driver's status (connection, faults, stop state)
+TARGET_STATUS = "/sslrl/target_status"          # {found, held, message}: "no target: <reason>" when refused
 OPERATOR_LOG = "/sslrl/operator"                # every service call made from the view, with its answer
 
 IMAGE_TOPICS = (*(camera_image(c) for c in CAMERAS), TARGET_DEBUG, CALIBRATION_DEBUG, TARGET_MASK)

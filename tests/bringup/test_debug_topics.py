@@ -22,10 +22,7 @@ def test_debug_images_and_snapshot_on_the_twin_stack(tmp_path):
     shutil.copy(ROOT / "config" / "calibration" / "twin_top.yaml", tmp_path / "twin_top.yaml")
     stack = start("-m", "sslrl", "up", "twin", "--only", "twin,target,calibration", "--quiet",
                   "--log-dir", str(tmp_path / "logs"), *FAST_STACK, "--set", f"calibration.directory={tmp_path}",
-                  "--set", "calibration.heights_m=[0.08]", "--set", "calibration.grid=[2,2]",
-                  # the twin's default cube (230, 0) mm lies under the home pose's tool tag in the top view: the
-                  # detector rightly says "the arm may be covering the cube"; 70 mm to the left it is in plain view
-                  "--set", "twin.cube_xy_m=[0.23,0.07]")
+                  "--set", "calibration.heights_m=[0.08]", "--set", "calibration.grid=[2,2]")
     probe = Probe("debug_probe")
     try:
         target_debug, calibration_debug = [], []

@@ -101,6 +101,31 @@ def test_scene_holds_tip_cube_action_and_boxes_in_base_frame():
     assert end.x == pytest.approx(0.25)
 
 
+def _decoded_scene(state: SceneState) -> dict:
+    from foxglove.messages import SceneUpdate
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    schema = SceneUpdate.get_schema()
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(file)
+    decoded = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+    return {e.id: e for e in decoded.FromString(scene_update(state, 1_500_000_000).encode()).entities}
+
+
+def test_scene_writes_the_target_nodes_refusal_and_greys_the_last_cube():
+    reason = "no target: 2 cube-sized red blobs (a second red object in view)"
+    entities = _decoded_scene(SceneState(cube_m=np.array([0.25, 0.0, 0.0125]), no_target=reason))
+    assert entities["no_target"].texts[0].text == reason
+    where = entities["no_target"].texts[0].pose.position
+    assert (where.x, where.y) == pytest.approx((0.25, 0.0))  # written over the cube's last position
+    assert entities["cube"].cubes[0].color.a < 0.5  # a ghost, not the red cube the reward comes from
+    never_seen = _decoded_scene(SceneState(no_target="no target: no red blob"))
+    assert set(never_seen) == {"no_target"} and never_seen["no_target"].texts[0].text == "no target: no red blob"
+    found = _decoded_scene(SceneState(cube_m=np.array([0.25, 0.0, 0.0125])))
+    assert "no_target" not in found and found["cube"].cubes[0].color.a > 0.5
+
+
 def test_shipped_layout_is_what_the_foxglove_app_imports():
     """The app's LayoutData (what its "Export layout" writes): configById keyed PanelType!id, a mosaic tree of
     binary splits whose leaves are exactly those ids, and the app's own panel types."""
@@ -133,7 +158,8 @@ def test_shipped_layout_is_the_generated_one_and_names_only_served_topics():
     assert LAYOUT_PATH.read_text() == layout_json(), "run: python -m sslrl.view.layout"
     text = LAYOUT_PATH.read_text()
     served = {*topics.IMAGE_TOPICS, topics.SCENE, topics.POSE, topics.REWARD, topics.DISTANCE, topics.EPISODE_RETURN,
-              topics.STEP_PERIOD, topics.LEARNER, topics.HEALTH, topics.DRIVER, topics.OPERATOR_LOG}
+              topics.STEP_PERIOD, topics.LEARNER, topics.HEALTH, topics.DRIVER, topics.OPERATOR_LOG,
+              topics.TARGET_STATUS}
     named = set()
 
     def walk(node):

@@ -95,7 +95,8 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
     try:
         assert client.subprotocol in ("foxglove.sdk.v1", "foxglove.websocket.v1")
         camera = topics.camera_image("top")
-        for topic in (camera, topics.TARGET_DEBUG, topics.TARGET_MASK, topics.SCENE, topics.OPERATOR_LOG):
+        for topic in (camera, topics.TARGET_DEBUG, topics.TARGET_MASK, topics.SCENE, topics.OPERATOR_LOG,
+                      topics.TARGET_STATUS):
             client.subscribe(topic)
 
         # Camera frames: decodable JPEG of the learner's small frames (FAST_STACK: 48x48).
@@ -109,6 +110,10 @@ def test_view_serves_frames_scene_and_stops_the_arm(viewed_stack):
         mask = client.decode(topics.TARGET_MASK, client.wait_messages(topics.TARGET_MASK, 1, 60)[-1][1])
         mask = cv2.imdecode(np.frombuffer(mask.data, np.uint8), cv2.IMREAD_GRAYSCALE)
         assert mask.shape == (480, 640) and 0 < (mask > 128).mean() < 0.2  # the cube's pixels, not the scene
+        # The target node's verdict on each frame, with its reason when it refuses ("no target: ...").
+        verdict = client.decode(topics.TARGET_STATUS, client.wait_messages(topics.TARGET_STATUS, 1, 60)[-1][1])
+        assert isinstance(verdict["found"], bool) and verdict["message"]
+        assert verdict["found"] or verdict["message"].startswith("no target: ")
 
         # The scene's tip is where /uarm/pose says the arm is (idle arm: the newest pose).
         wait_for(lambda: poses, 60, "poses")
@@ -300,7 +305,8 @@ def test_dry_run_stack_draws_the_learners_actions_and_never_moves_the_arm(tmp_pa
         actions = client.wait_messages(topics.ACTION, 5, 240)
 
         def learner_says_running():  # the learner's own /learner/status, shown on the view's learner channel
-            for _, payload in client.messages[topics.LEARNER][-3:]:
+            # Any message since the subscription: refused moves may keep the learner "retrying" for a while.
+            for _, payload in list(client.messages[topics.LEARNER]):
                 status = client.decode(topics.LEARNER, payload).get("status")
                 if status and status["state"] == "running":
                     return True
