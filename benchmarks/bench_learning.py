@@ -11,12 +11,12 @@ the published DrQ curve for reference) and prints the verdict lines and a JSON s
 
 Budgets (``--budget``, comma-separated; ``make bench-learning`` runs ``state,reduced``):
 
-- ``state``: state SAC (preset state-sac with hidden 256, batch 256, lr 3e-4, log-std [-10, 2]) on the twin
-  reacher's state (``obs_mode=state``: tip and cube xyz, no rendering), 10k env steps, 1,000 seed steps, 5
-  evaluation episodes every 1k steps from 2k; claim: a mean evaluation return of 150 by 10k steps. The same
-  setting through the agent's verbs (tests/sim_twin/test_reacher_learnable.py's loop, 2 episodes, seed 0,
-  2026-12-23): -0.2 at 2k to 5k, 18.3 at 6k, 98.9 at 7k, -0.2 at 8k, 193.5 at 9k, 194.0 at 10k; 18 min wall at
-  load 8-30. The hidden 1024 / batch 1024 preset did not reach its first evaluation in 12 min at that load.
+- ``state``: state SAC (preset state-sac with hidden 128, batch 128, lr 1e-3, log-std [-10, 2], inputs scaled
+  from the state space's bounds) on the twin reacher's state (``obs_mode=state``: tip and cube xyz, no
+  rendering), 8k env steps, 1,000 seed steps, 5 evaluation episodes every 1k steps from 2k; claim: a mean
+  evaluation return of 150 by 8k steps, as the CI test (tests/sim_twin/test_reacher_learnable.py, whose header
+  has its measured curves over seeds). The hidden 1024 / batch 1024 preset did not reach its first evaluation
+  in 12 min at load 8-30.
 - ``reduced`` (measured 2026-12-15, before runs were deterministic): SAC-Aug(100) on cartpole-swingup, 12k env
   steps (1,500 agent steps at action repeat 8, the first 500 seed steps), batch 32, 5 episodes every 2k env
   steps from 6k; claim: 100 by 10k (the measured seed read 131 at 6k, 180.6 at 8k, 159.3 at 10k).
@@ -117,10 +117,10 @@ def _pixel_twin(agent: str, claim: Claim | None, **extra: Any) -> RunSpec:
 
 
 BUDGETS: dict[str, list[RunSpec]] = {
-    "state": [RunSpec("state-sac", "twin:reacher", steps=10_000, seed_steps=1000, eval_every=1000, first_eval=2000,
-                      eval_episodes=5, batch_size=256, hidden_dim=256, env_kwargs={"obs_mode": "state"},
-                      agent_overrides={"actor_lr": 3e-4, "critic_lr": 3e-4, "alpha_lr": 3e-4},
-                      claim=Claim(150.0, 10_000))],
+    "state": [RunSpec("state-sac", "twin:reacher", steps=8000, seed_steps=1000, eval_every=1000, first_eval=2000,
+                      eval_episodes=5, batch_size=128, hidden_dim=128, env_kwargs={"obs_mode": "state"},
+                      agent_overrides={"actor_lr": 1e-3, "critic_lr": 1e-3, "alpha_lr": 1e-3},
+                      claim=Claim(150.0, 8000))],
     "reduced": [RunSpec("sac-aug-100", "dmc:cartpole-swingup", steps=12_000, seed_steps=500, eval_every=2000,
                         first_eval=6000, eval_episodes=5, batch_size=32, claim=Claim(100.0, 10_000))],
     "pixel-easy": [

@@ -46,7 +46,8 @@ class TwinReacherEnv(gym.Env):
         self.image_size = image_size
         self.obs_mode = obs_mode
         if obs_mode == "state":
-            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+            low, high = self.task.state_bounds_m(self.twin)
+            self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         else:
             self.observation_space = gym.spaces.Box(0, 255, (6, image_size, image_size), np.uint8)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)

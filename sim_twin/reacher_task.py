@@ -107,6 +107,21 @@ class ReacherTask:
         result = ReachReward(self.config.distance_threshold_mm)(twin.position_mm(), twin.cube_position_mm())
         return result.reward, result.distance_mm, result.success
 
+    STATE_MARGIN_MM = 20.0  # the tip can lag or overshoot its clipped target; a dropped cube can roll
+
+    def state_bounds_m(self, twin: UArmTwin) -> tuple[np.ndarray, np.ndarray]:
+        """Where the state lies (tip xyz then cube xyz, metres): the tip box and the boxes where a reset leaves
+        the cube, each widened by ``STATE_MARGIN_MM``. The state space's declared bounds, which a state agent can
+        scale its inputs by."""
+        tip = self.tip_box(twin)
+        table, size = twin.table_height_mm, twin.cube_size_mm
+        placed = (self.config.cube_xy, self.config.drop.accepted_xy)  # "place" and "drop" resets
+        cube_low = np.min([box.low for box in placed], axis=0)
+        cube_high = np.max([box.high for box in placed], axis=0)
+        low = np.array([*tip.low, *cube_low, table]) - self.STATE_MARGIN_MM
+        high = np.array([*tip.high, *cube_high, table + size]) + self.STATE_MARGIN_MM
+        return (low / 1000.0).astype(np.float32), (high / 1000.0).astype(np.float32)
+
     @staticmethod
     def get_state(twin: UArmTwin) -> np.ndarray:
         """Tip xyz then cube xyz, metres in the robot frame: (6,) float32, fresh memory, nothing rendered."""

@@ -56,12 +56,13 @@ def build_rainbow(cfg: AgentConfig, observation_space: gym.Space, action_space: 
 
 def build_state_sac(cfg: AgentConfig, observation_space: gym.Space, action_space: gym.Space, device: torch.device,
                     frame_stack: int, seed: int) -> Agent:
-    from sslrl_core.state_sac import StateSACAgent, state_sac_config
+    from sslrl_core.state_sac import StateSACAgent, finite_bounds, state_sac_config
 
     if not isinstance(action_space, gym.spaces.Box):
         raise ConfigError(f"state SAC needs a continuous (Box) action space, the env has {action_space}")
+    # A bounded state space (the twin reacher's) is scaled onto [-1, 1]; an unbounded one (DMC's) is fed as is.
     return StateSACAgent(int(observation_space.shape[0]), int(action_space.shape[0]), state_sac_config(cfg),
-                         seed=seed, device=device)
+                         seed=seed, device=device, state_bounds=finite_bounds(observation_space))
 
 
 AGENT_BUILDERS: dict[str, Callable[..., Agent]] = {

@@ -128,7 +128,12 @@ def test_state_mode_gives_tip_and_cube_in_metres_and_renders_nothing() -> None:
 
     twin.render = no_render  # a spy: the state mode must never reach the renderer
     try:
-        assert env.observation_space == gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+        space = env.observation_space
+        assert space.shape == (6,) and space.dtype == np.float32 and space.is_bounded()
+        # the tip box (x 160..280, y -110..110, z 30..140 mm above the table) widened by 20 mm, in metres
+        table = twin.table_height_mm
+        np.testing.assert_allclose(space.low[:3], np.array([140.0, -130.0, table + 10.0]) / 1000, atol=1e-6)
+        np.testing.assert_allclose(space.high[:3], np.array([300.0, 130.0, table + 160.0]) / 1000, atol=1e-6)
         assert env.get_wrapper_attr("frame_stack") == 1 and env.get_wrapper_attr("action_repeat") == 1
         obs, _ = env.reset(seed=2)
         for _ in range(3):

@@ -1,17 +1,14 @@
 """The twin reacher is a task that can be learned, guarded in CI from its low-dimensional state (no rendering):
 a policy that moves straight at the true cube earns nearly every step's reward, and state SAC learns it.
 
-The state-SAC run is kept cheap: hidden 256, batch 256, two evaluation episodes every 1k steps once the seed
+The state-SAC run is kept cheap: hidden 128, batch 128, lr 1e-3, two evaluation episodes every 1k steps once the seed
 steps are over, and a stop as soon as the threshold is met. It drives the agent through the workspace's verbs
-(``sslrl_core.protocols.Agent``) without the workspace's logs and checkpoints. It runs only with
-``SSLRL_LEARNING_TESTS=1``: the measured setting (below) reaches 150 at 9k steps after about 18 minutes of wall
-time on the shared machine. That is too slow for CI's suite, and later than the 8k that the issue asks for.
-``benchmarks/bench_learning.py --budget state`` makes the same claim with the same setting.
+(``sslrl_core.protocols.Agent``) without the workspace's logs and checkpoints. The agent scales its inputs from
+the state space's bounds onto [-1, 1] (``sslrl_core.state_sac.BoundsScaler``): unscaled, state SAC needed 9k steps
+or more (below). ``benchmarks/bench_learning.py --budget state`` makes the same claim with the same setting.
 """
 
 from __future__ import annotations
-
-import os
 
 import numpy as np
 import pytest
@@ -24,12 +21,16 @@ from sslrl_core.config import load_agent_config
 SEED = 0
 SEED_STEPS = 1000
 EVAL_EVERY = 1000
-MAX_STEPS = 10_000
+MAX_STEPS = 8000
 THRESHOLD = 150.0
-# Measured (2026-12-23, seed 0, one thread, machine at load 8-30): -0.2 at 2k-5k, 18.3 at 6k, 98.9 at 7k, -0.2 at
-# 8k, 193.5 at 9k, 194.0 at 10k, 1,077 s wall for 10k steps. Not yet the issue's "150 by 8k", and minutes of CPU:
-# too slow for CI's suite, hence opt-in.
-STATE_SAC_SETTING = {"hidden_dim": 256, "batch_size": 256, "actor_lr": 3e-4, "critic_lr": 3e-4, "alpha_lr": 3e-4}
+# Measured (2026-12-23, one thread, two evaluation episodes every 1k steps, this loop; inputs scaled from the state
+# space's bounds, the agent's default on the twin). Hidden 128, batch 128, lr 1e-3 (this setting), first evaluation
+# >= 150: seed 0 at 5k (194.0; 45 s of CPU), seed 1 at 6k (193.5), seed 2 at 5k (194.0), seed 3 at 5k (189.0),
+# seed 4 at 4k (192.5); 9-10 s of CPU per 1k steps of updates. Slower settings, same loop:
+#   hidden 256, batch 256, lr 1e-3: seeds 0-3 at 5k, 4k, 5k, 6k (about 2.5x the CPU);
+#   hidden 256, batch 256, lr 3e-4: seeds 1 and 2 at 5k, seed 0 at 9k, seed 3 not by 8k (0.8);
+#   unscaled inputs, hidden 256, batch 256, lr 3e-4, seed 0: 9k; batch 512, lr 1e-3: 106.4 at 10k.
+STATE_SAC_SETTING = {"hidden_dim": 128, "batch_size": 128, "actor_lr": 1e-3, "critic_lr": 1e-3, "alpha_lr": 1e-3}
 
 
 def straight_at_the_cube(obs: np.ndarray, max_step_mm: float) -> np.ndarray:
@@ -62,8 +63,7 @@ def restore_torch_threads():
     torch.set_num_threads(threads)
 
 
-@pytest.mark.skipif(os.environ.get("SSLRL_LEARNING_TESTS") != "1",
-                    reason="not yet measured to pass in CI's budget; SSLRL_LEARNING_TESTS=1 runs it")
+@pytest.mark.slow
 def test_state_sac_learns_the_reacher(restore_torch_threads):
     torch.set_num_threads(1)
     torch.manual_seed(SEED)
