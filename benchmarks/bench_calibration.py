@@ -1,6 +1,10 @@
 """Calibration and target figures on the realistic twin over seeds next to the clean twin, both cameras; JSON.
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_calibration.py [--seeds 0-9] [--placements 40] [--webcam]
+    .venv/bin/python benchmarks/bench_calibration.py --combine seeds_0_4.json seeds_5_9.json   # one summary
+
+``--combine`` summarises the per-seed figures of earlier runs (``--out`` files of the same settings, e.g. a 10-seed
+run split over two processes) without running anything; it refuses files whose settings differ.
 
 Every figure of the realistic twin is reported over ``--seeds`` (default 10): the accept rate of the default
 gates, mean and worst over the seeds, and the accepted fits that the twin's ground truth says are worse than the
@@ -43,6 +47,7 @@ from calibration.twin_eval import (
     random_cube_spot,
     wait_for_fresh_frames,
 )
+from sim_twin.calibration_twin import calibration_twin
 from sim_twin.realism import RealismConfig
 
 MOVE_MIN_MM = np.array([160.0, -110.0, 30.0])  # the twin reacher's move box (config/ros/twin.yaml)
@@ -53,7 +58,8 @@ TARGETS = {"accept_rate": 0.95, "cube_mean_mm": 3.0, "cube_max_mm": 8.0, "reward
 
 def _intrinsics(twin_realism: bool, camera: str, seed: int) -> dict:
     spec = CharucoSpec()
-    frames = _twin_frames(camera, spec, 640, 480, seed, 60) if twin_realism else _clean_frames(camera, spec, seed)
+    frames = (_twin_frames(camera, spec, 640, 480, seed, 60, calibration_twin) if twin_realism
+              else _clean_frames(camera, spec, seed))
     views, coverage = collect_views(frames, BoardDetector(spec), (640, 480), 20, log=lambda _m: None)
     result = fit_intrinsics(views, (640, 480), camera, spec)
     return {"rms_px": round(result.rms_px, 4), "views": result.views_used, "coverage": coverage.render(),
@@ -286,6 +292,39 @@ def _seeds(text: str) -> list[int]:
     return [int(v) for v in text.split(",")]
 
 
+SETTINGS = ("image_size", "fast_render", "profile", "placements", "poses")
+
+
+def combine(paths: list[str]) -> dict:
+    """One result from several --out files of the same settings: their per-seed runs, summarised together."""
+    result: dict = {}
+    unrecorded: list[str] = []
+    runs: dict[str, dict[int, dict]] = {}
+    for path in paths:
+        with open(path) as f:
+            part = json.load(f)
+        for key in SETTINGS:  # an older file may not record a setting: said in the result, never guessed
+            if key not in part:
+                unrecorded.append(f"{path}: {key}")
+            elif result.get(key) is not None and part[key] != result[key]:
+                raise ValueError(f"{path} was run with {key}={part[key]!r}, an earlier file with {result[key]!r}")
+            else:
+                result[key] = part[key]
+        for kind in ("clean", "realistic"):
+            for run in part.get(kind, {}).get("per_seed", []):
+                if run["seed"] in runs.setdefault(kind, {}):
+                    raise ValueError(f"{path}: {kind} seed {run['seed']} is in two of the files")
+                runs[kind][run["seed"]] = run
+    for kind, by_seed in runs.items():
+        ordered = [by_seed[seed] for seed in sorted(by_seed)]
+        result[kind] = {"summary": summarise(ordered), "per_seed": ordered}
+    result.update(_verdict(result))
+    result["combined_from"] = list(paths)
+    if unrecorded:
+        result["settings_not_recorded"] = unrecorded
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--placements", type=int, default=40, help="cube placements per twin and seed")
@@ -299,7 +338,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--webcam", action="store_true", help="the realistic twin's webcam profile "
                         "(RealismConfig.webcam: blur, demosaicing, shot noise, vignetting, auto-exposure, flicker, "
                         "JPEG)")
+    parser.add_argument("--combine", nargs="+", metavar="JSON",
+                        help="summarise the per-seed figures of these --out files instead of running")
     args = parser.parse_args(argv)
+    if args.combine:
+        try:
+            result = combine(args.combine)
+        except (OSError, ValueError, KeyError) as exc:
+            parser.error(f"--combine: {exc}")
+        print(json.dumps(result, indent=2))
+        return 0 if all(result.get("met", {}).values()) else 1
     start = time.perf_counter()
     result: dict = {"image_size": [640, 480], "fast_render": args.fast_render,
                     "profile": "webcam" if args.webcam else "basic", "placements": args.placements, "poses": args.poses}

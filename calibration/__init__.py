@@ -17,6 +17,7 @@ from calibration.reward import ReachReward, RewardResult, reach_reward
 from calibration.routine import (
     PoseGrid,
     QualityThresholds,
+    TopUp,
     collect_tag_samples,
     fit_camera_calibration,
     gate_on_table,
@@ -50,6 +51,7 @@ __all__ = [
     "PoseGrid",
     "ProjectiveCameraModel",
     "QualityThresholds",
+    "TopUp",
     "ReachReward",
     "ResidualStats",
     "RewardResult",

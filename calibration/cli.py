@@ -26,6 +26,7 @@ from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import (
     PoseGrid,
     QualityThresholds,
+    TopUp,
     TagCollection,
     collect_tag_samples,
     fit_camera_calibration,
@@ -67,11 +68,13 @@ def run_twin_calibration(
     on_table_spots: int = 8,
     lenses: dict[str, LensDistortion] | None = None,
     settle_s: float = 0.3,
+    top_up_poses: int = 48,
 ) -> TwinCalibrationRun:
     """Collect tag samples with the twin's arm and cameras, then fit and check each camera.
 
     The camera that finds the cube (``on_table_camera``) is also checked on the table: the cube is placed
     at ``on_table_spots`` spots and located through the new map. ``lenses`` gives known intrinsics per camera.
+    ``top_up_poses``: at most this many extra poses for a camera short of the gate's ``min_points`` (``TopUp``).
     """
     sources = {name: TwinCamera(twin, name, width, height) for name in cameras}
 
@@ -84,9 +87,11 @@ def run_twin_calibration(
         twin.run_for(settle_s)
         wait_for_fresh_frames(twin)
 
+    gates = thresholds or QualityThresholds()
     collection = collect_tag_samples(
         twin, sources, grid.poses(seed), tag_id, tag_offset_mm, detector=detector, progress=progress,
-        settle=settle if settle_s > 0 else None,
+        settle=settle if settle_s > 0 else None, top_up=TopUp(min_points=gates.min_points, max_poses=top_up_poses),
+        seed=seed,
     )
     run = TwinCalibrationRun(collection=collection)
     for name in cameras:
@@ -190,6 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-intrinsics", action="store_true",
                         help="ignore <prefix>_<camera>_intrinsics.yaml in --out (fit a 3x4 map with a radial "
                              "estimate instead of the lens model)")
+    parser.add_argument("--top-up-poses", type=int, default=48,
+                        help="at most this many extra poses, near where it saw the tag, for a camera with fewer "
+                             "points than --min-points (0: none)")
     parser.add_argument("--on-table-spots", type=int, default=8,
                         help="cube spots of the on-table check of the top camera (0: skip it)")
     for f in dataclasses.fields(QualityThresholds):
@@ -205,6 +213,9 @@ def calibrate_twin_main(argv: list[str] | None, make_twin: TwinFactory) -> int:
     args = build_parser().parse_args(argv)
     if args.tag_upsample < 1:
         print("--tag-upsample must be >= 1", file=sys.stderr)
+        return 2
+    if args.top_up_poses < 0:
+        print(f"--top-up-poses must be >= 0, got {args.top_up_poses}", file=sys.stderr)
         return 2
     if len(args.stretch) != 2 or len(args.angle) != 2:
         print("--stretch and --angle take two numbers: min,max", file=sys.stderr)
@@ -252,11 +263,13 @@ def calibrate_twin_main(argv: list[str] | None, make_twin: TwinFactory) -> int:
         detector=TagDetector(upsample=args.tag_upsample),
         on_table_spots=args.on_table_spots,
         lenses=lenses,
+        top_up_poses=args.top_up_poses,
     )
     collection = run.collection
     assert collection is not None
+    topped = f" ({collection.top_up_poses} of them extra, for cameras short of points)" if collection.top_up_poses else ""
     print(
-        f"visited {collection.visited_poses} poses, {len(collection.unreachable_poses)} unreachable skipped"
+        f"visited {collection.visited_poses} poses{topped}, {len(collection.unreachable_poses)} unreachable skipped"
     )
     for name in cameras:
         if name in run.calibrations:

@@ -71,6 +71,7 @@ class CameraSamples:
     # it sees the tag at, for the advice when it has too few points.
     pose_heights_mm: list[float] = field(default_factory=list)
     pose_seen: list[bool] = field(default_factory=list)
+    seen_targets_mm: list[np.ndarray] = field(default_factory=list)  # commanded poses where it saw the tag
 
     def seen_by_height(self) -> str:
         """"30 mm 2/25, 70 mm 8/25, ...": detections per commanded tool height (empty when none recorded)."""
@@ -95,6 +96,7 @@ class TagCollection:
     cameras: dict[str, CameraSamples]
     unreachable_poses: list[np.ndarray] = field(default_factory=list)
     visited_poses: int = 0
+    top_up_poses: int = 0  # extra poses tried for cameras short of points (``TopUp``), visited or not
 
 
 @dataclass(frozen=True)
@@ -143,6 +145,26 @@ class QualityThresholds:
         return cls(**{k: (int(v) if k == "min_points" else float(v)) for k, v in doc.items()})
 
 
+@dataclass(frozen=True)
+class TopUp:
+    """Extra poses for a camera that saw the tag too rarely on the grid: near the poses where it did see it.
+
+    An oblique or blurry camera (the twin's front camera through the webcam profile: 5 to 22 detections on the
+    default grid, against the 24 the gate needs) sees the tag only from some heights and places; more poses
+    there collect its points without a second grid. Off with ``max_poses`` 0."""
+
+    min_points: int = 24
+    """Top up while a camera that saw the tag at least once has fewer points (the gate's ``min_points``)."""
+    margin: int = 8
+    """Points beyond ``min_points`` to aim for, so that the held-out split keeps enough to fit."""
+    max_poses: int = 48
+    jitter_mm: float = 12.0
+
+    def __post_init__(self) -> None:
+        if self.min_points < 1 or self.margin < 0 or self.max_poses < 0 or self.jitter_mm < 0:
+            raise ValueError(f"TopUp needs min_points >= 1 and margin, max_poses, jitter_mm >= 0, got {self}")
+
+
 def collect_tag_samples(
     arm: Arm,
     cameras: Mapping[str, CameraSource | Callable[[], np.ndarray]],
@@ -152,6 +174,8 @@ def collect_tag_samples(
     detector: TagDetector | None = None,
     progress: Callable[[int, int], None] | None = None,
     settle: Callable[[], None] | None = None,
+    top_up: TopUp | None = None,
+    seed: int = 0,
 ) -> TagCollection:
     """Visit every pose, read the arm's measured position and detect the tag in each camera.
 
@@ -161,6 +185,9 @@ def collect_tag_samples(
 
     Unreachable poses (the arm raises ValueError, as the twin's UnreachableError does) are skipped and
     listed. The robot point of a sample uses the *measured* position, not the commanded one.
+
+    ``top_up``: after the poses, extra poses (``seed`` draws them) near the commanded poses where a camera short
+    of points saw the tag, until every such camera has ``min_points + margin`` or ``max_poses`` were tried.
     """
     if not cameras:
         raise ValueError("give at least one camera to calibrate")
@@ -170,17 +197,16 @@ def collect_tag_samples(
     is_reachable = getattr(arm, "is_reachable", None)
     collection = TagCollection({name: CameraSamples(name) for name in sources})
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-    for index, target in enumerate(poses):
-        if progress is not None:
-            progress(index, len(poses))
+
+    def visit(target: np.ndarray) -> None:
         if callable(is_reachable) and not is_reachable(target):
             collection.unreachable_poses.append(target)
-            continue
+            return
         try:
             arm.move_to(target)
         except ValueError:
             collection.unreachable_poses.append(target)
-            continue
+            return
         collection.visited_poses += 1
         if settle is not None:
             settle()
@@ -205,6 +231,24 @@ def collect_tag_samples(
             samples.points_mm.append(tag_point)
             samples.pixels.append(detection.center_px)
             samples.decision_margins.append(detection.decision_margin)
+            samples.seen_targets_mm.append(np.array(target, dtype=float))
+
+    for index, target in enumerate(poses):
+        if progress is not None:
+            progress(index, len(poses))
+        visit(target)
+    if top_up is not None and top_up.max_poses > 0:
+        rng = np.random.default_rng(seed + 1)
+        goal = top_up.min_points + top_up.margin
+        for _ in range(top_up.max_poses):
+            short = [s for s in collection.cameras.values() if 0 < len(s) < goal]
+            if not short:
+                break
+            samples = min(short, key=len)  # the camera furthest from its goal picks the next pose
+            near = samples.seen_targets_mm[int(rng.integers(len(samples.seen_targets_mm)))]
+            jitter = rng.uniform(-top_up.jitter_mm, top_up.jitter_mm, 3) * (1.0, 1.0, 0.5)
+            collection.top_up_poses += 1
+            visit(near + jitter)
     return collection
 
 

@@ -30,6 +30,7 @@ from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import (
     PoseGrid,
     QualityThresholds,
+    TopUp,
     collect_tag_samples,
     fit_camera_calibration,
     gate_on_table,
@@ -122,6 +123,8 @@ class CalibrationNodeConfig:
     grid: list[int] = setting(default_factory=lambda: [5, 5], length=2, low=1, unit="poses",
                               help="stretch x angle poses per height", flag=None)
     tag_upsample: int = setting(2, help="enlarge frames before tag detection", unit="x", low=1, flag=None)
+    top_up_poses: int = setting(48, help="at most this many extra poses, near where it saw the tag, for a camera "
+                                "with fewer points than quality.min_points (0: none)", unit="poses", low=0, flag=None)
     intrinsics_prefix: str | None = setting(None, help="prefix of <prefix>_<camera>_intrinsics.yaml",
                                             unset="the same as prefix", flag=None)
     on_table_spots: int = setting(6, help="cube spots of the on-table check of the top camera, after its fit (0: no "
@@ -149,6 +152,7 @@ class CalibrationNode(Node):
         self.settle = declare_settle(self)
         self.intrinsics_prefix = p["intrinsics_prefix"] or self.prefix
         self.on_table_spots, self.on_table_seed = p["on_table_spots"], p["on_table_seed"]
+        self.top_up_poses = p["top_up_poses"]
         self.cube_size_mm = params.mm(p["cube_size_m"])
         self.table_height_mm = load_safety_geometry(p["safety_file"]).table_z_m * 1000.0
         self.detect_pose_mm = np.array(params.mm(p["detect_pose_m"])) + [0.0, 0.0, self.table_height_mm]
@@ -206,8 +210,13 @@ class CalibrationNode(Node):
         self.arm.check_not_latched()
         grid = PoseGrid(heights_mm=tuple(self.heights_mm), n_stretch=int(self.grid[0]), n_angle=int(self.grid[1]))
         sources = {c: self.debug.source(c, s) for c, s in self.sources.items()}
+        top_up = TopUp(min_points=self.thresholds.min_points, max_poses=self.top_up_poses)
         collection = collect_tag_samples(self.arm, sources, grid.poses(0), self.tag_id, self.tag_offset_mm,
-                                         detector=self.debug, settle=self.settle)
+                                         detector=self.debug, settle=self.settle, top_up=top_up)
+        if collection.top_up_poses:
+            short = {c: len(s) for c, s in collection.cameras.items()}
+            self.get_logger().info(f"{collection.top_up_poses} extra poses near where the tag was seen, for the "
+                                   f"cameras short of {self.thresholds.min_points} points: now {short}")
         lines = []
         for camera in self.cameras:
             samples = collection.cameras[camera]

@@ -11,6 +11,7 @@ from calibration.routine import (
     CameraSamples,
     PoseGrid,
     QualityThresholds,
+    TopUp,
     collect_tag_samples,
     fit_camera_calibration,
     format_quality_report,
@@ -145,3 +146,47 @@ def test_a_camera_that_lacks_points_is_named_with_the_heights_it_sees_the_tag_at
     assert message.startswith("camera 'front': only 12 tag detections (28 poses without a detection), need at least 24")
     assert "tool heights 30 mm 0/10, 70 mm 0/10, 110 mm 4/10, 150 mm 8/10" in message, message
     assert "heights_m and grid, or --heights and --grid" in message and "\n" not in message
+
+
+class LowOnlyCamera(SceneCamera):
+    """A camera that sees the tag only while the tool is below 50 mm (as the webcam profile's blurred front camera
+    sees it mostly from the lowest poses); above, a frame without the tag."""
+
+    def grab(self) -> np.ndarray:
+        if self.arm.position_mm()[2] < 50.0:
+            return super().grab()
+        return self._background.copy()
+
+
+def test_a_camera_short_of_points_gets_extra_poses_where_it_saw_the_tag() -> None:
+    arm = FakeArm()
+    cameras = {"top": SceneCamera(top_camera(), arm), "front": LowOnlyCamera(front_camera(), arm)}
+    grid = PoseGrid(heights_mm=(30.0, 90.0, 150.0), n_stretch=3, n_angle=3)  # 9 poses at 30 mm
+    plain = collect_tag_samples(arm, cameras, grid.poses(seed=0), TAG_ID, TAG_OFFSET_MM)
+    assert len(plain.cameras["front"]) == 9 and plain.top_up_poses == 0
+    topped = collect_tag_samples(arm, cameras, grid.poses(seed=0), TAG_ID, TAG_OFFSET_MM,
+                                 top_up=TopUp(min_points=12, margin=4, max_poses=20), seed=0)
+    front = topped.cameras["front"]
+    assert len(front) == 16, front.seen_by_height()  # min_points + margin, then it stops
+    assert 7 <= topped.top_up_poses <= 20 and topped.visited_poses == 27 + topped.top_up_poses
+    extra = np.asarray(front.pose_heights_mm[27:])
+    assert len(extra) == topped.top_up_poses and np.all(extra < 50.0)  # near the poses where it saw the tag
+    assert len(topped.cameras["top"]) == 27 + topped.top_up_poses  # the top camera keeps every extra point too
+    capped = collect_tag_samples(arm, cameras, grid.poses(seed=0), TAG_ID, TAG_OFFSET_MM,
+                                 top_up=TopUp(min_points=30, margin=0, max_poses=5), seed=0)
+    assert capped.top_up_poses == 5 and len(capped.cameras["front"]) <= 14  # the budget holds
+
+
+def test_a_camera_that_never_saw_the_tag_gets_no_extra_poses() -> None:
+    arm = FakeArm()
+
+    class Blind:
+        def grab(self) -> np.ndarray:
+            return np.zeros((480, 640, 3), np.uint8)
+
+    grid = PoseGrid(heights_mm=(90.0,), n_stretch=2, n_angle=2)
+    result = collect_tag_samples(arm, {"top": SceneCamera(top_camera(), arm), "blind": Blind()}, grid.poses(0),
+                                 TAG_ID, TAG_OFFSET_MM, top_up=TopUp(min_points=2, margin=0), seed=0)
+    assert result.top_up_poses == 0 and len(result.cameras["blind"]) == 0  # nowhere to look: the gate says so
+    with pytest.raises(ValueError, match="TopUp"):
+        TopUp(max_poses=-1)
