@@ -26,8 +26,8 @@ from calibration.intrinsics import intrinsics_path, load_intrinsics
 from calibration.routine import (
     PoseGrid,
     QualityThresholds,
-    TopUp,
     TagCollection,
+    TopUp,
     collect_tag_samples,
     fit_camera_calibration,
     format_quality_report,
@@ -267,7 +267,8 @@ def calibrate_twin_main(argv: list[str] | None, make_twin: TwinFactory) -> int:
     )
     collection = run.collection
     assert collection is not None
-    topped = f" ({collection.top_up_poses} of them extra, for cameras short of points)" if collection.top_up_poses else ""
+    extra = collection.top_up_poses
+    topped = f" ({extra} of them extra, for cameras short of points)" if extra else ""
     print(
         f"visited {collection.visited_poses} poses{topped}, {len(collection.unreachable_poses)} unreachable skipped"
     )
