@@ -40,6 +40,13 @@ actor explores (its log-std, asked from the actor).
 
 Measured here (2-core machine shared with other jobs, one torch thread, seed 0):
 
+- ``state`` (2026-12-23, hidden 128 / batch 128 / lr 1e-3, load 5-15): PASS, 150 first reached at 5k; curve
+  -0.20, 3.80, 110.71, 193.99, 193.99, 193.99, 194.39 at 2k-8k; first reward at env step 1077; 133 s wall,
+  84 s CPU.
+- ``pixel-easy`` (``--judge docs/learning/pixel-easy``, the runs of the README's figure): PASS for SAC-Aug(100),
+  164.76 at 10k (first over 100 at 3k); SAC-NoAug reported (no claim): 155.16 at 10k, under SAC-Aug(100) at 7
+  of the 9 evaluations from 2k.
+
 - ``tiny`` with ``--diagnose-twin 3`` (2026-12-23, load 20-55): the script trains, judges and plots; 13 min wall,
   23 s CPU. The ``state`` budget could not be run to the end at that load (a state-SAC process got ~3 % of a core:
   2,000 env steps of hidden 64 / batch 512 took 520 s wall); its figures are still to be measured.
