@@ -27,8 +27,10 @@ run: venv
 	MUJOCO_GL=$${MUJOCO_GL:-egl} ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
 		$(VENV)/bin/sslrl up twin $(RUN_ARGS)
 
+# Two workers, as the edit loop: one test file stays in one worker, each worker its own ROS domain
+# (tests/conftest.py). The suite is about 23 min of one core's work; two workers bring it under 20 min on 2 cores.
 test: venv
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -n 2 --dist loadfile
 
 # The edit loop: everything but the tests marked slow (real stacks, kill/resume, training smoke runs), in two
 # workers (one test file stays in one worker; each worker its own ROS domain). About 80 s on 2 quiet cores.
