@@ -428,6 +428,7 @@ def test_ctrl_c_and_sighup_checkpoint_at_the_episode_end_with_the_resume_hint(tm
     import threading
 
     signum = getattr(signal, signame)
+    before = signal.getsignal(signal.SIGHUP)  # SIG_IGN under nohup (inherited), else SIG_DFL
     out = tmp_path / "run"
     sender = threading.Thread(target=lambda: (_wait_for_episodes(out, 1), os.kill(os.getpid(), signum)))
     sender.start()
@@ -442,7 +443,7 @@ def test_ctrl_c_and_sighup_checkpoint_at_the_episode_end_with_the_resume_hint(tm
     last = read_jsonl(out / "train.jsonl")[-1]["step"]
     assert load_checkpoint(out)["counters"]["env_steps"] == last  # saved at the episode end, out of schedule
     assert f"stopped at env step {last}; it resumes from its checkpoint at env step {last}" in err
-    assert signal.getsignal(signal.SIGHUP) is signal.SIG_DFL  # the handlers are given back
+    assert signal.getsignal(signal.SIGHUP) == before  # the handlers are given back
 
 
 def test_a_second_training_of_the_same_directory_is_refused(tmp_path, capsys):
