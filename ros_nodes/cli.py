@@ -27,6 +27,22 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--dry-run", action="store_true",
                     help="arm read-only: the driver refuses every move and pump-on, no reset node; the learner's "
                          "actions are drawn in the view but never reach the arm (stacks with a driver node)")
+    from ros_nodes.launcher import NETWORK_PROFILES, ROLES
+
+    up.add_argument("--role", choices=ROLES,
+                    help="two hosts: robot runs the hardware side (every node but the learner, the only /estop and "
+                         "/resume), learner the learner alone (default: all; learner with --robot-host or a "
+                         "learner-only stack)")
+    up.add_argument("--robot-host", metavar="HOST", help="the robot host's address, for the learner side (implies "
+                                                         "--role learner and --network lan unless given)")
+    up.add_argument("--learner-host", metavar="HOST", help="the learner host's address, for the robot side (optional: "
+                                                           "the learner's probes find the robot host)")
+    up.add_argument("--network", choices=sorted(NETWORK_PROFILES),
+                    help="Fast DDS profile of the link between the hosts (config/ros/fastdds_NETWORK.xml; default "
+                         "lan for --role robot|learner, the loopback-only profile otherwise)")
+    up.add_argument("--allow-clock-offset", action="store_true",
+                    help="--role learner: start even when the robot host's clock is over 50 ms off (the offset is "
+                         "still measured and applied)")
     up.set_defaults(func=cmd_up)
 
     timeout_help = "seconds to wait for the stack's services (discovery can take ~3 s)"
@@ -55,26 +71,62 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     status.set_defaults(func=cmd_status)
 
 
+def up_role(args: argparse.Namespace, specs) -> str:
+    """The side of a split stack this launcher runs (``--role``, else learner with --robot-host or a stack of
+    the learner alone, else all); refuses the combinations that cannot work, in one line."""
+    role = args.role or ("learner" if args.robot_host or all(s.main for s in specs) else "all")
+    if args.robot_host and role != "learner":
+        raise ValueError(f"--robot-host is the learner side's option, not --role {role}'s")
+    if args.learner_host and role != "robot":
+        raise ValueError(f"--learner-host is the robot side's option (--role robot), not --role {role}'s")
+    if role == "learner" and args.calibrate:
+        raise ValueError("--calibrate runs on the robot side (sslrl up STACK --role robot --calibrate)")
+    if args.allow_clock_offset and role != "learner":
+        raise ValueError("--allow-clock-offset is the learner side's option (--role learner)")
+    return role
+
+
 def cmd_up(args: argparse.Namespace) -> int:
-    from ros_nodes.launcher import Stack, call_trigger, load_stack
+    from ros_nodes.launcher import (
+        LEARNER_CLOCK_PROBE_S,
+        Stack,
+        call_trigger,
+        load_stack,
+        network_environment,
+        role_specs,
+    )
 
     overrides = parse_overrides(args.set)
     for node, values in overrides.items():
         if not isinstance(values, dict):
             raise ValueError(f"--set {node}=... must name NODE.PARAM=VALUE")
     specs = load_stack(args.stack, overrides, args.only.split(",") if args.only else None)
+    role = up_role(args, specs)
+    specs = role_specs(specs, role)
+    network = None
+    if args.network or role != "all":
+        peers = [h for h in (args.robot_host, args.learner_host) if h]
+        network = network_environment(args.network or "lan", peers)
+    if role == "learner":
+        for spec in specs:  # the learner measures the robot host's clock before its first step
+            spec.parameters.setdefault("clock_probe_s", LEARNER_CLOCK_PROBE_S)
+            if args.allow_clock_offset:
+                spec.parameters["allow_clock_offset"] = True
     if args.dry_run or args.view:
         from sslrl.view.stack import adapt_stack
 
         specs = adapt_stack(specs, dry_run=args.dry_run, view_port=args.view_port if args.view else None)
-    stack = Stack(specs, args.log_dir, echo=not args.quiet)
-    print(f"sslrl up: {len(specs)} nodes ({', '.join(s.name for s in specs)}); logs in {stack.log_dir}",
+    stack = Stack(specs, args.log_dir, echo=not args.quiet, estop=role != "learner", network=network)
+    where = f"; role {role}" + (f", network {args.network or 'lan'}" if network else "")
+    if network and "ROS_STATIC_PEERS" in network:
+        where += f", peers {network['ROS_STATIC_PEERS']}"
+    print(f"sslrl up: {len(specs)} nodes ({', '.join(s.name for s in specs)}){where}; logs in {stack.log_dir}",
           file=sys.stderr)
 
     def calibrate() -> None:
         if not args.calibrate:
             return
-        ok, message = call_trigger("/calibration/run", timeout_s=900.0)
+        ok, message = call_trigger("/calibration/run", timeout_s=900.0, network=network)
         print(f"sslrl up: calibration {'done' if ok else 'FAILED'}: {message}", file=sys.stderr)
         if not ok:
             raise RuntimeError(f"calibration failed: {message}")

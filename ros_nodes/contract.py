@@ -24,8 +24,8 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
-from sensor_msgs.msg import CameraInfo, Image
-from std_msgs.msg import UInt8
+from sensor_msgs.msg import CameraInfo, Image, TimeReference
+from std_msgs.msg import Header, UInt8
 from std_srvs.srv import SetBool, Trigger
 
 BASE_FRAME = "uarm_base"
@@ -151,9 +151,16 @@ LEARNER_STATUS = Topic("/learner/status", DiagnosticStatus, LATCHED_QOS, LATCHED
                        "step_p50_s, step_p95_s, and retry_in_s while retrying; level OK running/finished, WARN "
                        "paused/latched/retrying/stopped, ERROR fault")
 
+# Two hosts: the learner host measures its clock against the robot host's (ros_nodes.clock_offset).
+CLOCK_PROBE = Topic("/clock_offset/probe", Header, COMMAND_QOS, COMMAND_QOS,
+                    "the learner's clock probe: stamp t1 (its clock at sending), frame_id the probe's id")
+CLOCK_REPLY = Topic("/clock_offset/reply", TimeReference, COMMAND_QOS, COMMAND_QOS,
+                    "the robot host's answer, served by `sslrl up` there: time_ref t2 (the probe's arrival), "
+                    "header.stamp t3 (the answer's sending), header.frame_id the probe's id, source the host name")
+
 TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_STATUS,
           TARGET_DEBUG,
-          TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS,
+          TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS, CLOCK_PROBE, CLOCK_REPLY,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]
 

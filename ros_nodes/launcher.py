@@ -4,6 +4,10 @@ Ctrl-C stops everything cleanly; a critical node that dies stops the stack with 
 stack's main node (the learner) finishes, the others are stopped and its exit code is returned. A stack stops
 through the learner's checkpoint: the learner is asked first (SIGINT) and waited for, while the robot still runs.
 
+Two hosts (``--role``): the robot host runs every node but the learner, serves the only /estop and /resume and
+answers the learner's clock probes; the learner host runs the learner alone. ``--network lan|wifi`` gives both
+the profile of a link (``NETWORK_PROFILES``) and the other host as a static peer, through the nodes' environment.
+
 A node marked ``critical: false`` (the view: anything that only watches) is supervised like systemd's
 ``Restart=on-failure``: its death is logged and it is started again after a backoff, and the other nodes never
 notice; one that exits with code 2 (an expected failure: a taken port, a bad parameter) is not restarted, and the
@@ -78,8 +82,45 @@ def load_stack(name_or_path: str, overrides: dict[str, dict] | None = None,
     return specs
 
 
-def stack_environment(base: dict[str, str] | None = None) -> dict[str, str]:
+ROLES = ("all", "robot", "learner")
+"""``sslrl up --role``: all (one host), robot (the hardware side: every node but the learner, and the only /estop
+and /resume), learner (the learner alone, against a robot host's stack: no /estop or /resume of its own)."""
+NETWORK_PROFILES = {"lan": CONFIG / "fastdds_lan.xml", "wifi": CONFIG / "fastdds_wifi.xml"}
+"""``sslrl up --network``: the Fast DDS profile of a stack split over a link (UDPv4 only, 4 MB socket buffers,
+lease duration); the default, for one host, is FASTDDS_PROFILE (shared memory, loopback only)."""
+LEARNER_CLOCK_PROBE_S = 10.0
+"""How long a learner on its own host (``--role learner``) probes the robot host's clock at start."""
+
+
+def role_specs(specs: list[NodeSpec], role: str) -> list[NodeSpec]:
+    """The nodes of ``role``: robot keeps every node but the main one (the learner), learner only the main one."""
+    if role not in ROLES:
+        raise ValueError(f"--role {role!r}: expected one of {', '.join(ROLES)}")
+    if role == "all":
+        return specs
+    kept = [s for s in specs if s.main == (role == "learner")]
+    if not kept:
+        raise ValueError(f"--role {role}: the stack has no {'learner' if role == 'learner' else 'robot'} node")
+    return kept
+
+
+def network_environment(network: str, peers: list[str]) -> dict[str, str]:
+    """The environment of a stack split over a link: the network's Fast DDS profile, discovery on the subnet and
+    the other host(s) as static peers (unicast discovery: multicast often does not cross a Wi-Fi access point or
+    a routed link)."""
+    if network not in NETWORK_PROFILES:
+        raise ValueError(f"--network {network!r}: expected one of {', '.join(NETWORK_PROFILES)}")
+    env = {"FASTRTPS_DEFAULT_PROFILES_FILE": str(NETWORK_PROFILES[network]), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    if peers:
+        env["ROS_STATIC_PEERS"] = ";".join(peers)
+    return env
+
+
+def stack_environment(base: dict[str, str] | None = None, network: dict[str, str] | None = None) -> dict[str, str]:
+    """The nodes' environment: ``base`` (this process's) with the stack's defaults, and ``network`` (from
+    ``network_environment``) over everything: a split stack must not keep a loopback-only profile."""
     env = dict(os.environ if base is None else base)
+    env.update(network or {})
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
     env.setdefault("MUJOCO_GL", "egl")
@@ -94,15 +135,17 @@ class EmergencyStop:
     waits in its callback while the clients' node receives the answers (a multi-threaded executor costs tens
     of milliseconds per call, ros2_on_pip.md 2.6)."""
 
-    def __init__(self) -> None:
+    def __init__(self, network: dict[str, str] | None = None) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         from ros_nodes import contract
+        from ros_nodes.clock_offset import serve_clock
 
-        os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
+        os.environ.update({k: v for k, v in stack_environment(network=network).items()
+                           if k.startswith(("ROS_", "FASTRTPS"))})
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("sslrl_estop", context=self.context)
@@ -112,6 +155,7 @@ class EmergencyStop:
         self.pause_client = self.client_node.create_client(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name)
         self.node.create_service(contract.ESTOP.type, contract.ESTOP.name, self._on_estop)
         self.node.create_service(contract.RESUME.type, contract.RESUME.name, self._on_resume)
+        serve_clock(self.client_node)  # for a learner on another host; this node's callbacks never wait
         self.executors = []
         self._threads = []
         for node in (self.node, self.client_node):
@@ -224,9 +268,10 @@ class _Interrupted(KeyboardInterrupt):
 
 class Stack:
     def __init__(self, specs: list[NodeSpec], log_dir: Path | None = None, echo: bool = True,
-                 estop: bool = True) -> None:
+                 estop: bool = True, network: dict[str, str] | None = None) -> None:
         self.specs = specs
         self.estop = estop  # serve /estop (and the s key) from this process while the stack runs
+        self.network = network or {}  # network_environment(): a stack split over a link
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="sslrl-stack-"))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.echo = echo
@@ -252,7 +297,7 @@ class Stack:
             log.flush()
         self._started_at[spec.name] = time.monotonic()
         proc = subprocess.Popen(self.command(spec), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                env=stack_environment(), cwd=ROOT, text=True, bufsize=1)
+                                env=stack_environment(network=self.network), cwd=ROOT, text=True, bufsize=1)
         self.processes[spec.name] = proc
         thread = threading.Thread(target=self._pump, args=(spec.name, proc, log), daemon=True)
         thread.start()
@@ -307,7 +352,7 @@ class Stack:
         previous = {signum: signal.signal(signum, on_signal) for signum in (signal.SIGTERM, signal.SIGHUP)}
         estop = None
         try:
-            estop = EmergencyStop() if self.estop else None
+            estop = EmergencyStop(self.network) if self.estop else None
             if estop is not None:
                 estop.watch_keyboard()
             for spec in self.specs:
@@ -381,14 +426,15 @@ class Stack:
               f"{delay:g} s, the stack runs on (log: {log})", file=sys.stderr)
 
 
-def call_trigger(service: str, timeout_s: float) -> tuple[bool, str]:
+def call_trigger(service: str, timeout_s: float, network: dict[str, str] | None = None) -> tuple[bool, str]:
     """Call a std_srvs/Trigger service from this process (the launcher's --calibrate)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
 
-    os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
+    os.environ.update({k: v for k, v in stack_environment(network=network).items()
+                       if k.startswith(("ROS_", "FASTRTPS"))})
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node("sslrl_up", context=context)

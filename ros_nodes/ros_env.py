@@ -23,6 +23,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ros_nodes import contract
+from ros_nodes.clock_offset import ClockOffset, ClockProbe, check_offset
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
 from ros_nodes.params import motion_setting
@@ -80,6 +81,11 @@ class ReacherEnvConfig:
                                                  "fraction (step_period_s 0: when it takes over half of "
                                                  "step_timeout_s); late steps are warned about and counted",
                                       unit="fraction", low=0, flag=None)
+    clock_probe_s: float = setting(0.0, help="how long to probe the robot host's clock at start (0: the robot runs "
+                                             "on this host, one clock); `sslrl up --role learner` sets it",
+                                   unit="s", low=0, flag=None)
+    allow_clock_offset: bool = setting(False, help="start even when the robot host's clock is over 50 ms off (the "
+                                                   "offset is applied to its stamps either way)", flag=None)
 
     def __post_init__(self) -> None:
         check_settings(self, "reacher env option")
@@ -152,6 +158,8 @@ class RosReacherEnv(gym.Env):
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self.executor.spin, name="ros-env-executor", daemon=True)
         self._spinner.start()
+        self.clock_offset: ClockOffset | None = None  # the robot host's clock - ours (measure_clock_offset)
+        self._clock_probe = ClockProbe(self.node) if config.clock_probe_s > 0 else None
         self.stats = {"steps": 0, "refused_moves": 0, "latched_waits": 0, "step_wait_s": 0.0, "arm_faults": 0,
                       "no_target": 0, "operator_holds": 0}
 
@@ -236,13 +244,39 @@ class RosReacherEnv(gym.Env):
         self._next_step_at = None
         return True
 
+    def measure_clock_offset(self) -> ClockOffset | None:
+        """The robot host's clock against ours (``clock_probe_s`` > 0: the robot runs on another host), applied
+        from then on wherever a stamp of the robot host is compared with our clock. Logs it; warns above 5 ms;
+        a one-line ValueError above 50 ms (unless ``allow_clock_offset``) or when the robot host never answered."""
+        if self._clock_probe is None:
+            return None
+        offset = self._clock_probe.measure(self.config.clock_probe_s)
+        if offset is None:
+            raise ValueError(f"the robot host's clock did not answer on {contract.CLOCK_REPLY.name} in "
+                             f"{self.config.clock_probe_s:g} s: start its side first (`sslrl up STACK --role robot`) "
+                             "and check --robot-host and `sslrl doctor --network`")
+        warning = check_offset(offset, self.config.allow_clock_offset)
+        self.clock_offset = offset
+        if warning:
+            self.node.get_logger().warning(warning)
+        else:
+            self.node.get_logger().info(offset.describe())
+        return offset
+
+    @property
+    def _offset_ns(self) -> int:
+        return self.clock_offset.offset_ns if self.clock_offset is not None else 0
+
     def _call(self, client, service: contract.Service, timeout_s: float):
         """A service's response, or None when it did not appear or answer within the timeout."""
         return call_or_none(client, service.type.Request(), timeout_s)
 
     def _timing_values(self) -> dict[str, Any]:
         summary = self.timing.summary()
-        return {k: summary[k] for k in ("late_steps", "step_p50_s", "step_p95_s")}
+        values = {k: summary[k] for k in ("late_steps", "step_p50_s", "step_p95_s")}
+        if self.clock_offset is not None:
+            values["clock_offset_s"] = self.clock_offset.offset_s
+        return values
 
     def summary(self) -> dict[str, Any]:
         """The run's env statistics: counts, and the step timing (late_steps, step_p50_s, step_p95_s,
@@ -295,7 +329,7 @@ class RosReacherEnv(gym.Env):
         self._t = 0
         self._next_step_at = None  # the cycle restarts after a reset
         self.timing.restart()
-        now = contract.stamp_to_ns(self.node.get_clock().now().to_msg())
+        now = contract.stamp_to_ns(self.node.get_clock().now().to_msg()) + self._offset_ns  # on the robot's clock
         return self._frames_after(now, self.step_timeout_s), {"reset": response.message}
 
     def step(self, action):
@@ -336,7 +370,7 @@ class RosReacherEnv(gym.Env):
         if "reached_stamp" in values:
             since = contract.str_to_ns(values["reached_stamp"])
         else:
-            since = contract.stamp_to_ns(msg.header.stamp)
+            since = contract.stamp_to_ns(msg.header.stamp) + self._offset_ns  # our clock -> the robot's
         obs = self._frames_after(since, self.step_timeout_s)
         reward_values = self._reward_after(since)
         if reward_values.get("target_found") != "True":
