@@ -94,8 +94,9 @@ def check_offset(offset: ClockOffset, allow: bool) -> str | None:
 
 
 # ------------------------------------------------------------------------------------------------ over ROS
-def serve_clock(node) -> None:
-    """Answer clock probes from ``node`` (the robot host's launcher): t2 on arrival, t3 just before sending."""
+def serve_clock(node, clock_ns=time.time_ns) -> None:
+    """Answer clock probes from ``node`` (the robot host's launcher): t2 on arrival, t3 just before sending, both
+    read from ``clock_ns`` (the wall clock that the nodes stamp with)."""
     from sensor_msgs.msg import TimeReference
 
     from ros_nodes import contract
@@ -105,12 +106,12 @@ def serve_clock(node) -> None:
     host = socket.gethostname()
 
     def on_probe(msg) -> None:
-        t2 = time.time_ns()
+        t2 = clock_ns()
         reply = TimeReference()
         reply.header.frame_id = msg.frame_id
         reply.time_ref = _to_stamp(t2)
         reply.source = host
-        reply.header.stamp = _to_stamp(time.time_ns())
+        reply.header.stamp = _to_stamp(clock_ns())
         publisher.publish(reply)
 
     node.create_subscription(contract.CLOCK_PROBE.type, contract.CLOCK_PROBE.name, on_probe,

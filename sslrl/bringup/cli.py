@@ -18,6 +18,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                       help="run the checks against the twin (serial emulator in this process, twin renders)")
     mode.add_argument("--udev-rules", action="store_true",
                       help="print udev rules giving the arm and cameras stable names (/dev/uarm, /dev/cam_top, ...)")
+    mode.add_argument("--network", choices=("lan", "wifi"),
+                      help="check a host of a split stack: the link's Fast DDS profile (config/ros/fastdds_NETWORK."
+                           "xml) loads, the kernel allows its socket buffers, and with --peer the robot host answers")
+    doctor.add_argument("--peer", metavar="HOST",
+                        help="--network on the learner host: the robot host, probed (clock offset) over the link")
+    doctor.add_argument("--peer-seconds", type=float, default=10.0, help="--network --peer: how long to wait")
     doctor.add_argument("--port", help="the arm's serial port (default: found by its USB id, else /dev/ttyACM0)")
     doctor.add_argument("--cameras", default="0,1",
                         help="top,front cameras: indices, /dev paths or video files (default 0,1)")
@@ -70,6 +76,12 @@ def cmd_doctor(args: argparse.Namespace) -> int:
     if args.udev_rules:
         print(doctor.udev_rules(), end="")
         return 0
+    if args.network:
+        from sslrl.bringup.network import network_checks
+
+        return doctor.report(network_checks(args.network, args.peer, args.peer_seconds))
+    if args.peer:
+        raise ValueError("--peer goes with --network lan|wifi")
     calibration_dir = Path(args.calibration_dir)
     if args.latency:
         return _doctor_latency(args)
