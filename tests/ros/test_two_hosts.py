@@ -130,13 +130,14 @@ def _stop(proc: subprocess.Popen) -> str:
         return proc.communicate()[0] or ""
 
 
-TWIN_FAST = ["--set", "twin.real_time=false", "--set", "twin.small_size=48", "--set", "twin.small_rate_hz=30",
-             "--set", "twin.raw_rate_hz=20"]
+TWIN_FAST = ["--set", "twin.real_time=false", "--set", "twin.small_size=48"]
+"""The renders stay at their rates (raw 5 Hz, small 10 Hz): faster ones starve the twin's physics on 2 cores."""
 LEARNER_FAST = ["--set", "learner.seed_steps=1000", "--set", "learner.batch_size=8", "--set",
                 "learner.hidden_dim=32", "--set", "learner.episode_steps=50", "--set", "learner.eval_every=0",
                 "--set", "learner.eval_episodes=1", "--set", "learner.image_size=48", "--set",
-                "learner.crop_size=40", "--set", "learner.fault_backoff_s=0.5"]
-"""Random actions only (no update: the link is under test, not the learning), 50-step episodes."""
+                "learner.crop_size=40", "--set", "learner.fault_backoff_s=0.5", "--set", "learner.step_timeout_s=3"]
+"""Random actions only (no update: the link is under test, not the learning), 50-step episodes; a step waits
+3 s at most, so that the 5 s cut surely cuts its episode."""
 
 ESTOP_COUNT = ("import rclpy, time; rclpy.init(); n = rclpy.create_node('estop_count'); t = time.monotonic() + 10\n"
                "while time.monotonic() < t and n.count_services('/estop') == 0: time.sleep(0.2)\n"
@@ -159,13 +160,14 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
         learner = _in_namespace(learner_ns, "-m", "sslrl", "up", "twin", "--robot-host", ROBOT_ADDRESS, "--quiet",
                                 "--log-dir", str(logs / "learner"), "--set", f"learner.out={run}",
                                 "--set", "learner.steps=200", *LEARNER_FAST)
+        link_env = stack_environment(stack_env(), network=network_environment("lan", [ROBOT_ADDRESS]))
         count = subprocess.run(["ip", "netns", "exec", learner_ns, sys.executable, "-c", ESTOP_COUNT],
-                               capture_output=True, text=True, env=stack_env(), cwd=ROOT, timeout=60)
+                               capture_output=True, text=True, env=link_env, cwd=ROOT, timeout=60)
         assert "estop servers 1 1" in count.stdout, count.stdout + count.stderr  # the robot host's, only
-        learner_log = logs / "learner" / "learner.log"
-        wait_for(lambda: learner_log.exists() and "episode 1:" in learner_log.read_text(), 240,
-                 "the learner's first episode over the link")
-        time.sleep(1.0)  # into the second episode
+        learner_log, reset_log = logs / "learner" / "learner.log", logs / "robot" / "reset.log"
+        wait_for(lambda: reset_log.exists() and "calls 2," in reset_log.read_text(), 300,
+                 "the learner's first episode and second reset over the link")
+        time.sleep(2.0)  # into the second episode
         cut_at = time.monotonic()
         _ip("-n", robot_ns, "link", "set", veth_robot, "down")
         time.sleep(5.0)
@@ -184,9 +186,11 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
     offset = re.search(r"learner: clock offset to \S+: ([+-][\d.]+) ms", text)
     assert offset and abs(float(offset.group(1))) < 5.0, text[-2000:]
     faults = read_jsonl(run / "faults.jsonl")
-    assert faults and all(not f.get("needs_operator") for f in faults), faults  # ridden through by itself
+    assert faults and faults[0]["where"] == "step", faults  # the step in flight timed out: not a transition
+    assert all(not f.get("needs_operator") for f in faults), faults  # ridden through by itself, no person
     episodes = read_jsonl(run / "train.jsonl")
-    assert any(e.get("cut_by_fault") for e in episodes), episodes  # the cut episode was ended there
+    cut = [e for e in episodes if e.get("cut_by_fault")]
+    assert cut and cut[0]["episode"] >= 2 and 0 < cut[0]["episode_length"] < 50, episodes  # cut mid-episode
     saved = load_checkpoint(run / "checkpoint.pt")["counters"]
     assert saved["env_steps"] == 200
     assert saved["replay_transitions"] == sum(e["episode_length"] for e in episodes) == 200  # none twice or lost
