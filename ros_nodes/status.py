@@ -65,8 +65,8 @@ def learner_line(msg) -> str:
     values = {kv.key: kv.value for kv in msg.values}
     action = values.get("action", "none")
     line = f"learner: {values.get('state', '?')}: {msg.message}" + (f"; operator: {action}" if action != "none" else "")
-    extra = [f"{k} {values[k]}" for k in ("env_step", "faults", "late_steps", "step_p50_s", "step_p95_s")
-             if k in values]
+    shown = ("env_step", "faults", "late_steps", "step_p50_s", "step_p95_s", "clock_offset_s")
+    extra = [f"{k} {values[k]}" for k in shown if k in values]
     return line + (f" [{', '.join(extra)}]" if extra else "")
 
 

@@ -106,3 +106,13 @@ def test_no_probe_on_one_host_and_a_silent_robot_host_is_one_line():
             env.measure_clock_offset()
     finally:
         env.close()
+
+
+def test_sslrl_status_shows_the_learners_clock_offset():
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    from ros_nodes.status import learner_line
+
+    msg = DiagnosticStatus(message="running", values=[KeyValue(key="state", value="running"),
+                                                      KeyValue(key="clock_offset_s", value="-0.00078")])
+    assert learner_line(msg) == "learner: running: running [clock_offset_s -0.00078]"
