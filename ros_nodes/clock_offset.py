@@ -81,8 +81,9 @@ def best_offset(samples: list[ClockSample], host: str = "") -> ClockOffset:
 
 def check_offset(offset: ClockOffset, allow: bool) -> str | None:
     """None when the clocks agree well enough; a warning line between WARN_OFFSET_S and REFUSE_OFFSET_S (or above
-    it when ``allow``); a ValueError (one line, with the fix) above REFUSE_OFFSET_S."""
-    size = abs(offset.offset_s)
+    it when ``allow``); a ValueError (one line, with the fix) above REFUSE_OFFSET_S. Only the part of the offset
+    beyond its error bound counts: two clocks that may agree are not accused (the offset is applied either way)."""
+    size = abs(offset.offset_s) - offset.error_bound_s
     if size <= WARN_OFFSET_S:
         return None
     fix = "synchronise both hosts' clocks (chrony or systemd-timesyncd against the same server)"
@@ -152,16 +153,21 @@ class ClockProbe:
             self._host = msg.source
             self._cond.notify_all()
 
-    def measure(self, timeout_s: float, wanted: int = 8, interval_s: float = 0.05) -> ClockOffset | None:
+    def measure(self, timeout_s: float, wanted: int = 8, good_delay_s: float = 0.002, most: int = 64,
+                interval_s: float = 0.02) -> ClockOffset | None:
         """Probe every ``interval_s`` until ``wanted`` answers came back (the first ones may be lost while
-        discovery completes) or ``timeout_s`` passed; None when nothing answered."""
+        discovery completes) and one of them made the round trip within ``good_delay_s`` (on a loaded host a
+        callback runs late and the exchange is lopsided: more probes find a clean one), or ``most`` answers came
+        back, or ``timeout_s`` passed; None when nothing answered."""
         from std_msgs.msg import Header
 
         deadline = time.monotonic() + timeout_s
         probe = 0
         while time.monotonic() < deadline:
             with self._cond:
-                if len(self._samples) >= wanted:
+                n = len(self._samples)
+                best = min((s.delay_ns for s in self._samples), default=None)
+                if n >= most or (n >= wanted and best <= good_delay_s * 1e9):
                     break
             probe += 1
             key = f"{id(self):x}-{probe}"

@@ -128,11 +128,12 @@ def check_peer(network: str, peer: str, timeout_s: float) -> CheckResult:
                            f"start `sslrl up STACK --role robot --network {network}` on {peer}; check the address, "
                            "that UDP ports 7400-7500 pass the firewalls, and ROS_DOMAIN_ID on both hosts")
     result = CheckResult(f"peer {peer}", True, f"answers: {offset.describe()}")
-    if abs(offset.offset_s) > WARN_OFFSET_S:
-        over = "refuses" if abs(offset.offset_s) > REFUSE_OFFSET_S else "warns"
+    surely = abs(offset.offset_s) - offset.error_bound_s  # as the learner judges it (check_offset)
+    if surely > WARN_OFFSET_S:
+        over = "refuses" if surely > REFUSE_OFFSET_S else "warns"
         return CheckResult(f"peer {peer}", False, f"answers, but {offset.describe()}: the learner {over} at start",
                            "synchronise both hosts' clocks (chrony against the same server)",
-                           required=abs(offset.offset_s) > REFUSE_OFFSET_S)
+                           required=surely > REFUSE_OFFSET_S)
     return result
 
 

@@ -61,6 +61,9 @@ def test_small_offsets_pass_larger_ones_warn_and_beyond_50_ms_refuse_unless_allo
     with pytest.raises(ValueError, match=r"to robot-pi: \+60.000 ms.*--allow-clock-offset"):
         check_offset(big, allow=False)
     assert "+60.000 ms" in check_offset(big, allow=True)
+    assert check_offset(ClockOffset(0.012, 0.016, 8), allow=False) is None  # 12 ms +- 8 ms: may be 4 ms
+    with pytest.raises(ValueError):
+        check_offset(ClockOffset(0.07, 0.016, 8), allow=False)  # 70 ms +- 8 ms: surely over 50 ms
 
 
 @pytest.fixture
