@@ -119,3 +119,18 @@ def test_sslrl_status_shows_the_learners_clock_offset():
     msg = DiagnosticStatus(message="running", values=[KeyValue(key="state", value="running"),
                                                       KeyValue(key="clock_offset_s", value="-0.00078")])
     assert learner_line(msg) == "learner: running: running [clock_offset_s -0.00078]"
+
+
+def test_the_robot_hosts_launcher_answers_clock_probes():
+    from ros_nodes.clock_offset import ClockProbe
+    from ros_nodes.launcher import EmergencyStop
+
+    launcher = EmergencyStop()
+    learner = Probe("clock_learner")
+    try:
+        offset = ClockProbe(learner.node).measure(10.0)
+        assert offset is not None and offset.samples >= 8
+        assert abs(offset.offset_s) <= offset.error_bound_s + 0.0005  # one clock
+    finally:
+        learner.close()
+        launcher.close()
