@@ -135,9 +135,11 @@ TWIN_FAST = ["--set", "twin.real_time=false", "--set", "twin.small_size=48"]
 LEARNER_FAST = ["--set", "learner.seed_steps=1000", "--set", "learner.batch_size=8", "--set",
                 "learner.hidden_dim=32", "--set", "learner.episode_steps=50", "--set", "learner.eval_every=0",
                 "--set", "learner.eval_episodes=1", "--set", "learner.image_size=48", "--set",
-                "learner.crop_size=40", "--set", "learner.fault_backoff_s=0.5", "--set", "learner.step_timeout_s=3"]
-"""Random actions only (no update: the link is under test, not the learning), 50-step episodes; a step waits
-3 s at most, so that the 5 s cut surely cuts its episode."""
+                "learner.crop_size=40", "--set", "learner.fault_backoff_s=0.5", "--set", "learner.step_timeout_s=3",
+                "--set", "learner.step_period_s=0.1"]
+"""Random actions only (no update: the link is under test, not the learning), 50-step episodes of at least 5 s
+(a 0.1 s control period), so that a cut 1 s into one falls inside it; a step waits 3 s at most, so that the 5 s
+cut surely cuts its episode."""
 
 ESTOP_COUNT = ("import rclpy, time; rclpy.init(); n = rclpy.create_node('estop_count'); t = time.monotonic() + 10\n"
                "while time.monotonic() < t and n.count_services('/estop') == 0: time.sleep(0.2)\n"
@@ -167,7 +169,7 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
         learner_log, reset_log = logs / "learner" / "learner.log", logs / "robot" / "reset.log"
         wait_for(lambda: reset_log.exists() and "calls 2," in reset_log.read_text(), 300,
                  "the learner's first episode and second reset over the link")
-        time.sleep(2.0)  # into the second episode
+        time.sleep(1.0)  # into the second episode
         cut_at = time.monotonic()
         _ip("-n", robot_ns, "link", "set", veth_robot, "down")
         time.sleep(5.0)
@@ -194,7 +196,12 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
     assert cut and cut[0]["episode"] >= 2 and 0 < cut[0]["episode_length"] < 50, episodes  # cut mid-episode
     saved = load_checkpoint(run / "checkpoint.pt")["counters"]
     assert saved["env_steps"] == 200
-    assert saved["replay_transitions"] == sum(e["episode_length"] for e in episodes) == 200  # none twice or lost
+    assert saved["replay_transitions"] == 200  # every step stored once: none twice, none lost
+    done = 0
+    for episode in episodes:  # the env step count grows by exactly the stored steps of each episode, the cut one too
+        done += episode["episode_length"]
+        assert episode["step"] == done, episodes
+    assert 0 <= 200 - done < 50  # the run ends inside its last episode, which is stored but not logged
     for log in [*(logs / "robot").glob("*.log"), learner_log]:
         assert "Traceback" not in log.read_text(), log.name
     assert "Traceback" not in robot_out, robot_out[-2000:]
