@@ -205,5 +205,5 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
     for log in [*(logs / "robot").glob("*.log"), learner_log]:
         assert "Traceback" not in log.read_text(), log.name
     assert "Traceback" not in robot_out, robot_out[-2000:]
-    print(f"faults over the cut: {[f['where'] + ': ' + f.get('message', '')[:80] for f in faults]}")
+    print(f"faults over the cut: {[f['where'] + ': ' + f.get('error', '')[:100] for f in faults]}")
     print(Path(logs / "robot" / "twin.log").read_text()[-1500:])
