@@ -19,6 +19,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.signals import SignalHandlerOptions
 
 from ros_nodes.params import refuse_unknown
+from uarm.priority import raise_priority  # noqa: F401 - the nodes' and harnesses' name for it
 
 _PR_SET_PDEATHSIG = 1
 PARENT_POLL_S = 0.5
@@ -52,16 +53,6 @@ def exit_with_parent(poll_s: float = PARENT_POLL_S) -> threading.Event:
     if parent != 1:  # started by init already: nothing to watch
         threading.Thread(target=watch, name="parent-watch", daemon=True).start()
     return orphaned
-
-
-def raise_priority(nice: int) -> bool:
-    """Lower the calling thread's nice value (threads it starts inherit it) where permitted (root or
-    CAP_SYS_NICE); False, and nothing changed, otherwise."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
-        return True
-    except (OSError, AttributeError):
-        return False
 
 
 def run_node(node_factory, args: list[str] | None = None, threads: int = 1, nice: int | None = None) -> int:
