@@ -388,21 +388,27 @@ def call_trigger(service: str, timeout_s: float) -> tuple[bool, str]:
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
 
+    from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_service
+
     os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node("sslrl_up", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, name="sslrl-up-call", daemon=True)
+    spinner.start()
     try:
         client = node.create_client(Trigger, service)
-        if not client.wait_for_service(timeout_sec=30.0):
+        try:
+            response = call_service(client, Trigger.Request(), timeout_s, wait_s=30.0)
+        except ServiceUnavailable:
             return False, f"{service} did not appear in 30 s"
-        future = client.call_async(Trigger.Request())
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-        if not future.done():
+        except ServiceTimeout:
             return False, f"{service} did not answer in {timeout_s} s"
-        return future.result().success, future.result().message
+        return response.success, response.message
     finally:
+        executor.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
         node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -281,7 +281,8 @@ def cmd_twin_serial(args: argparse.Namespace) -> int:
 
 
 SUBCOMMAND_MODULES = (
-    "ros_nodes.cli",  # up, status
+    "sslrl.up_cli",  # up
+    "ros_nodes.cli",  # estop, resume, pump, home, status
     "sslrl.recording.cli",  # bag, pretrain
     "sslrl.analysis_cli",  # analysis
     "sslrl.experiments.cli",  # bench, report, search

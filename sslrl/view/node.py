@@ -11,7 +11,8 @@ beyond loopback, the view is read-only unless ``control`` is true and a token is
 
 Parameters: host (127.0.0.1), port (8765; 0 picks a free one), control, allowed_origins, image_rate_hz,
 jpeg_quality, camera_stream (small: the learner's frames, as a recording holds them; raw: 640x480), niceness,
-scene_rate_hz, home_m, cube_size_m, max_step_m, call_timeout_s, reset_timeout_s.
+scene_rate_hz, cube_size_m, max_step_m, call_timeout_s, reset_timeout_s. The home service's pose is the safety
+geometry's (``uarm.safety``).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from ros_nodes.arm_client import RosArm
 from ros_nodes.images import from_msg
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_settings
+from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_service
 from sslrl.view import topics
 from sslrl.view.frames import FrameEncoder
 from sslrl.view.gate import FOXGLOVE_ORIGINS, GateService, Peer, ViewGate
@@ -43,11 +45,9 @@ from sslrl.view.geometry import query_driver_geometry
 from sslrl.view.scene import Box, SceneState, scene_update
 from sslrl.view.steps import StepTracker
 from sslrl_core.settings import setting
+from uarm.safety import load_safety_geometry
 
 DRIVER_NODES = ("uarm_driver", "twin")
-# The arm's latched e-stop and its release (issue 13's contract); a contract without them has the plain stop.
-ARM_ESTOP = getattr(contract, "ARM_ESTOP", contract.STOP)
-ARM_RELEASE = getattr(contract, "ARM_RELEASE", None)  # the node that serves the arm (robot driver, or the twin)
 _VALUE_SCHEMA = {"type": "object", "properties": {"data": {"type": "number"}}}
 _POINT_SCHEMA = {"type": "object", "properties": {
     "header": {"type": "object", "properties": {"stamp": {"type": "object", "properties": {
@@ -108,8 +108,6 @@ class ViewNodeConfig:
     jpeg_quality: int = setting(80, help="JPEG quality", low=1, high=100, flag=None)
     scene_rate_hz: float = setting(10.0, help="3-D scene updates per second", unit="Hz", low=0, low_open=True,
                                    flag=None)
-    home_m: list[float] = setting(default_factory=lambda: [0.20, 0.0, 0.13], length=3, unit="m",
-                                  help="home pose of the home service (x, y, z)", flag=None)
     cube_size_m: float = setting(0.025, help="cube side drawn in the scene", unit="m", low=0, low_open=True,
                                  flag=None)
     max_step_m: float = setting(0.015, help="the learner's max_step_m (moves -> actions in [-1, 1])", unit="m",
@@ -139,7 +137,6 @@ class ViewNode(Node):
                              "view running? choose another port: --port / --view-port)") from None
         image_rate_hz, camera_stream, niceness = p["image_rate_hz"], p["camera_stream"], p["niceness"]
         quality, scene_rate_hz = p["jpeg_quality"], p["scene_rate_hz"]
-        self.home_m = np.array(p["home_m"], float)
         self.cube_size_m, self.max_step_m = p["cube_size_m"], p["max_step_m"]
         self.call_timeout_s, self.reset_timeout_s = p["call_timeout_s"], p["reset_timeout_s"]
         if niceness > 0:
@@ -202,10 +199,8 @@ class ViewNode(Node):
 
         self.arm = RosArm(self, timeout_s=self.call_timeout_s)
         self.service_clients = {s.name: self.create_client(s.type, s.name, callback_group=group) for s in (
-            ARM_ESTOP, contract.LEARNER_PAUSE, contract.PUMP, contract.RESET, *([ARM_RELEASE] if ARM_RELEASE else []))}
-        latch = getattr(contract, "LATCH", None)  # the driver's stop latch (issue 13), where the contract has it
-        if latch is not None:
-            self._subscribe(latch, self._on_latch, group)
+            contract.ARM_ESTOP, contract.LEARNER_PAUSE, contract.PUMP, contract.RESET, contract.ARM_RELEASE)}
+        self._subscribe(contract.LATCH, self._on_latch, group)  # the driver's stop latch
         self.learner_status: dict | None = None  # what the learner says of itself (/learner/status)
         self._subscribe(contract.LEARNER_STATUS, self._on_learner_status, group)
         self._geometry_from = None
@@ -367,9 +362,7 @@ class ViewNode(Node):
         values = {kv.key: kv.value for kv in status.values}
         with self._lock:
             self.driver_values = values
-            latched = values.get("latch") == "engaged" or bool(self.latch and self.latch["engaged"])
-            # Without a latch in the driver, "stopped" is the view's own e-stop until its resume.
-            self.state.stopped = latched or (self.estopped and ARM_RELEASE is None)
+            self.state.stopped = values.get("latch") == "engaged" or bool(self.latch and self.latch["engaged"])
         self._log(topics.DRIVER, {"level": int.from_bytes(status.level, "little") if isinstance(status.level, bytes)
                                   else int(status.level), "message": status.message, "values": values,
                                   "stopped": self.state.stopped, "latch": self.latch,
@@ -442,16 +435,13 @@ class ViewNode(Node):
         return handle
 
     def _call(self, service, request, timeout_s: float | None = None, wait_s: float = 2.0) -> tuple[bool, str]:
-        client = self.service_clients[service.name]
-        if not client.wait_for_service(timeout_sec=wait_s):
-            return False, f"{service.name} is not available"
-        done = threading.Event()
-        future = client.call_async(request)
-        future.add_done_callback(lambda _f: done.set())
         timeout_s = timeout_s or self.call_timeout_s
-        if not done.wait(timeout_s):
+        try:
+            response = call_service(self.service_clients[service.name], request, timeout_s, wait_s=wait_s)
+        except ServiceUnavailable:
+            return False, f"{service.name} is not available"
+        except ServiceTimeout:
             return False, f"{service.name} did not answer in {timeout_s:g} s"
-        response = future.result()
         return bool(response.success), f"{service.name}: {response.message}"
 
     def _set_paused(self, paused: bool, wait_s: float = 2.0) -> tuple[bool, str]:
@@ -465,21 +455,14 @@ class ViewNode(Node):
         trigger = contract.STOP.type.Request
         if name == "/sslrl/estop":  # as `sslrl estop`: the arm's latched stop, then the learner's pause
             self.estopped = True
-            ok, message = self._call(ARM_ESTOP, trigger())
+            ok, message = self._call(contract.ARM_ESTOP, trigger())
             learner = self._set_paused(True, wait_s=2.0)
             return ok, f"{message}; learner: {learner[1]}"
         if name == "/sslrl/resume":  # as `sslrl resume`: release the latch, then resume the learner
-            learner_first = None
-            if ARM_RELEASE is None:  # no latch in this driver: resuming is the learner's
-                learner_first = self._set_paused(False, wait_s=2.0)
-                ok, message = learner_first
-            else:
-                ok, message = self._call(ARM_RELEASE, trigger())
+            ok, message = self._call(contract.ARM_RELEASE, trigger())
             if ok:
                 self.estopped = False
-            if learner_first is None:
-                message = f"{message}; learner: {self._set_paused(False, wait_s=2.0)[1]}"
-            return ok, message
+            return ok, f"{message}; learner: {self._set_paused(False, wait_s=2.0)[1]}"
         if name == "/sslrl/pause_learner":
             return self._set_paused(True)
         if name == "/sslrl/resume_learner":
@@ -489,7 +472,7 @@ class ViewNode(Node):
         if name == "/sslrl/reset":
             return self._call(contract.RESET, trigger(), self.reset_timeout_s)
         if name == "/sslrl/home":
-            home = _home_m(self.home_m)
+            home = load_safety_geometry().home_m()
             self.arm.move_to(home * 1000.0)
             return True, f"arm at home {home.round(3).tolist()} m"
         raise ValueError(f"unknown view service {name}")
@@ -498,15 +481,6 @@ class ViewNode(Node):
         self.gate.stop()
         self.encoder.stop()
         self.server.stop()
-
-
-def _home_m(default: np.ndarray) -> np.ndarray:
-    """The home pose of the safety geometry (``uarm.safety``, issue 13) when this tree has it, else the parameter."""
-    try:
-        from uarm.safety import load_safety_geometry
-    except ImportError:
-        return default
-    return load_safety_geometry().home_m()
 
 
 def main(args: list[str] | None = None) -> None:

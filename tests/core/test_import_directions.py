@@ -33,3 +33,13 @@ def test_a_package_imports_only_what_design_allows(package: str) -> None:
     wrong = {str(path.relative_to(ROOT)): sorted(_imports(path) & FORBIDDEN[package])
              for path in sorted((ROOT / package).rglob("*.py"))}
     assert {path: names for path, names in wrong.items() if names} == {}
+
+
+# The learner node records its run with the app's rosbag2 writer (sslrl.recording), which has no lower home yet.
+ROS_NODES_USING_THE_APP = {"ros_nodes/learner_node.py": ["sslrl"]}
+
+
+def test_ros_nodes_import_the_sslrl_app_only_where_listed() -> None:
+    upward = {str(path.relative_to(ROOT)): sorted(_imports(path) & {"sslrl"})
+              for path in sorted((ROOT / "ros_nodes").rglob("*.py"))}
+    assert {path: names for path, names in upward.items() if names} == ROS_NODES_USING_THE_APP
