@@ -255,6 +255,9 @@ class ArmNode(Node):
                                              values=[_kv(k, v) for k, v in values.items()])]
         self.status_pub.publish(array_msg)
 
+    def after_command(self, command) -> None:
+        """Worker thread: ``command`` (``uarm.arm_execution.ArmCommand``) has run; a subclass may act on it."""
+
     def shutdown(self) -> None:
         """Stop the threads, then the arm: its last acts are stop and pump off (the backend's close)."""
         try:
@@ -280,6 +283,9 @@ class _Reporter:
 
     def latch_changed(self) -> None:
         self.node.safety.publish_latch()
+
+    def executed(self, command) -> None:
+        self.node.after_command(command)
 
     def warning(self, message: str) -> None:
         self.node.get_logger().warning(message)

@@ -288,8 +288,7 @@ class TwinNode(ArmNode):
         self.world = TwinWorld(build_twin(node, self.geometry), real_time=True)
         return TwinArmBackend(self.world)
 
-    def _execute(self, cmd) -> None:
-        super()._execute(cmd)
+    def after_command(self, cmd) -> None:
         if cmd.kind in ("move", "goal"):
             self.cameras.small_now.set()  # the learner waits for frames after the pose: render them at once
             self.world.wake.set()

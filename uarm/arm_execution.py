@@ -16,7 +16,7 @@ the stopper then stops once more. A command that waited too long is dropped as s
 `stale_move_s`, absolute goals after `stale_goal_s`).
 
 What it reports goes to a `Reporter` (the ROS node publishes it): each move or goal's outcome, the poses, the
-pump status, a change of the latch.
+pump status, a change of the latch, each command the worker ran.
 """
 
 from __future__ import annotations
@@ -99,6 +99,9 @@ class Reporter(Protocol):
     def outcome(self, outcome: Outcome) -> None: ...
 
     def latch_changed(self) -> None: ...
+
+    def executed(self, command: ArmCommand) -> None:
+        """The worker finished running `command` (after its outcome, whatever it was)."""
 
     def warning(self, message: str) -> None: ...
 
@@ -368,6 +371,7 @@ class ArmExecution:
                 self._busy_with = cmd
             try:
                 self._execute(cmd)
+                self.reporter.executed(cmd)
             finally:
                 self._busy_with = None
 

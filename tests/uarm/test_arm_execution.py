@@ -27,6 +27,7 @@ class Recorder:
         self.poses: list[np.ndarray] = []
         self.pump_states: list[int] = []
         self.latch_changes = 0
+        self.executed_kinds: list[str] = []
         self.messages: list[str] = []
 
     def pose(self, position_mm: np.ndarray) -> object:
@@ -41,6 +42,9 @@ class Recorder:
 
     def latch_changed(self) -> None:
         self.latch_changes += 1
+
+    def executed(self, command) -> None:
+        self.executed_kinds.append(command.kind)
 
     def warning(self, message: str) -> None:
         self.messages.append(message)
@@ -93,6 +97,7 @@ def test_a_goal_runs_and_reports_where_the_arm_arrived(arms) -> None:
     assert outcome.ok and (outcome.reason, outcome.severity, outcome.command.stamp) == ("done", "ok", "stamp-1")
     np.testing.assert_allclose(outcome.reached_mm, np.array(target) * 1000.0, atol=1.0)
     assert outcome.reached_stamp == len(arm.recorder.poses)  # the pose published with the reached stamp
+    wait_until(lambda: arm.recorder.executed_kinds == ["goal"], what="the worker saying it ran the goal")
 
 
 def test_a_stop_interrupts_the_running_move_and_drops_the_queued_ones(arms) -> None:
