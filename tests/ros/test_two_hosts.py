@@ -37,7 +37,7 @@ def test_the_robot_role_keeps_the_hardware_side_and_the_learner_role_the_learner
 
 
 def test_the_role_follows_from_the_options_and_wrong_combinations_are_one_line():
-    from ros_nodes.cli import up_role
+    from sslrl.up_cli import up_role
 
     def args(**given):
         base = {"role": None, "robot_host": None, "learner_host": None, "calibrate": False,
