@@ -321,13 +321,14 @@ class Stack:
         self._restart_at.clear()
         mains = {s.name for s in self.specs if s.main}
         first = [p for name, p in self.processes.items() if name in mains]
-        self._signal_and_wait(first, signum, MAIN_STOP_GRACE_S)
-        self._signal_and_wait(list(self.processes.values()), signum, STOP_GRACE_S)
+        names = {proc: name for name, proc in self.processes.items()}
+        self._signal_and_wait(first, signum, MAIN_STOP_GRACE_S, names)
+        self._signal_and_wait(list(self.processes.values()), signum, STOP_GRACE_S, names)
         for thread in self._threads:
             thread.join(timeout=2.0)
 
-    @staticmethod
-    def _signal_and_wait(procs: list[subprocess.Popen], signum: int, grace_s: float) -> None:
+    def _signal_and_wait(self, procs: list[subprocess.Popen], signum: int, grace_s: float,
+                         names: dict[subprocess.Popen, str]) -> None:
         for proc in procs:
             if proc.poll() is None:
                 proc.send_signal(signum)
@@ -336,6 +337,10 @@ class Stack:
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                # Said, never silent: a learner killed here loses the work since its last checkpoint.
+                name = names.get(proc, str(proc.pid))
+                print(f"sslrl up: {name} did not stop within {grace_s:g} s of {signal.Signals(signum).name}: "
+                      f"killed (SIGKILL); its log: {self.log_dir / f'{name}.log'}", file=sys.stderr, flush=True)
                 proc.kill()
                 proc.wait()
 

@@ -61,3 +61,16 @@ def test_a_critical_death_stops_the_learner_first_then_the_rest(tmp_path, capfd)
         capfd.readouterr().err
     at = {(name, what): t for name, what, t in _events(record)}
     assert at[("learner", "SIGTERM")] < at[("learner", "exited")] <= at[("camera", "SIGTERM")], at
+
+
+def test_a_node_that_overruns_its_stop_grace_is_killed_and_said_so(tmp_path, capfd, monkeypatch):
+    import ros_nodes.launcher as launcher
+
+    monkeypatch.setattr(launcher, "STOP_GRACE_S", 1.0)  # the support nodes' grace (10 s in a real stack)
+    stack, record = _stack(tmp_path, arm={"stop_s": 30.0}, learner={"exit_after_s": 1.0})
+    started = time.monotonic()
+    assert stack.run() == 0
+    assert time.monotonic() - started < 20.0  # killed at the grace, not after its 30 s stop
+    err = capfd.readouterr().err
+    assert "sslrl up: arm did not stop within 1 s of SIGTERM: killed (SIGKILL); its log: " in err, err
+    assert [e[1] for e in _events(record) if e[0] == "arm"] == ["started", "SIGTERM"]  # never its "exited"
