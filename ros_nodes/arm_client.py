@@ -67,6 +67,9 @@ class RosArm:
                                  contract.PUMP_STATUS.qos_sub, callback_group=group)
         node.create_subscription(contract.TARGET.type, contract.TARGET.name, self._on_target,
                                  contract.TARGET.qos_sub, callback_group=group)
+        self._refusals: list[tuple[int, str]] = []  # (frame stamp ns, reason) of the target node's "no target"s
+        node.create_subscription(contract.TARGET_STATUS.type, contract.TARGET_STATUS.name, self._on_target_status,
+                                 contract.TARGET_STATUS.qos_sub, callback_group=group)
         node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch, contract.LATCH.qos_sub,
                                  callback_group=group)
         self.pump_client = node.create_client(contract.PUMP.type, contract.PUMP.name, callback_group=group)
@@ -84,6 +87,21 @@ class RosArm:
 
     def _on_target(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_target", msg))
+
+    def _on_target_status(self, msg) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        if values.get("found") != "False":
+            return
+        try:
+            stamp = contract.str_to_ns(values.get("stamp", ""))
+        except ValueError:
+            return
+
+        def note() -> None:
+            self._refusals.append((stamp, msg.message))
+            del self._refusals[:-16]
+
+        self._mail.update(note)
 
     def _on_latch(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_latch", msg))
@@ -156,16 +174,27 @@ class RosArm:
     def run_for(self, seconds: float) -> None:
         time.sleep(seconds)  # the world runs on its own; waiting is all a client can do
 
+    REFUSED_FRAMES = 3
+    """Fresh frames in a row that the target node refused ("no target: ...") before the cube counts as not found."""
+
     def fresh_target_mm(self, timeout_s: float) -> np.ndarray | None:
-        """The first target detection stamped after now, or None if no cube is seen within the timeout."""
+        """The first target detection stamped after now; None once the target node refused ``REFUSED_FRAMES``
+        fresh frames (its verdict: the cube is not there, or not sure), or when no verdict came within the
+        timeout. Waiting for the verdict, not a fixed time: a loaded host that delivers frames late is waited
+        for (up to ``timeout_s``), a desk without the cube is answered within a few frames."""
         since = contract.stamp_to_ns(self.node.get_clock().now().to_msg())
 
-        def fresh():
+        def verdict():
             t = self._target
-            return t if t is not None and contract.stamp_to_ns(t.header.stamp) > since else None
+            if t is not None and contract.stamp_to_ns(t.header.stamp) > since:
+                return t
+            refused = [stamp for stamp, _ in self._refusals if stamp > since]
+            return "refused" if len(refused) >= self.REFUSED_FRAMES else None
 
         try:
-            target = self._mail.wait(fresh, timeout_s, "a target detection")
+            target = self._mail.wait(verdict, timeout_s, "the target node's verdict on a fresh frame")
         except TimeoutError:
+            return None
+        if isinstance(target, str):
             return None
         return np.array([target.point.x, target.point.y, target.point.z]) * _MM

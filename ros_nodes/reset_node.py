@@ -33,8 +33,10 @@ class ResetNodeConfig:
         help="where the arm waits, out of the top camera's view of the cube, while it is detected: x, y and z "
              "above the table")
     cube_size_m: float = setting(0.025, help="cube side", unit="m", low=0, low_open=True, flag=None)
-    detect_timeout_s: float = setting(3.0, help="how long one detection may take", unit="s", low=0, low_open=True,
-                                      flag=None)
+    detect_timeout_s: float = setting(10.0, help="how long to wait for the target node's verdict on fresh frames "
+                                                 "(a refused frame answers at once: 3 in a row are \"not found\"; "
+                                                 "this bounds a host that delivers frames late)", unit="s", low=0,
+                                      low_open=True, flag=None)
     max_attempts: int = setting(4, help="pick-and-drop attempts before the reset fails", unit="attempts", low=1,
                                 flag=None)
     seed: int = setting(0, help="seed of the release points", flag=None)
