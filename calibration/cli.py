@@ -100,7 +100,7 @@ def run_twin_calibration(
                 collection.cameras[name],
                 tag_id,
                 tag_offset_mm,
-                thresholds or QualityThresholds(),
+                gates,
                 heldout_fraction,
                 lens=(lenses or {}).get(name),
                 seed=seed,
@@ -116,7 +116,7 @@ def run_twin_calibration(
                 errors = np.where(np.isfinite(errors), errors, np.inf)
                 height = (on_table_height_error_mm(calibration.model, believed, located)
                           if np.isfinite(errors).all() else None)
-                run.calibrations[name] = gate_on_table(calibration, errors, thresholds or QualityThresholds(), height)
+                run.calibrations[name] = gate_on_table(calibration, errors, gates, height)
         except CalibrationError as exc:
             run.refused[name] = str(exc)
     return run

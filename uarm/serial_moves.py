@@ -15,6 +15,7 @@ through the base, speeds above the firmware's fastest (clamped and said).
 from __future__ import annotations
 
 import time
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -36,7 +37,7 @@ def mm(xyz: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.1f}" for v in xyz) + ") mm"
 
 
-class MoveConfirmation:
+class MoveConfirmation(ABC):
     """What both dialects share: the checks before sending, the deadline, stopping and the final measurement."""
 
     dialect = ""
@@ -55,7 +56,7 @@ class MoveConfirmation:
         self.speed_mm_per_s = 100.0  # the speed of the move in progress (or the last one)
 
     # ------------------------------------------------------------------ before sending
-    def check_path(self, target: np.ndarray) -> None:
+    def check_path(self, target: np.ndarray) -> None:  # noqa: B027 - a hook: 4.x has no path rule
         """Raise ArmRefused for a path to a reachable `target` that the firmware would refuse (none here)."""
 
     def clamped_speed(self, speed: float) -> float:
@@ -100,6 +101,7 @@ class MoveConfirmation:
             )
         return pose
 
+    @abstractmethod
     def confirm(
         self,
         target: np.ndarray,
@@ -111,7 +113,6 @@ class MoveConfirmation:
         deadline: float,
     ) -> np.ndarray:
         """Send `command` and return the confirmed pose once the move ended (per dialect)."""
-        raise NotImplementedError
 
     def wake(self) -> None:
         """stop() was called: a waiting move looks at the arm now, not at its deadline (lock held)."""
