@@ -25,7 +25,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 from sensor_msgs.msg import CameraInfo, Image, TimeReference
-from std_msgs.msg import Header, UInt8
+from std_msgs.msg import Header, UInt8, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 BASE_FRAME = "uarm_base"
@@ -158,9 +158,23 @@ CLOCK_REPLY = Topic("/clock_offset/reply", TimeReference, COMMAND_QOS, COMMAND_Q
                     "the robot host's answer, served by `sslrl up` there: time_ref t2 (the probe's arrival), "
                     "header.stamp t3 (the answer's sending), header.frame_id the probe's id, source the host name")
 
+# Two hosts, --split remote-local (sslrl_core.remote): the actor acts on the robot host, the learner updates on the
+# learner host. The payloads are sslrl_core.remote.wire messages (a JSON header and raw arrays, no pickle).
+SPLIT_ITEMS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=256, reliability=ReliabilityPolicy.RELIABLE)
+SPLIT_ITEMS = Topic("/split/items", UInt8MultiArray, SPLIT_ITEMS_QOS, SPLIT_ITEMS_QOS,
+                    "the actor's stream to the learner host, each item numbered and sent again until acknowledged: "
+                    "reset (first observation), step (action, reward, next observation, terminated, truncated), cut "
+                    "(an episode ended by a fault or a stop), eval (returns the learner asked for)")
+SPLIT_ACKS = Topic("/split/acks", UInt8MultiArray, COMMAND_QOS, COMMAND_QOS,
+                   "the learner host's acknowledgements: the last item applied, its env steps and updates")
+SPLIT_POLICY = Topic("/split/policy", UInt8MultiArray, LATCHED_QOS, LATCHED_QOS,
+                     "the learner host's policy for the actor, at most every policy_period_s: the run's agent "
+                     "configuration, the actor network's weights (float16 by default), evaluation requests, finished")
+
 TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_STATUS,
           TARGET_DEBUG,
           TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS, CLOCK_PROBE, CLOCK_REPLY,
+          SPLIT_ITEMS, SPLIT_ACKS, SPLIT_POLICY,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]
 

@@ -104,6 +104,32 @@ def role_specs(specs: list[NodeSpec], role: str) -> list[NodeSpec]:
     return kept
 
 
+SPLITS = ("remote-only", "remote-local")
+"""How the learning is split between the hosts: remote-only, the learner node (acting and updating) on the learner
+host; remote-local, an actor on the robot host with a copy of the policy and the updates on the learner host."""
+
+
+def split_specs(specs: list[NodeSpec], role: str, split: str = "remote-only") -> list[NodeSpec]:
+    """The nodes of ``role`` (``role_specs``) for ``split``. remote-local turns the stack's learner into an actor
+    on the robot side (``ros_nodes.actor_node``) and a remote learner on the learner side
+    (``ros_nodes.remote_learner_node``), both with the learner's parameters; one host (role all) runs both, and
+    whichever finishes first ends the stack."""
+    if split not in SPLITS:
+        raise ValueError(f"--split {split!r}: expected one of {', '.join(SPLITS)}")
+    if split == "remote-only":
+        return role_specs(specs, role)
+    learners = [s for s in role_specs(specs, "learner")]
+    if len(learners) != 1:
+        raise ValueError(f"--split remote-local needs exactly one learner node, the stack has {len(learners)}")
+    learner = learners[0]
+    actor = NodeSpec("actor", "ros_nodes.actor_node", main=True, parameters=dict(learner.parameters))
+    remote = NodeSpec(learner.name, "ros_nodes.remote_learner_node", main=True, parameters=dict(learner.parameters))
+    if role == "learner":
+        return [remote]
+    robot = role_specs(specs, "robot")
+    return robot + [actor] if role == "robot" else robot + [actor, remote]
+
+
 def network_environment(network: str, peers: list[str]) -> dict[str, str]:
     """The environment of a stack split over a link: the network's Fast DDS profile, discovery on the subnet and
     the other host(s) as static peers (unicast discovery: multicast often does not cross a Wi-Fi access point or

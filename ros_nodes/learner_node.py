@@ -41,12 +41,13 @@ ROBOT_TRAIN = {"env": "ros:reacher", "frame_stack": 1, "action_repeat": 1}
 """What the robot fixes: one frame per camera per observation, one move per action."""
 
 
-def read_parameters(node) -> tuple[RunOptions, dict, ReacherEnvConfig]:
-    """(run options, the train settings given, the env's config without its image size), from the node's
-    parameters; any bad or unknown one is a one-line ValueError."""
+def read_parameters(node, *extra: type) -> tuple:
+    """(run options, the train settings given, the env's config without its image size, then one instance of each
+    ``extra`` settings class), from the node's parameters; any bad or unknown one is a one-line ValueError."""
     run_values, _ = declare_settings(node, RunOptions)
     train_values, train_given = declare_settings(node, TrainConfig)
     env_values, _ = declare_settings(node, ReacherEnvConfig)
+    extras = tuple(cls(**declare_settings(node, cls)[0]) for cls in extra)
     refuse_unknown(node)
     options = RunOptions(**run_values)
     # The robot's defaults (e.g. checkpoint_every 1000) are parameters' defaults; the preset's seed steps and render
@@ -54,7 +55,18 @@ def read_parameters(node) -> tuple[RunOptions, dict, ReacherEnvConfig]:
     given = {k: v for k, v in train_values.items() if k not in ("seed_steps", "image_size") or k in train_given}
     if options.crop_size and given.get("image_size") and options.crop_size > given["image_size"]:
         raise ValueError(f"learner: crop_size {options.crop_size} exceeds image_size {given['image_size']}")
-    return options, given, ReacherEnvConfig(**env_values)
+    return (options, given, ReacherEnvConfig(**env_values), *extras)
+
+
+def run_configs(node, options: RunOptions, given: dict) -> tuple[TrainConfig, object]:
+    """(train config, agent config) of the run the parameters describe (the preset's render size and crops unless
+    given; notes on clamped crops are logged)."""
+    preset = load_agent_config(options.agent)
+    train_cfg = train_config_for({**given, **ROBOT_TRAIN}, preset, fallback_image_size=TWIN_RENDER)
+    agent_cfg, notes = agent_for_run(options, train_cfg.image_size)
+    for note in notes:
+        node.get_logger().warning(note)
+    return train_cfg, agent_cfg
 
 
 def run(args: list[str] | None = None) -> dict:
@@ -62,11 +74,7 @@ def run(args: list[str] | None = None) -> dict:
     env = None
     try:
         options, given, env_cfg = read_parameters(node)
-        preset = load_agent_config(options.agent)
-        train_cfg = train_config_for({**given, **ROBOT_TRAIN}, preset, fallback_image_size=TWIN_RENDER)
-        agent_cfg, notes = agent_for_run(options, train_cfg.image_size)
-        for note in notes:
-            node.get_logger().warning(note)
+        train_cfg, agent_cfg = run_configs(node, options, given)
         env = RosReacherEnv(env_cfg, node=node, image_size=train_cfg.image_size)
         offset = env.measure_clock_offset()  # a robot on another host: its clock against ours, or a refusal
         if offset is not None:

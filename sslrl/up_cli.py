@@ -27,7 +27,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--dry-run", action="store_true",
                     help="arm read-only: the driver refuses every move and pump-on, no reset node; the learner's "
                          "actions are drawn in the view but never reach the arm (stacks with a driver node)")
-    from ros_nodes.launcher import NETWORK_PROFILES, ROLES
+    from ros_nodes.launcher import NETWORK_PROFILES, ROLES, SPLITS
 
     up.add_argument("--role", choices=ROLES,
                     help="two hosts: robot runs the hardware side (every node but the learner, the only /estop and "
@@ -43,6 +43,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--allow-clock-offset", action="store_true",
                     help="--role learner: start even when the robot host's clock is over 50 ms off (the offset is "
                          "still measured and applied)")
+    up.add_argument("--split", choices=SPLITS, default="remote-only",
+                    help="how the learning is split between the hosts, the same on both: remote-only (default), the "
+                         "learner on the learner host acts and updates; remote-local, an actor on the robot host acts "
+                         "from a copy of the policy and the learner host updates and sends the weights back")
     up.set_defaults(func=cmd_up)
 
 
@@ -54,6 +58,8 @@ def up_role(args: argparse.Namespace, specs) -> str:
         raise ValueError(f"--robot-host is the learner side's option, not --role {role}'s")
     if args.learner_host and role != "robot":
         raise ValueError(f"--learner-host is the robot side's option (--role robot), not --role {role}'s")
+    if getattr(args, "dry_run", False) and getattr(args, "split", "remote-only") != "remote-only":
+        raise ValueError("--dry-run runs the learner node of remote-only; leave out --split remote-local")
     if role == "learner" and args.calibrate:
         raise ValueError("--calibrate runs on the robot side (sslrl up STACK --role robot --calibrate)")
     if args.allow_clock_offset and role != "learner":
@@ -68,7 +74,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         call_trigger,
         load_stack,
         network_environment,
-        role_specs,
+        split_specs,
     )
 
     overrides = parse_overrides(args.set)
@@ -77,12 +83,12 @@ def cmd_up(args: argparse.Namespace) -> int:
             raise ValueError(f"--set {node}=... must name NODE.PARAM=VALUE")
     specs = load_stack(args.stack, overrides, args.only.split(",") if args.only else None)
     role = up_role(args, specs)
-    specs = role_specs(specs, role)
+    specs = split_specs(specs, role, args.split)
     network = None
     if args.network or role != "all":
         peers = [h for h in (args.robot_host, args.learner_host) if h]
         network = network_environment(args.network or "lan", peers)
-    if role == "learner":
+    if role == "learner" and args.split == "remote-only":
         for spec in specs:  # the learner measures the robot host's clock before its first step
             spec.parameters.setdefault("clock_probe_s", LEARNER_CLOCK_PROBE_S)
             if args.allow_clock_offset:
@@ -93,6 +99,8 @@ def cmd_up(args: argparse.Namespace) -> int:
         specs = adapt_stack(specs, dry_run=args.dry_run, view_port=args.view_port if args.view else None)
     stack = Stack(specs, args.log_dir, echo=not args.quiet, estop=role != "learner", network=network)
     where = f"; role {role}" + (f", network {args.network or 'lan'}" if network else "")
+    if args.split != "remote-only":
+        where += f", split {args.split}"
     if network and "ROS_STATIC_PEERS" in network:
         where += f", peers {network['ROS_STATIC_PEERS']}"
     print(f"sslrl up: {len(specs)} nodes ({', '.join(s.name for s in specs)}){where}; logs in {stack.log_dir}",
