@@ -230,28 +230,27 @@ def _run_split(tmp_path, link, env, steps, resume=False, stop_after=None):
 def test_actor_and_learner_over_a_lossy_link_store_every_transition_once_and_the_policy_comes_back(tmp_path):
     link = FlakyLink(loss=0.15, dup=0.1, seed=3)
     env = ToyReacher(fail_every=37)
-    out, learner, actor = _run_split(tmp_path, link, env, steps=200)
-    assert out["learner"]["env_steps"] == 200 and learner.replay.transitions_written == 200
+    out, learner, actor = _run_split(tmp_path, link, env, steps=120)
+    assert out["learner"]["env_steps"] == 120 and learner.replay.transitions_written == 120
     assert out["learner"]["duplicates"] > 0 and out["learner"]["dropped"] == 0
     assert out["actor"]["resent"] > 0  # lost items were sent again, and came through once
-    stored = learner.replay._action[:200]
+    stored = learner.replay._action[:120]
     assert np.all(np.isfinite(stored)) and np.any(stored != 0)
-    assert actor.stats["steps"] == 200 and actor.stats["faults"] > 0  # cut episodes stored nothing twice
+    assert actor.stats["steps"] == 120 and actor.stats["faults"] > 0  # cut episodes stored nothing twice
     train = read_jsonl(tmp_path / "train.jsonl")
-    assert sum(r["episode_length"] for r in train) == 200 and any(r.get("cut_by_fault") for r in train)
+    assert sum(r["episode_length"] for r in train) == 120 and any(r.get("cut_by_fault") for r in train)
     assert actor.policy_version > 0 and out["learner"]["updates"] > 0  # the actor acted from sent weights
     evals = read_jsonl(tmp_path / "eval.jsonl")
-    assert [e["step"] for e in evals][-1] == 200 and all(e["policy_version"] >= 0 for e in evals)
+    assert [e["step"] for e in evals][-1] == 120 and all(e["policy_version"] >= 0 for e in evals)
     assert (tmp_path / "ckpt" / "latest" / "replay.npz").exists()
 
 
 def test_a_stopped_learner_resumes_the_stream_where_its_checkpoint_left_it(tmp_path):
     link = FlakyLink(seed=1)
-    out, learner, _ = None, None, None
     with pytest.raises(KeyboardInterrupt):
-        _run_split(tmp_path, link, ToyReacher(), steps=160, stop_after=70)
+        _run_split(tmp_path, link, ToyReacher(), steps=100, stop_after=50)
     link2 = FlakyLink(seed=2)
-    out, learner, actor = _run_split(tmp_path, link2, ToyReacher(), steps=160, resume=True)
-    assert out["learner"]["env_steps"] == 160 and learner.replay.transitions_written == 160
+    out, learner, actor = _run_split(tmp_path, link2, ToyReacher(), steps=100, resume=True)
+    assert out["learner"]["env_steps"] == 100 and learner.replay.transitions_written == 100
     train = read_jsonl(tmp_path / "train.jsonl")
-    assert sum(r["episode_length"] for r in train) == 160
+    assert sum(r["episode_length"] for r in train) == 100

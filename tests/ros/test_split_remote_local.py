@@ -1,0 +1,93 @@
+"""The remote-local split over real rclpy: the actor's and learner's links on the /split topics, and `sslrl up twin
+--split remote-local` with the actor and the remote learner each in its own process beside the twin."""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from ros_nodes import contract
+from ros_nodes.launcher import load_stack, split_specs
+from ros_nodes.split_link import RosActorLink, RosLearnerLink, _message
+from sslrl_core.config import TrainConfig
+from sslrl_core.logger import read_jsonl
+from sslrl_core.remote.actor import RemoteActor
+from sslrl_core.remote.learner import RemoteLearner
+from sslrl_core.replay import FrameReplayBuffer
+from tests.core.helpers import tiny_agent_config
+from tests.core.test_remote_split import ToyReacher
+from tests.ros.helpers import FAST_STACK, Probe, sslrl, wait_for
+
+
+def test_remote_local_turns_the_learner_into_an_actor_on_the_robot_side_and_a_remote_learner():
+    specs = load_stack("twin")
+    robot = split_specs(specs, "robot", "remote-local")
+    assert [(s.name, s.module, s.main) for s in robot][-1] == ("actor", "ros_nodes.actor_node", True)
+    assert [s.name for s in robot] == ["twin", "target", "calibration", "reset", "actor"]
+    learner = split_specs(specs, "learner", "remote-local")
+    assert [(s.name, s.module) for s in learner] == [("learner", "ros_nodes.remote_learner_node")]
+    assert learner[0].parameters == robot[-1].parameters  # one parameter set reaches both hosts
+    assert [s.name for s in split_specs(specs, "all", "remote-local")][-2:] == ["actor", "learner"]
+    assert split_specs(specs, "learner") == [s for s in specs if s.main]  # remote-only: as before
+    with pytest.raises(ValueError, match="--split 'local'"):
+        split_specs(specs, "all", "local")
+
+
+def test_actor_and_learner_links_over_rclpy_carry_every_transition_once_and_the_weights_back(tmp_path):
+    robot, learner_host = Probe("split_robot"), Probe("split_learner")
+    try:
+        actor_link, learner_link = RosActorLink(robot.node), RosLearnerLink(learner_host.node)
+        space = ToyReacher()
+        cfg = TrainConfig(env="ros:reacher", steps=80, seed_steps=30, image_size=40, eval_every=0, eval_episodes=1,
+                          checkpoint_every=1000, num_threads=1, replay_capacity=500)
+        learner = RemoteLearner(cfg, tiny_agent_config(), learner_link, tmp_path, obs_space=space.observation_space,
+                                action_space=space.action_space, policy_period_s=0.1, policy_dtype="float32",
+                                progress=False)
+        actor = RemoteActor(ToyReacher(), actor_link, outbox_steps=40, resend_s=0.3, progress=False)
+        corrupt = robot.node.create_publisher(contract.SPLIT_ITEMS.type, contract.SPLIT_ITEMS.name,
+                                              contract.SPLIT_ITEMS.qos_pub)
+        out: dict = {}
+        thread = threading.Thread(target=lambda: out.setdefault("actor", actor.run()), daemon=True)
+        thread.start()
+        wait_for(lambda: corrupt.get_subscription_count() > 0, 20, "the learner's subscription")
+        corrupt.publish(_message(b"SSLRL-WIRE-1\n\xff\xff\xff\xff"))  # a truncated message from the network
+        result = learner.train()
+        thread.join(timeout=30)
+        assert result["env_steps"] == 80 and learner.replay.transitions_written == 80
+        assert result["rejected"] >= 1 and result["dropped"] == 0
+        assert out["actor"]["policy_version"] > 0 and actor.stats["policy_loads"] > 0
+        own = {k: v.detach().numpy() for k, v in learner.agent.actor.state_dict().items()}
+        sent = actor.agent.actor.state_dict()
+        assert all(np.allclose(sent[k].numpy(), own[k]) or actor.policy_version < learner.updates for k in own)
+        assert actor_link.bytes_in > 0 and learner_link.bytes_in > 80 * 6 * 40 * 40
+    finally:
+        robot.close()
+        learner_host.close()
+
+
+def _summary(text: str, node: str) -> dict:
+    for line in reversed(text.splitlines()):
+        if line.startswith(f"[{node}] {{"):
+            return json.loads(line.split("] ", 1)[1])
+    raise AssertionError(f"no summary of {node} in:\n{text[-3000:]}")
+
+
+@pytest.mark.slow
+def test_sslrl_up_remote_local_runs_the_actor_and_the_remote_learner_to_the_end(tmp_path):
+    run = tmp_path / "run"
+    proc = sslrl("up", "twin", "--split", "remote-local", "--log-dir", str(tmp_path / "logs"),
+                 "--set", f"learner.out={run}", "--set", "learner.steps=40", "--set", "learner.seed_steps=20",
+                 "--set", "learner.policy_period_s=0.5", *FAST_STACK, timeout=400)
+    text = proc.stdout + proc.stderr
+    assert proc.returncode == 0, text[-3000:]
+    learner, actor = _summary(proc.stdout, "learner"), _summary(proc.stdout, "actor")
+    assert learner["env_steps"] == 40 and learner["updates"] > 0 and learner["duplicates"] == 0
+    assert actor["actor"]["steps"] == 40 and actor["policy_version"] > 0 and actor["unacknowledged"] == 0
+    assert FrameReplayBuffer.load(run / "ckpt" / "latest" / "replay.npz").transitions_written == 40
+    assert sum(e["episode_length"] for e in read_jsonl(run / "train.jsonl")) == 40
+    assert read_jsonl(run / "eval.jsonl")[-1]["step"] == 40
+    for log in (tmp_path / "logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(), log.name
