@@ -1,9 +1,8 @@
-"""The remote-local split over real rclpy: the actor's and learner's links on the /split topics, and `sslrl up twin
---split remote-local` with the actor and the remote learner each in its own process beside the twin."""
+"""The remote-local split over real rclpy: its stack specs and the actor's and learner's links on the /split topics.
+The whole stack split over two network namespaces, with a link cut: tests/ros/test_two_hosts_remote_local.py."""
 
 from __future__ import annotations
 
-import json
 import threading
 
 import numpy as np
@@ -13,13 +12,11 @@ from ros_nodes import contract
 from ros_nodes.launcher import load_stack, split_specs
 from ros_nodes.split_link import RosActorLink, RosLearnerLink, _message
 from sslrl_core.config import TrainConfig
-from sslrl_core.logger import read_jsonl
 from sslrl_core.remote.actor import RemoteActor
 from sslrl_core.remote.learner import RemoteLearner
-from sslrl_core.replay import FrameReplayBuffer
 from tests.core.helpers import tiny_agent_config
 from tests.core.test_remote_split import ToyReacher
-from tests.ros.helpers import FAST_STACK, Probe, sslrl, wait_for
+from tests.ros.helpers import Probe, wait_for
 
 
 def test_remote_local_turns_the_learner_into_an_actor_on_the_robot_side_and_a_remote_learner():
@@ -66,28 +63,3 @@ def test_actor_and_learner_links_over_rclpy_carry_every_transition_once_and_the_
     finally:
         robot.close()
         learner_host.close()
-
-
-def _summary(text: str, node: str) -> dict:
-    for line in reversed(text.splitlines()):
-        if line.startswith(f"[{node}] {{"):
-            return json.loads(line.split("] ", 1)[1])
-    raise AssertionError(f"no summary of {node} in:\n{text[-3000:]}")
-
-
-@pytest.mark.slow
-def test_sslrl_up_remote_local_runs_the_actor_and_the_remote_learner_to_the_end(tmp_path):
-    run = tmp_path / "run"
-    proc = sslrl("up", "twin", "--split", "remote-local", "--log-dir", str(tmp_path / "logs"),
-                 "--set", f"learner.out={run}", "--set", "learner.steps=40", "--set", "learner.seed_steps=20",
-                 "--set", "learner.policy_period_s=0.5", *FAST_STACK, timeout=400)
-    text = proc.stdout + proc.stderr
-    assert proc.returncode == 0, text[-3000:]
-    learner, actor = _summary(proc.stdout, "learner"), _summary(proc.stdout, "actor")
-    assert learner["env_steps"] == 40 and learner["updates"] > 0 and learner["duplicates"] == 0
-    assert actor["actor"]["steps"] == 40 and actor["policy_version"] > 0 and actor["unacknowledged"] == 0
-    assert FrameReplayBuffer.load(run / "ckpt" / "latest" / "replay.npz").transitions_written == 40
-    assert sum(e["episode_length"] for e in read_jsonl(run / "train.jsonl")) == 40
-    assert read_jsonl(run / "eval.jsonl")[-1]["step"] == 40
-    for log in (tmp_path / "logs").glob("*.log"):
-        assert "Traceback" not in log.read_text(), log.name
