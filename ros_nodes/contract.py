@@ -131,7 +131,14 @@ TARGET_FORGET = Service("/target/forget", Trigger, "drop the held cube estimate 
 
 # Routines.
 RESET = Service("/reset", Trigger, "the paper's automatic reset: pick the cube, drop it at random, re-detect it, "
-                                   "go to the start pose")
+                                   "go to the start pose; a call while a reset runs joins it (answered with its "
+                                   "outcome, no second reset)")
+RESET_OUTCOME = Topic("/reset/outcome", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,
+                      "the reset node's state, on every change and at 1 Hz, so that a learner whose /reset reply "
+                      "was lost reads it here: values state (running, idle), reset (number of the latest reset "
+                      "started, 0 none), started_stamp (its start), stamp (this message's), calls, success (the "
+                      "latest finished reset's, empty before the first); level OK / ERROR and message: the latest "
+                      "finished reset's reply")
 CALIBRATE = Service("/calibration/run", Trigger, "drive the arm through the calibration poses, fit and save "
                                                  "the map, publish it latched")
 
@@ -160,7 +167,7 @@ CLOCK_REPLY = Topic("/clock_offset/reply", TimeReference, COMMAND_QOS, COMMAND_Q
 
 TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_STATUS,
           TARGET_DEBUG,
-          TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS, CLOCK_PROBE, CLOCK_REPLY,
+          TARGET_MASK, CALIBRATION_DEBUG, RESET_OUTCOME, LEARNER_STATUS, CLOCK_PROBE, CLOCK_REPLY,
           *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]
 

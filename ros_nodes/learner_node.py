@@ -6,9 +6,9 @@ crop_magnitude, record_bag, record_split_mb, mode, max_updates_per_step), ``sslr
 (steps, seed, seed_steps, replay_capacity, image_size, eval_every, eval_episodes, checkpoint_every, log_every,
 device, num_threads, save_buffer, init_encoder, fault_retries, fault_backoff_s) and
 ``ros_nodes.ros_env.ReacherEnvConfig`` (episode_steps, max_step_m, step_timeout_s, reset_timeout_s,
-reset_wait_s, step_period_s, late_step_margin, clock_probe_s, allow_clock_offset): the same names, types, SI
-units, bounds and help as ``sslrl train``'s flags. A setting whose CLI default is "unset" (the preset's) is 0 or ""
-here. A run directory that holds a checkpoint is resumed.
+reset_reply_s, reset_wait_s, step_period_s, late_step_margin, clock_probe_s, allow_clock_offset): the same names,
+types, SI units, bounds and help as ``sslrl train``'s flags. A setting whose CLI default is "unset" (the preset's)
+is 0 or "" here. A run directory that holds a checkpoint is resumed.
 
 Render, seed steps and crops come from the preset (``elo-sac-v3`` renders 116 and crops 88 / 89 -> 84) unless the
 parameters set them; a crop window larger than an explicitly smaller render (a smoke run at 48 px) is clamped to

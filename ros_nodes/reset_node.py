@@ -2,15 +2,21 @@
 the safe box, let it settle, re-detect it (bounded retries), go to the start pose. The routine is
 ``uarm.reset_routine.pick_and_drop``, the same code the twin env runs, driven over topics here. Before every
 detection the arm moves out of the top camera's view and waits ``settle_s`` (the calibration's settle step), and
-only detections in frames stamped after that count (camera stamps are exposure times)."""
+only detections in frames stamped after that count (camera stamps are exposure times).
+
+One reset at a time, never one twice for a retry: a /reset call that arrives while a reset runs joins it (it is
+answered with that reset's outcome; a third call at once is refused as busy), and the node publishes its state
+and the latest reset's outcome on the latched ``/reset/outcome`` (contract.RESET_OUTCOME), which a learner whose
+reply was lost in a link cut reads instead of waiting for its reset_timeout_s (``ros_nodes.reset_call``)."""
 
 from __future__ import annotations
 
 import sys
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
@@ -44,6 +50,17 @@ class ResetNodeConfig:
                                       unset="the site file, if any", flag=None)
 
 
+@dataclass
+class _Run:
+    """One reset in progress: the callers that joined it wait on ``done`` for its reply."""
+
+    number: int
+    started: str
+    done: threading.Event = field(default_factory=threading.Event)
+    success: bool = False
+    message: str = ""
+
+
 class ResetNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("reset", **kwargs)
@@ -67,10 +84,19 @@ class ResetNode(Node):
         self.forget_client = self.create_client(contract.TARGET_FORGET.type, contract.TARGET_FORGET.name,
                                                 callback_group=group)
         self.create_service(contract.RESET.type, contract.RESET.name, self._on_reset, callback_group=group)
-        self.counts = {"calls": 0, "succeeded": 0, "failed": 0, "aborted": 0, "busy": 0, "attempts": 0, "retries": 0}
-        self._running = threading.Lock()
-        """Every /reset call and its outcome; attempts are pick-and-drop attempts made, retries those after a
-        failed attempt (logged with each reset)."""
+        self.counts = {"calls": 0, "succeeded": 0, "failed": 0, "aborted": 0, "joined": 0, "busy": 0, "attempts": 0,
+                       "retries": 0}
+        """Every /reset call and its outcome; joined: calls answered with a reset already running; attempts are
+        pick-and-drop attempts made, retries those after a failed attempt (logged with each reset)."""
+        self._lock = threading.Lock()
+        self._run: _Run | None = None  # the reset in progress
+        self._last: _Run | None = None  # the latest finished reset
+        self._joined = 0  # callers waiting on the reset in progress
+        self._resets = 0  # resets started
+        self.outcome_pub = self.create_publisher(contract.RESET_OUTCOME.type, contract.RESET_OUTCOME.name,
+                                                 contract.RESET_OUTCOME.qos_pub)
+        self.create_timer(1.0, self._publish_outcome, callback_group=group)
+        self._publish_outcome()
 
     def _forget_target(self) -> None:
         try:  # the executor's other threads complete the call (the service group is reentrant)
@@ -86,18 +112,54 @@ class ResetNode(Node):
         return self.arm.fresh_target_mm(self.detect_timeout_s)
 
     def _on_reset(self, request, response):
-        self.counts["calls"] += 1
-        # One routine drives the arm at a time: a caller whose earlier call timed out on its side must not start
-        # a second reset while the first still moves the arm (the service group is reentrant).
-        if not self._running.acquire(blocking=False):
+        with self._lock:
+            self.counts["calls"] += 1
+            run, mine = self._run, self._run is None
+            if mine:
+                self._resets += 1
+                run = self._run = _Run(self._resets, contract.stamp_to_str(self.get_clock().now().to_msg()))
+            elif self._joined >= 1:  # one caller waits on a running reset at most: the executor keeps its threads
+                run = None
+            else:
+                self._joined += 1
+        if run is None:
             response.success = False
-            response.message = "reset refused: a reset is already running; wait for it to finish and call again"
+            response.message = "reset refused: a reset is already running and a call waits on it; call again later"
             self._count("busy", response.message)
             return response
+        if not mine:  # a retry (or a second caller) while a reset runs: answered with that reset's outcome
+            run.done.wait()
+            with self._lock:
+                self._joined -= 1
+            response.success, response.message = run.success, run.message
+            self._count("joined", f"joined reset {run.number}: {run.message}")
+            return response
+        self._publish_outcome()
         try:
             return self._reset(response)
         finally:
-            self._running.release()
+            run.success, run.message = bool(response.success), response.message
+            with self._lock:
+                self._run, self._last = None, run
+            run.done.set()
+            self._publish_outcome()
+
+    def _publish_outcome(self) -> None:
+        with self._lock:
+            run, last, calls = self._run, self._last, self.counts["calls"]
+        latest = run or last
+        msg = DiagnosticStatus(name="reset", hardware_id="reset")
+        if last is None:
+            msg.level, msg.message = DiagnosticStatus.OK, "no reset finished yet"
+        else:
+            msg.level = DiagnosticStatus.OK if last.success else DiagnosticStatus.ERROR
+            msg.message = last.message
+        values = {"state": "running" if run is not None else "idle", "reset": latest.number if latest else 0,
+                  "started_stamp": latest.started if latest else "", "calls": calls,
+                  "stamp": contract.stamp_to_str(self.get_clock().now().to_msg()),
+                  "success": "" if last is None else str(last.success)}
+        msg.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        self.outcome_pub.publish(msg)
 
     def _reset(self, response):
         try:
@@ -129,17 +191,20 @@ class ResetNode(Node):
         return response
 
     def _count(self, outcome: str, message: str) -> None:
-        self.counts[outcome] += 1
-        totals = ", ".join(f"{k} {v}" for k, v in self.counts.items())
+        with self._lock:
+            self.counts[outcome] += 1
+            totals = ", ".join(f"{k} {v}" for k, v in self.counts.items())
         line = f"{message} [resets: {totals}]"
         if outcome == "succeeded":
             self.get_logger().info(line)
+        elif outcome == "joined":
+            self.get_logger().warning(line)
         else:
             self.get_logger().error(line)
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(ResetNode, args, threads=3))
+    sys.exit(run_node(ResetNode, args, threads=4))  # the routine, a joined caller, callbacks
 
 
 if __name__ == "__main__":

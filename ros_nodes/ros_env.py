@@ -27,7 +27,8 @@ from ros_nodes.clock_offset import ClockOffset, ClockProbe, check_offset
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
 from ros_nodes.params import motion_setting
-from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none, call_service
+from ros_nodes.reset_call import ResetCaller
+from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none
 from ros_nodes.step_timing import StepTiming
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
@@ -73,6 +74,10 @@ class ReacherEnvConfig:
                                     unit="s", low=0, low_open=True, flag=None)
     reset_timeout_s: float = setting(120.0, help="how long one reset may take before it counts as a fault",
                                      unit="s", low=0, low_open=True, flag=None)
+    reset_reply_s: float = setting(5.0, help="how long a reset waits for the reset service's reply before it reads "
+                                             "the reset's outcome on /reset/outcome (a reply lost in a link cut), "
+                                             "and calls again if the request never arrived; well below "
+                                             "reset_timeout_s", unit="s", low=0, low_open=True, flag=None)
     reset_wait_s: float = setting(20.0, help="how long a reset waits for the reset service to appear before it "
                                              "counts as a fault", unit="s", low=0, low_open=True, flag=None)
     step_period_s: float = setting(0.0, help="control period: moves are sent on this cycle (0: as soon as the "
@@ -89,6 +94,9 @@ class ReacherEnvConfig:
 
     def __post_init__(self) -> None:
         check_settings(self, "reacher env option")
+        if self.reset_reply_s >= self.reset_timeout_s:
+            raise ValueError(f"reacher env option reset_reply_s ({self.reset_reply_s:g} s) must be below "
+                             f"reset_timeout_s ({self.reset_timeout_s:g} s)")
 
 
 def open_node(node_name: str, args: list[str] | None = None) -> tuple[Context, Node]:
@@ -147,7 +155,8 @@ class RosReacherEnv(gym.Env):
                                       contract.REWARD.qos_sub)
         self.node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch,
                                       contract.LATCH.qos_sub)
-        self.reset_client = self.node.create_client(contract.RESET.type, contract.RESET.name)
+        self.resetter = ResetCaller(self.node, config.reset_reply_s)  # survives a lost request or reply
+        self.reset_client = self.resetter.client
         self.estop_client = self.node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name)
         self.node.create_service(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name, self._on_pause)
         self.status = LearnerStatus(self.node)
@@ -279,9 +288,11 @@ class RosReacherEnv(gym.Env):
         return values
 
     def summary(self) -> dict[str, Any]:
-        """The run's env statistics: counts, and the step timing (late_steps, step_p50_s, step_p95_s,
+        """The run's env statistics: counts (reset_retries: resets called again because the request was lost,
+        reset_replies_lost: outcomes read from /reset/outcome), and the step timing (late_steps, step_p50_s, step_p95_s,
         step_period_median_s)."""
-        return {**self.stats, **self.timing.summary()}
+        return {**self.stats, "reset_retries": self.resetter.retries, "reset_replies_lost": self.resetter.recovered,
+                **self.timing.summary()}
 
     def _on_reward(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_reward", msg))
@@ -317,20 +328,19 @@ class RosReacherEnv(gym.Env):
         super().reset(seed=seed)
         self._wait_while_paused()  # the reset moves the arm too
         try:
-            response = call_service(self.reset_client, contract.RESET.type.Request(), self.reset_timeout_s,
-                                    wait_s=self.reset_wait_s)
+            success, message = self.resetter.call(self.reset_timeout_s, self.reset_wait_s, self._offset_ns)
         except ServiceUnavailable:
             raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?") from None
         except ServiceTimeout:
             raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s") from None
-        if not response.success:
-            raise EnvFault(f"the reset failed: {response.message}",  # the workspace retries it after a backoff
+        if not success:
+            raise EnvFault(f"the reset failed: {message}",  # the workspace retries it after a backoff
                            action="none unless it repeats: then put the cube back inside the pickable area")
         self._t = 0
         self._next_step_at = None  # the cycle restarts after a reset
         self.timing.restart()
         now = contract.stamp_to_ns(self.node.get_clock().now().to_msg()) + self._offset_ns  # on the robot's clock
-        return self._frames_after(now, self.step_timeout_s), {"reset": response.message}
+        return self._frames_after(now, self.step_timeout_s), {"reset": message}
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float32)
