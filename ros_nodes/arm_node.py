@@ -249,7 +249,8 @@ class ArmNode(Node):
             level = DiagnosticStatus.ERROR
         last_error = self.execution.last_error
         values = {**health, **{k: str(v) for k, v in self.execution.faults.items()}, **supervisor,
-                  "last_error": last_error or health.get("last_error", "")}
+                  "last_error": last_error or health.get("last_error", ""),
+                  "watchdog_timeout_s": str(self.limits.watchdog_timeout_s)}  # the learner checks its cycle with it
         message = self.supervisor.latch.describe() if self.supervisor.engaged else (last_error or "ok")
         array_msg.status = [DiagnosticStatus(level=level, name="uarm/driver", message=message, hardware_id="uarm",
                                              values=[_kv(k, v) for k, v in values.items()])]

@@ -91,8 +91,9 @@ FAULT_REASONS = ("link", "power")
 PUMP_STATUS = Topic("/uarm/pump_status", UInt8, DRIVER_QOS, COMMAND_QOS,
                     "0 off, 1 on and nothing held, 2 holding an object (firmware P2231)")
 DRIVER_STATUS = Topic("/uarm/status", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
-                      "driver health: dialect, connection, faults seen, watchdog, the stop latch (latch, "
-                      "latch_source, latch_reason)")
+                      "driver health: dialect, connection, faults seen, watchdog (watchdog_stops, and "
+                      "watchdog_timeout_s: the learner checks its step cycle against it at start), the stop latch "
+                      "(latch, latch_source, latch_reason)")
 LATCH = Topic("/uarm/latch", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,
               "the stop latch, on every change and at 1 Hz: level ERROR engaged / OK released, message says by "
               "whom and why; values engaged, source, reason, count")

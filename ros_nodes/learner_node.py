@@ -71,6 +71,7 @@ def run(args: list[str] | None = None) -> dict:
         offset = env.measure_clock_offset()  # a robot on another host: its clock against ours, or a refusal
         if offset is not None:
             print(f"learner: {offset.describe()}", flush=True)
+        env.check_step_deadline()  # the step cycle against the driver's watchdog: one warning line if it does not fit
         out = Path(options.out)
         resume = (out / CHECKPOINT).exists()
         if resume:

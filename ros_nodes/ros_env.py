@@ -29,6 +29,7 @@ from ros_nodes.learner_status import LearnerStatus
 from ros_nodes.params import motion_setting
 from ros_nodes.reset_call import ResetCaller
 from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none
+from ros_nodes.step_deadline import check_step_deadline
 from ros_nodes.step_timing import StepTiming
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
@@ -155,6 +156,9 @@ class RosReacherEnv(gym.Env):
                                       contract.REWARD.qos_sub)
         self.node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch,
                                       contract.LATCH.qos_sub)
+        self.watchdog_timeout_s: float | None = None  # the driver's bound, from its status (check_step_deadline)
+        self.node.create_subscription(contract.DRIVER_STATUS.type, contract.DRIVER_STATUS.name, self._on_driver_status,
+                                      contract.DRIVER_STATUS.qos_sub)
         self.resetter = ResetCaller(self.node, config.reset_reply_s)  # survives a lost request or reply
         self.reset_client = self.resetter.client
         self.estop_client = self.node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name)
@@ -272,6 +276,22 @@ class RosReacherEnv(gym.Env):
             self.node.get_logger().info(offset.describe())
         return offset
 
+    def check_step_deadline(self, wait_s: float = 3.0) -> str | None:
+        """The step cycle against the driver's watchdog bound (read from its status, waiting up to ``wait_s``):
+        the warning line (also logged) when the cycle does not fit well inside it (``ros_nodes.step_deadline``)."""
+        with self._cond:
+            self._cond.wait_for(lambda: self.watchdog_timeout_s is not None, timeout=wait_s)
+            watchdog = self.watchdog_timeout_s
+        if watchdog is None:
+            self.node.get_logger().info(f"the driver's watchdog_timeout_s was not on {contract.DRIVER_STATUS.name} "
+                                        f"within {wait_s:g} s: the step cycle is not checked against it")
+            return None
+        round_trip = self.clock_offset.delay_s if self.clock_offset is not None else 0.0
+        warning = check_step_deadline(watchdog, self.step_period_s, self.config.late_step_margin, round_trip)
+        if warning:
+            self.node.get_logger().warning(warning)
+        return warning
+
     @property
     def _offset_ns(self) -> int:
         return self.clock_offset.offset_ns if self.clock_offset is not None else 0
@@ -293,6 +313,12 @@ class RosReacherEnv(gym.Env):
         step_period_median_s)."""
         return {**self.stats, "reset_retries": self.resetter.retries, "reset_replies_lost": self.resetter.recovered,
                 **self.timing.summary()}
+
+    def _on_driver_status(self, msg) -> None:
+        for status in msg.status:
+            value = next((kv.value for kv in status.values if kv.key == "watchdog_timeout_s"), None)
+            if value is not None:
+                self._mail.update(lambda v=float(value): setattr(self, "watchdog_timeout_s", v))
 
     def _on_reward(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_reward", msg))

@@ -114,6 +114,8 @@ def test_a_lost_link_and_no_power_are_faults_of_the_learners_env_not_steps(tmp_p
                                        contract.DRIVER_STATUS.qos_sub)
         wait_for(lambda: env.move_pub.get_subscription_count() > 0 and statuses
                  and statuses[-1].get("state") == "ready", 60, "the driver connected to the emulated arm")
+        # The driver's watchdog bound reaches the learner, whose cycle (as fast as ready) fits inside it.
+        assert env.check_step_deadline(wait_s=5.0) is None and env.watchdog_timeout_s == 30.0
         emulator.lose_replies()
         with pytest.raises(ArmFault, match="link fault") as fault:
             env.step(np.array([0.5, 0.0, 0.0], np.float32))
