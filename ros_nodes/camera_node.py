@@ -1,5 +1,6 @@
 """One camera: OpenCV capture (device index, device path or a video file for replays), newest frame only,
-``/<camera>/image_raw`` at native size and ``/<camera>/image_small`` for the learner, with the same stamp.
+``/<camera>/image_raw`` at native size and ``/<camera>/image_small`` for the learner, with the same stamp, and
+JPEG ``/<camera>/image_raw/compressed`` for viewing from another host (``ros_nodes.compressed_images``).
 Run once per camera under its own name: ``--ros-args -r __node:=top_camera -p camera:=top -p device:=0``.
 
 Capture controls (``fourcc``, ``buffer_size``, ``exposure_auto``/``exposure``, ``gain``,
@@ -18,6 +19,7 @@ from rclpy.node import Node
 from rclpy.time import Time
 
 from ros_nodes import contract
+from ros_nodes.compressed_images import JpegPublisher, jpeg_quality_setting, jpeg_rate_setting
 from ros_nodes.frame_grabber import CameraControls, FrameGrabber
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
@@ -63,6 +65,8 @@ class CameraNodeConfig:
     white_balance_k: float = _manual("manual white balance", unit="K")
     autofocus: int = _auto("focus")
     focus: float = _manual("manual focus")
+    jpeg_quality: int = jpeg_quality_setting()
+    jpeg_rate_hz: float = jpeg_rate_setting(10.0)
 
 
 class CameraNode(Node):
@@ -83,6 +87,7 @@ class CameraNode(Node):
         raw, small = contract.image_raw(self.camera), contract.image_small(self.camera)
         self.raw_pub = self.create_publisher(raw.type, raw.name, raw.qos_pub)
         self.small_pub = self.create_publisher(small.type, small.name, small.qos_pub)
+        self.jpeg = JpegPublisher(self, self.camera, p["jpeg_quality"], p["jpeg_rate_hz"])
         self.published = 0
         # Every new frame is published from the grabber thread as soon as it is read: no timer to beat against
         # the camera's own rate, and only the newest frame ever waits.
@@ -94,6 +99,7 @@ class CameraNode(Node):
         stamp = Time(nanoseconds=int(frame.wall_time * 1e9)).to_msg()  # capture time, not publication time
         frame_id = f"{self.camera}_camera"
         self.raw_pub.publish(to_msg(frame.image, stamp, frame_id))
+        self.jpeg.offer(frame.image, stamp, frame_id)
         small = cv2.resize(frame.image, (self.small_size, self.small_size), interpolation=cv2.INTER_AREA)
         self.small_pub.publish(to_msg(small, stamp, frame_id))
         self.published += 1

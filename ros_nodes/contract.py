@@ -24,7 +24,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
-from sensor_msgs.msg import CameraInfo, Image, TimeReference
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, TimeReference
 from std_msgs.msg import Header, UInt8
 from std_srvs.srv import SetBool, Trigger
 
@@ -36,6 +36,9 @@ CAMERAS = ("top", "front")
 DRIVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE)
 SENSOR_QOS = qos_profile_sensor_data
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Viewing images across a link: reliable (a JPEG is many DDS fragments: best effort loses whole frames on a lossy
+# link) and keep-last 1 (a slow link skips frames instead of queueing them).
+LINK_IMAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -65,6 +68,13 @@ def image_small(camera: str) -> Topic:
     return Topic(f"/{camera}/image_small", Image, DRIVER_QOS, SENSOR_QOS,
                  "rgb8 resized for the learner (100x100 by default); on a camera node the raw frame's capture "
                  "stamp, on the twin stamped at its own render (small_rate_hz)")
+
+
+def image_compressed(camera: str) -> Topic:
+    return Topic(f"/{camera}/image_raw/compressed", CompressedImage, LINK_IMAGE_QOS, LINK_IMAGE_QOS,
+                 "format jpeg: the raw frame (its stamp) at jpeg_quality (80), at most jpeg_rate_hz, encoded only "
+                 "while someone subscribes: for viewing from another host (`sslrl view --compressed`), so raw "
+                 "frames never cross the link")
 
 
 def calibration(camera: str) -> Topic:
@@ -169,7 +179,7 @@ CLOCK_REPLY = Topic("/clock_offset/reply", TimeReference, COMMAND_QOS, COMMAND_Q
 TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_STATUS,
           TARGET_DEBUG,
           TARGET_MASK, CALIBRATION_DEBUG, RESET_OUTCOME, LEARNER_STATUS, CLOCK_PROBE, CLOCK_REPLY,
-          *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
+          *[t for cam in CAMERAS for t in (image_raw(cam), image_compressed(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]
 
 

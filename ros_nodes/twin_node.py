@@ -16,6 +16,7 @@ from rclpy.time import Time
 
 from ros_nodes import contract
 from ros_nodes.arm_node import ArmNode
+from ros_nodes.compressed_images import JpegPublisher, jpeg_quality_setting, jpeg_rate_setting
 from ros_nodes.images import to_msg
 from ros_nodes.node_main import run_node
 from ros_nodes.params import declare_settings, mm
@@ -49,6 +50,8 @@ class TwinCameraSettings:
     small_rate_hz: float = setting(10.0, help="small frames per second per camera", unit="Hz", low=0,
                                    low_open=True, flag=None)
     small_size: int = setting(100, help="side of the learner's square frames", unit="px", low=16, flag=None)
+    jpeg_quality: int = jpeg_quality_setting()
+    jpeg_rate_hz: float = jpeg_rate_setting(5.0, note="; the raw frames' JPEG, so at most raw_rate_hz")
     raw_width: int = setting(640, help="native width", unit="px", low=16, flag=None)
     raw_height: int = setting(480, help="native height", unit="px", low=16, flag=None)
     # 70 mm beside the arm's line: at (0.23, 0) the home pose's tool tag hides part of the cube in the top view, and
@@ -238,6 +241,7 @@ class TwinCameras:
                                                   contract.image_raw(c).qos_pub) for c in contract.CAMERAS}
         self.small_pubs = {c: node.create_publisher(contract.image_small(c).type, contract.image_small(c).name,
                                                     contract.image_small(c).qos_pub) for c in contract.CAMERAS}
+        self.jpeg = {c: JpegPublisher(node, c, p["jpeg_quality"], p["jpeg_rate_hz"]) for c in contract.CAMERAS}
         self._next_raw = 0.0
         self._next_small = 0.0
         self.small_now = threading.Event()
@@ -258,16 +262,19 @@ class TwinCameras:
         fast_move = not self.world.real_time and self.world.moving.is_set()
         if self.raw_rate_hz > 0 and now >= self._next_raw and not fast_move:
             self._next_raw = now + 1.0 / self.raw_rate_hz
-            self._publish_frames(self.raw_pubs, self.raw_width, self.raw_height)
+            self._publish_frames(self.raw_pubs, self.raw_width, self.raw_height, jpeg=True)
 
-    def _publish_frames(self, pubs, width: int, height: int) -> None:
+    def _publish_frames(self, pubs, width: int, height: int, jpeg: bool = False) -> None:
         with self.world.lock:
             # Stamped when it was exposed, as the camera node stamps with its measured latency_s subtracted.
             due = [c for c in pubs if not self.world.twin.drops_frame(c)]  # a webcam drops some frames
             stamps = {c: self.world.exposure_stamp_ns(c) for c in due}
             frames = {c: self.world.twin.render(c, width, height) for c in due}
         for camera, frame in frames.items():
-            pubs[camera].publish(to_msg(frame, Time(nanoseconds=stamps[camera]).to_msg(), f"{camera}_camera"))
+            stamp = Time(nanoseconds=stamps[camera]).to_msg()
+            pubs[camera].publish(to_msg(frame, stamp, f"{camera}_camera"))
+            if jpeg:
+                self.jpeg[camera].offer(frame, stamp, f"{camera}_camera")
 
     def stop(self) -> None:
         self.world.stop()

@@ -27,9 +27,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                            "app's https://app.foxglove.dev is accepted, native clients (no Origin) always are")
     view.add_argument("--image-rate", type=float, default=5.0, help="most JPEG frames per second per image stream")
     view.add_argument("--jpeg-quality", type=int, default=80, help="JPEG quality 1..100")
-    view.add_argument("--camera-stream", choices=["small", "raw"], default="small",
-                      help="camera views from the learner's small frames (default; what a recording holds) or the "
-                           "native 640x480 frames (more CPU and bandwidth)")
+    view.add_argument("--camera-stream", choices=["small", "raw", "compressed"], default="small",
+                      help="camera views from the learner's small frames (default; what a recording holds), the "
+                           "native 640x480 frames (more CPU and bandwidth), or the robot side's JPEG of them "
+                           "(/<camera>/image_raw/compressed, passed on: for a view on the learner host, so that no "
+                           "raw frame crosses the link)")
+    view.add_argument("--compressed", dest="camera_stream", action="store_const", const="compressed",
+                      help="the same as --camera-stream compressed")
     view.add_argument("--max-step-m", type=float, default=MAX_STEP_M.default,
                       help="the learner's max_step_m (to draw actions)")
     view.set_defaults(func=cmd_view)

@@ -27,6 +27,7 @@ class _Stream:
     to_image: Callable[[object], np.ndarray]  # message -> RGB or mono array (called on the encoder thread)
     publish: Callable[[bytes, object], None]   # (jpeg, message) -> log to the view
     wanted: Callable[[], bool]                 # does a viewer subscribe?
+    jpeg_of: Callable[[object], bytes] | None = None  # a message that is a JPEG already: its bytes, not re-encoded
     latest: object = None
     last_sent: float = -1e9
     received: int = 0
@@ -52,8 +53,9 @@ class FrameEncoder:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="view-jpeg", daemon=True)
 
-    def add(self, name: str, to_image, publish, wanted) -> None:
-        self.streams[name] = _Stream(to_image, publish, wanted)
+    def add(self, name: str, to_image, publish, wanted, jpeg_of=None) -> None:
+        """``jpeg_of``: for a stream of JPEG messages (CompressedImage), their bytes, passed on as they are."""
+        self.streams[name] = _Stream(to_image, publish, wanted, jpeg_of)
 
     def offer(self, name: str, msg) -> None:
         """From the ROS callback: keep only the newest message (the one it replaces is dropped)."""
@@ -96,7 +98,8 @@ class FrameEncoder:
                     continue
                 stream.last_sent = now
                 try:
-                    stream.publish(encode_jpeg(stream.to_image(msg), self.quality), msg)
+                    jpeg = stream.jpeg_of(msg) if stream.jpeg_of else encode_jpeg(stream.to_image(msg), self.quality)
+                    stream.publish(jpeg, msg)
                     stream.sent += 1
                 except Exception as exc:  # a bad frame must not end the view
                     stream.errors += 1

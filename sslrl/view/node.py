@@ -101,8 +101,10 @@ class ViewNodeConfig:
     image_rate_hz: float = setting(5.0, help="most JPEG frames per second per image stream", unit="Hz", low=0,
                                    low_open=True, high=60, flag=None)
     camera_stream: str = setting("small", help="camera views from the learner's small frames (small: what a "
-                                 "recording holds, cheap) or the native frames (raw: 640x480)",
-                                 choices=("small", "raw"), flag=None)
+                                 "recording holds, cheap), the native frames (raw: 640x480) or the robot side's "
+                                 "JPEG of them (compressed: /<camera>/image_raw/compressed passed on as it is, for a "
+                                 "view on the learner host: no raw frame crosses the link)",
+                                 choices=("small", "raw", "compressed"), flag=None)
     niceness: int = setting(10, help="CPU priority below the stack's nodes (0: same), so viewing yields the CPU "
                             "to the control loop", low=0, flag=None)
     jpeg_quality: int = setting(80, help="JPEG quality", low=1, high=100, flag=None)
@@ -141,7 +143,8 @@ class ViewNode(Node):
         self.call_timeout_s, self.reset_timeout_s = p["call_timeout_s"], p["reset_timeout_s"]
         if niceness > 0:
             os.nice(min(int(niceness), 19))
-        camera_topic = contract.image_small if camera_stream == "small" else contract.image_raw
+        camera_topic = {"small": contract.image_small, "raw": contract.image_raw,
+                        "compressed": contract.image_compressed}[camera_stream]
 
         group = ReentrantCallbackGroup()
         self._lock = threading.Lock()
@@ -180,8 +183,10 @@ class ViewNode(Node):
                             topics.TARGET_MASK: target_camera})
         for channel_name in self._feeds:
             to_image = self._mask if channel_name == topics.TARGET_MASK else from_msg
+            jpeg = self._image_topics[self._feeds[channel_name]].type is contract.image_compressed("top").type
             self.encoder.add(channel_name, to_image, self._publisher(channel_name),
-                             self.image_channels[channel_name].has_sinks)
+                             self.image_channels[channel_name].has_sinks,
+                             jpeg_of=(lambda m: bytes(m.data)) if jpeg else None)
         self._viewers: set[tuple[int, str]] = set()
         self._image_subs: dict[str, object] = {}  # touched only by the spinning thread (between_spins)
         self._subs_lock = threading.Lock()

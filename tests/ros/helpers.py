@@ -10,10 +10,15 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+
+from ros_nodes import contract
+from ros_nodes.compressed_images import decode_jpeg
+from ros_nodes.images import from_msg
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -81,3 +86,21 @@ class Probe:
         self.thread.join(timeout=5)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def assert_jpeg_of_raw(jpeg: list, raw: list, max_per_s: float) -> None:
+    """Each CompressedImage is a JPEG of the raw frame with its stamp, within JPEG error, at most max_per_s."""
+    by_stamp = {contract.stamp_to_ns(m.header.stamp): m for m in raw}
+    matched = [(j, by_stamp[contract.stamp_to_ns(j.header.stamp)]) for j in jpeg
+               if contract.stamp_to_ns(j.header.stamp) in by_stamp]
+    assert matched, "no JPEG frame has a raw frame's stamp"
+    for compressed, original in matched:
+        assert compressed.format == "jpeg" and bytes(compressed.data[:2]) == b"\xff\xd8"  # a JPEG's SOI marker
+        decoded, frame = decode_jpeg(compressed).astype(float), from_msg(original).astype(float)
+        assert decoded.shape == frame.shape
+        mse = np.mean((decoded - frame) ** 2)
+        assert 10 * np.log10(255**2 / max(mse, 1e-9)) > 30, mse  # quality 80: well over 30 dB PSNR
+        assert len(compressed.data) < 0.5 * len(original.data)
+    stamps = sorted(contract.stamp_to_ns(j.header.stamp) for j in jpeg)
+    if len(stamps) >= 3:
+        assert (stamps[-1] - stamps[0]) / 1e9 >= (len(stamps) - 1) / max_per_s * 0.8, "JPEG faster than its rate"

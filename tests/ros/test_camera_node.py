@@ -10,7 +10,7 @@ import numpy as np
 from ros_nodes import contract
 from ros_nodes.frame_grabber import FrameGrabber
 from ros_nodes.images import from_msg
-from tests.ros.helpers import Probe, start, stop, wait_for
+from tests.ros.helpers import Probe, assert_jpeg_of_raw, start, stop, wait_for
 
 
 def _video(path, frames: int = 12, size=(64, 48)) -> None:
@@ -31,11 +31,14 @@ def test_camera_node_publishes_raw_and_small_frames_from_a_video_file(tmp_path):
                  "-p", "small_size:=16")
     probe = Probe()
     try:
-        raw, small = [], []
+        raw, small, jpeg = [], [], []
         raw_topic, small_topic = contract.image_raw("front"), contract.image_small("front")
+        jpeg_topic = contract.image_compressed("front")
         probe.node.create_subscription(raw_topic.type, raw_topic.name, raw.append, raw_topic.qos_sub)
         probe.node.create_subscription(small_topic.type, small_topic.name, small.append, small_topic.qos_sub)
-        wait_for(lambda: len(raw) >= 15 and len(small) >= 15, 30, "frames past the end of the file (it loops)")
+        probe.node.create_subscription(jpeg_topic.type, jpeg_topic.name, jpeg.append, jpeg_topic.qos_sub)
+        wait_for(lambda: len(raw) >= 15 and len(small) >= 15 and len(jpeg) >= 2, 30,
+                 "frames past the end of the file (it loops)")
         frame = from_msg(raw[-1])
         assert frame.shape == (48, 64, 3) and raw[-1].encoding == "rgb8"
         assert from_msg(small[-1]).shape == (16, 16, 3)
@@ -43,6 +46,7 @@ def test_camera_node_publishes_raw_and_small_frames_from_a_video_file(tmp_path):
         stamps = [contract.stamp_to_ns(m.header.stamp) for m in raw]
         assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
         assert {contract.stamp_to_ns(m.header.stamp) for m in small} <= set(stamps)  # same stamps as raw
+        assert_jpeg_of_raw(jpeg, raw, max_per_s=10.0)  # the default jpeg_rate_hz: 10 of the camera's 20 Hz
     finally:
         probe.close()
         stop(node)

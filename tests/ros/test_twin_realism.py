@@ -9,7 +9,7 @@ import pytest
 
 from calibration.storage import load_calibration
 from ros_nodes import contract
-from tests.ros.helpers import Probe, start, stop, wait_for
+from tests.ros.helpers import Probe, assert_jpeg_of_raw, start, stop, wait_for
 from tests.ros.stop_harness import call_async
 
 
@@ -65,16 +65,20 @@ def test_realistic_twin_frames_are_stamped_when_they_were_exposed():
     node = start("-m", "ros_nodes.twin_node", "--ros-args", "-p", "realism:=true", "-p", "seed:=4",
                  "-p", "raw_rate_hz:=2.0", "-p", "small_rate_hz:=2.0", "-p", "small_size:=32")
     probe = Probe("stamp_probe")
-    ages = []
+    ages, raw, jpeg = [], [], []
+
+    def on_raw(msg) -> None:
+        ages.append((probe.node.get_clock().now().nanoseconds - contract.stamp_to_ns(msg.header.stamp)) / 1e9)
+        raw.append(msg)
+
     try:
-        topic = contract.image_raw("top")
-        probe.node.create_subscription(
-            topic.type, topic.name,
-            lambda m: ages.append((probe.node.get_clock().now().nanoseconds - contract.stamp_to_ns(m.header.stamp))
-                                  / 1e9), topic.qos_sub)
-        wait_for(lambda: len(ages) >= 3, 60, "three raw frames of the realistic twin")
+        topic, jpeg_topic = contract.image_raw("top"), contract.image_compressed("top")
+        probe.node.create_subscription(topic.type, topic.name, on_raw, topic.qos_sub)
+        probe.node.create_subscription(jpeg_topic.type, jpeg_topic.name, jpeg.append, jpeg_topic.qos_sub)
+        wait_for(lambda: len(ages) >= 3 and jpeg, 60, "three raw frames of the realistic twin and a JPEG")
     finally:
         probe.close()
         out = stop(node)
     assert f"seed 4): camera latency top {latency_s * 1000.0:.0f} ms" in out, out[-2000:]
     assert min(ages) >= latency_s, (ages, latency_s)
+    assert_jpeg_of_raw(jpeg, raw, max_per_s=5.0)  # the twin's JPEG: its raw frames, jpeg_rate_hz 5

@@ -234,3 +234,53 @@ def test_bad_command_lines_are_one_line_errors(args, message, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_a_view_on_the_learner_host_passes_the_robot_sides_jpeg_on_without_raw_frames():
+    """camera_stream compressed (`sslrl view --compressed`): the camera channels are fed by
+    /<camera>/image_raw/compressed, whose JPEG bytes reach the Foxglove channel as they are (no decode, no
+    re-encode, no raw frame subscribed)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import CompressedImage
+
+    from ros_nodes import contract
+    from sslrl.view import topics
+    from sslrl.view.node import ViewNode
+    from tests.ros.helpers import Probe, wait_for
+
+    context = Context()
+    rclpy.init(context=context)
+    node = ViewNode(context=context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("niceness", value=0), Parameter("camera_stream", value="compressed"),
+        Parameter("image_rate_hz", value=50.0)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    probe = Probe("jpeg_source")
+    channel = topics.camera_image("top")
+    sent = []
+    try:
+        assert node._feeds[channel] == contract.image_compressed("top").name
+        stream = node.encoder.streams[channel]
+        stream.publish, stream.wanted = (lambda jpeg, msg: sent.append(jpeg)), (lambda: True)
+        node._viewers, node._viewers_changed = {(1, channel)}, True  # a viewer subscribes to the top camera
+        node.between_spins()
+        assert set(node._image_subs) == {contract.image_compressed("top").name}  # no raw frames
+        jpeg = encode_jpeg(np.full((24, 32, 3), 90, np.uint8))
+        topic = contract.image_compressed("top")
+        pub = probe.node.create_publisher(topic.type, topic.name, topic.qos_pub)
+        msg = CompressedImage(format="jpeg", data=jpeg)
+
+        def delivered():
+            pub.publish(msg)
+            executor.spin_once(timeout_sec=0.05)
+            return sent
+        wait_for(delivered, 20, "the JPEG on the view's camera channel")
+        assert sent[0] == jpeg
+    finally:
+        probe.close()
+        node.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
