@@ -166,8 +166,9 @@ LEARNER_STATUS = Topic("/learner/status", DiagnosticStatus, LATCHED_QOS, LATCHED
                        "the learner's state, on every change and at 1 Hz: message says what happened; values state "
                        "(running, paused, latched: waiting for `sslrl resume`, fault, retrying, finished, stopped), "
                        "action (what the operator should do), env_step, steps, faults, the step timing late_steps, "
-                       "step_p50_s, step_p95_s, and retry_in_s while retrying; level OK running/finished, WARN "
-                       "paused/latched/retrying/stopped, ERROR fault")
+                       "step_p50_s, step_p95_s, the link rx_bytes_per_s and tx_bytes_per_s (the learner's messages "
+                       "each way, last 3 s), clock_offset_s on two hosts, and retry_in_s while retrying; level OK "
+                       "running/finished, WARN paused/latched/retrying/stopped, ERROR fault")
 
 # Two hosts: the learner host measures its clock against the robot host's (ros_nodes.clock_offset).
 CLOCK_PROBE = Topic("/clock_offset/probe", Header, COMMAND_QOS, COMMAND_QOS,

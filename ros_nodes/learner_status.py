@@ -16,8 +16,10 @@ _LEVELS = {"running": DiagnosticStatus.OK, "finished": DiagnosticStatus.OK, "fau
 
 
 class LearnerStatus:
-    def __init__(self, node) -> None:
+    def __init__(self, node, meter=None) -> None:
+        """``meter``: a ``ros_nodes.link_meter.LinkMeter`` that counts every status message sent."""
         self.node = node
+        self.meter = meter
         self._lock = threading.Lock()
         self._msg: DiagnosticStatus | None = None
         self.history: list[tuple[str, str]] = []
@@ -41,7 +43,7 @@ class LearnerStatus:
             self._base = (state, message, values)
             if changed:
                 self.history.append((state, message))
-        self.pub.publish(msg)
+        self._send(msg)
         if changed:  # the console gets each change once (the launcher prefixes it with the node's name)
             action = values["action"]
             line = f"learner {state}: {message}" + (f"; operator: {action}" if action != "none" else "")
@@ -73,4 +75,9 @@ class LearnerStatus:
             with self._lock:
                 if self._base is base:
                     self._msg = msg
-            self.pub.publish(msg)
+            self._send(msg)
+
+    def _send(self, msg: DiagnosticStatus) -> None:
+        self.pub.publish(msg)
+        if self.meter is not None:
+            self.meter.sent(msg)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from rclpy.node import Node
 
 from ros_nodes import contract
+from ros_nodes.link_meter import LinkMeter
 from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable
 
 
@@ -53,10 +54,12 @@ class ResetCaller:
     """``call()`` answers (success, message) of one reset; ``retries`` counts calls sent again because the
     request never arrived, ``recovered`` replies read from the outcome topic because they never came."""
 
-    def __init__(self, node: Node, reply_s: float, warn: Callable[[str], None] | None = None) -> None:
+    def __init__(self, node: Node, reply_s: float, warn: Callable[[str], None] | None = None,
+                 meter: LinkMeter | None = None) -> None:
         self.node = node
         self.reply_s = reply_s
         self.warn = warn or node.get_logger().warning
+        self.meter = meter  # counts the outcome messages received
         self.client = node.create_client(contract.RESET.type, contract.RESET.name)
         node.create_subscription(contract.RESET_OUTCOME.type, contract.RESET_OUTCOME.name, self._on_outcome,
                                  contract.RESET_OUTCOME.qos_sub)
@@ -67,6 +70,8 @@ class ResetCaller:
         self.recovered = 0
 
     def _on_outcome(self, msg) -> None:
+        if self.meter is not None:
+            self.meter.received(msg)
         with self._cond:
             outcome = self._outcome = ResetOutcome.from_msg(msg)
             if outcome.state == "running":

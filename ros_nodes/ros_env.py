@@ -26,6 +26,7 @@ from ros_nodes import contract
 from ros_nodes.clock_offset import ClockOffset, ClockProbe, check_offset
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
+from ros_nodes.link_meter import LinkMeter
 from ros_nodes.params import motion_setting
 from ros_nodes.reset_call import ResetCaller
 from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none
@@ -145,25 +146,20 @@ class RosReacherEnv(gym.Env):
             self.context, self.node = open_node(node_name, args)
         else:
             self.context, self.node = node.context, node
+        self.link = LinkMeter()  # bytes per second each way, of every message this env receives and publishes
         self.move_pub = self.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
         for camera in contract.CAMERAS:
-            topic = contract.image_small(camera)
-            self.node.create_subscription(topic.type, topic.name, lambda m, c=camera: self._store(self._frames, c, m),
-                                          topic.qos_sub)
-        self.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, self._on_result,
-                                      contract.COMMAND_RESULT.qos_sub)
-        self.node.create_subscription(contract.REWARD.type, contract.REWARD.name, self._on_reward,
-                                      contract.REWARD.qos_sub)
-        self.node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch,
-                                      contract.LATCH.qos_sub)
+            self._subscribe(contract.image_small(camera), lambda m, c=camera: self._store(self._frames, c, m))
+        self._subscribe(contract.COMMAND_RESULT, self._on_result)
+        self._subscribe(contract.REWARD, self._on_reward)
+        self._subscribe(contract.LATCH, self._on_latch)
         self.watchdog_timeout_s: float | None = None  # the driver's bound, from its status (check_step_deadline)
-        self.node.create_subscription(contract.DRIVER_STATUS.type, contract.DRIVER_STATUS.name, self._on_driver_status,
-                                      contract.DRIVER_STATUS.qos_sub)
-        self.resetter = ResetCaller(self.node, config.reset_reply_s)  # survives a lost request or reply
+        self._subscribe(contract.DRIVER_STATUS, self._on_driver_status)
+        self.resetter = ResetCaller(self.node, config.reset_reply_s, meter=self.link)  # survives a lost reply
         self.reset_client = self.resetter.client
         self.estop_client = self.node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name)
         self.node.create_service(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name, self._on_pause)
-        self.status = LearnerStatus(self.node)
+        self.status = LearnerStatus(self.node, meter=self.link)
         self.timing = StepTiming(margin=config.late_step_margin, warn=self.node.get_logger().warning)
         """Late steps (warned at most every 10 s) and the step durations' p50 / p95."""
         self.status.extra = self._timing_values
@@ -177,6 +173,13 @@ class RosReacherEnv(gym.Env):
                       "no_target": 0, "operator_holds": 0}
 
     # --- callbacks --------------------------------------------------------------------------------------
+    def _subscribe(self, topic: contract.Topic, callback) -> None:
+        def metered(msg) -> None:
+            self.link.received(msg)
+            callback(msg)
+
+        self.node.create_subscription(topic.type, topic.name, metered, topic.qos_sub)
+
     def _store(self, table: dict, key: str, msg) -> None:
         self._mail.update(lambda: table.__setitem__(key, msg))
 
@@ -305,6 +308,7 @@ class RosReacherEnv(gym.Env):
         values = {k: summary[k] for k in ("late_steps", "step_p50_s", "step_p95_s")}
         if self.clock_offset is not None:
             values["clock_offset_s"] = self.clock_offset.offset_s
+        values.update({k: round(v, 1) for k, v in self.link.rates().items()})  # rx_bytes_per_s, tx_bytes_per_s
         return values
 
     def summary(self) -> dict[str, Any]:
@@ -389,6 +393,7 @@ class RosReacherEnv(gym.Env):
         msg.vector.x, msg.vector.y, msg.vector.z = (float(a) * self.max_step_m for a in action)
         key = contract.stamp_to_str(msg.header.stamp)
         self.move_pub.publish(msg)
+        self.link.sent(msg)
         result = self._mail.wait(lambda: self._results.pop(key, None), self.step_timeout_s,
                             f"the driver's result for move {key}")
         values = {kv.key: kv.value for kv in result.values}

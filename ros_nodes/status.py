@@ -12,6 +12,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from ros_nodes import contract
 from ros_nodes.launcher import stack_environment
+from ros_nodes.link_meter import format_rate
 
 
 def print_status(seconds: float = 2.0) -> int:
@@ -50,6 +51,9 @@ def print_status(seconds: float = 2.0) -> int:
         for service in contract.SERVICES:
             print(f"{service.name:28s} service {'up' if service.name in services else 'DOWN'}")
         print(learner_line(last.get(contract.LEARNER_STATUS.name)))
+        link = link_line(last.get(contract.LEARNER_STATUS.name))
+        if link:
+            print(link)
         print(latch_line(last.get(contract.LATCH.name)))
         return 0 if names else 1
     finally:
@@ -68,6 +72,15 @@ def learner_line(msg) -> str:
     shown = ("env_step", "faults", "late_steps", "step_p50_s", "step_p95_s", "clock_offset_s")
     extra = [f"{k} {values[k]}" for k in shown if k in values]
     return line + (f" [{', '.join(extra)}]" if extra else "")
+
+
+def link_line(msg) -> str | None:
+    """The learner's link, each way, from its /learner/status (rx_bytes_per_s, tx_bytes_per_s), or None."""
+    values = {kv.key: kv.value for kv in msg.values} if msg is not None else {}
+    if "rx_bytes_per_s" not in values or "tx_bytes_per_s" not in values:
+        return None
+    rx, tx = float(values["rx_bytes_per_s"]), float(values["tx_bytes_per_s"])
+    return f"link: in {format_rate(rx)}, out {format_rate(tx)} (the learner's messages, last 3 s)"
 
 
 def latch_line(msg) -> str:
