@@ -34,8 +34,10 @@ class Outcome:
 class OperatorClient:
     """One node in its own context, spinning in a thread, for a few calls."""
 
-    def __init__(self, timeout_s: float = 10.0) -> None:
-        os.environ.update({k: v for k, v in stack_environment().items() if k.startswith(("ROS_", "FASTRTPS"))})
+    def __init__(self, timeout_s: float = 10.0, network: dict[str, str] | None = None) -> None:
+        """``network``: the link's environment (``sslrl estop --robot-host HOST``), over this process's."""
+        os.environ.update({k: v for k, v in stack_environment(network=network).items()
+                           if k.startswith(("ROS_", "FASTRTPS"))})
         self.timeout_s = timeout_s
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -141,8 +143,8 @@ def home(client: OperatorClient, move_timeout_s: float = 30.0, safety_file: str 
     return Outcome(FAILED, f"the arm did not go to the start pose {home_m.round(3).tolist()} m: {result.message}")
 
 
-def run(action: str, timeout_s: float, **kwargs) -> int:
-    client = OperatorClient(timeout_s)
+def run(action: str, timeout_s: float, network: dict[str, str] | None = None, **kwargs) -> int:
+    client = OperatorClient(timeout_s, network=network)
     try:
         if action == "estop":
             outcome = estop(client)

@@ -15,12 +15,12 @@ from ros_nodes.launcher import stack_environment
 from ros_nodes.link_meter import format_rate
 
 
-def print_status(seconds: float = 2.0) -> int:
+def print_status(seconds: float = 2.0, network: dict[str, str] | None = None) -> int:
+    """``network``: the link's environment (``sslrl status --robot-host HOST``), over this process's."""
     import os
 
-    for key, value in stack_environment().items():
-        if key.startswith(("ROS_", "FASTRTPS")):
-            os.environ.setdefault(key, value)
+    os.environ.update({k: v for k, v in stack_environment(network=network).items()
+                       if k.startswith(("ROS_", "FASTRTPS"))})
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node("sslrl_status", context=context)
