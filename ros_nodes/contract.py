@@ -101,7 +101,8 @@ FAULT_REASONS = ("link", "power")
 PUMP_STATUS = Topic("/uarm/pump_status", UInt8, DRIVER_QOS, COMMAND_QOS,
                     "0 off, 1 on and nothing held, 2 holding an object (firmware P2231)")
 DRIVER_STATUS = Topic("/uarm/status", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
-                      "driver health: dialect, connection, faults seen, watchdog (watchdog_stops, and "
+                      "driver health: dialect, connection, faults seen, watchdog (watchdog_stops; "
+                      "watchdog_silences: no command for 2 bounds after a relative move, the arm holding still; "
                       "watchdog_timeout_s: the learner checks its step cycle against it at start), the stop latch "
                       "(latch, latch_source, latch_reason)")
 LATCH = Topic("/uarm/latch", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,

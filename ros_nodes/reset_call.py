@@ -4,8 +4,8 @@ The reset node publishes its state and the latest reset's outcome on the latched
 change and at 1 Hz) and answers a call that arrives while a reset runs with that reset's outcome. The caller
 waits for the reply; every ``reply_s`` without one it reads the outcome topic instead:
 
-- a reset that started after the call (or ran after it was sent) and has finished: its outcome is the answer
-  (the reply was lost);
+- a reset that started after the call (or ran after it was sent) and finished at least ``min(1 s, reply_s / 2)``
+  ago (its reply would have come by then): its outcome is the answer (the reply was lost);
 - such a reset still running: keep waiting (for the reply or the outcome), never call again;
 - a fresh outcome (published over ``reply_s / 2`` after the call) that shows no reset since the call: the request
   never arrived, so call again (a copy that still arrives late joins the reset the new call started);
@@ -66,6 +66,7 @@ class ResetCaller:
         self._cond = threading.Condition()
         self._outcome: ResetOutcome | None = None
         self._running_seen: dict[int, int] = {}  # reset number -> the latest stamp of an outcome showing it running
+        self._idle_seen: dict[int, float] = {}  # reset number -> when (our monotonic clock) it was first seen done
         self.retries = 0
         self.recovered = 0
 
@@ -76,6 +77,8 @@ class ResetCaller:
             outcome = self._outcome = ResetOutcome.from_msg(msg)
             if outcome.state == "running":
                 self._running_seen[outcome.reset] = outcome.stamp_ns
+            else:
+                self._idle_seen.setdefault(outcome.reset, time.monotonic())
             self._cond.notify_all()
 
     def _now_ns(self) -> int:
@@ -108,16 +111,20 @@ class ResetCaller:
             o = self._outcome
             return o if o is not None and o.state == "idle" and ours(o) else None
 
+        grace = min(1.0, self.reply_s / 2)  # a reply sent with the outcome is still on its way: wait for it
         try:
             while True:
                 with self._cond:
-                    self._cond.wait_for(lambda f=future: f.done() or ours_finished() is not None,
-                                        timeout=max(0.0, min(look_at, deadline) - time.monotonic()))
+                    self._cond.wait_for(future.done, timeout=max(0.0, min(look_at, deadline) - time.monotonic()))
                     if future.done():
                         response = future.result()
                         return bool(response.success), response.message
                     outcome = self._outcome
                     finished = ours_finished()
+                    done_for = time.monotonic() - self._idle_seen.get(finished.reset, 0.0) if finished else 0.0
+                if finished is not None and done_for < grace:
+                    look_at = time.monotonic() + grace - done_for
+                    continue
                 if finished is not None:
                     self.recovered += 1
                     self.warn(f"{contract.RESET.name}'s reply was lost: reset {finished.reset}'s outcome read from "

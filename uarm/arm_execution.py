@@ -239,7 +239,7 @@ class ArmExecution:
 
     def _enqueue(self, cmd: ArmCommand) -> bool:
         if cmd.kind != "pump":
-            self.supervisor.note_command()
+            self.supervisor.note_command(cmd.kind)
         try:
             self._queue.put_nowait(cmd)
             return True
@@ -348,6 +348,10 @@ class ArmExecution:
                 self.reporter.warning(f"watchdog: no command for {self.supervisor.limits.watchdog_timeout_s:.2f} s "
                                       "during a relative move; arm stopped")
                 self._stopper.request(stop=True)
+            silent_s = self.supervisor.watchdog_silence(self._busy_with)
+            if silent_s is not None:
+                self.reporter.warning(f"watchdog: no command for {silent_s:.2f} s after the last relative move (the "
+                                      "learner or its link is silent): the arm holds still")
             if self.supervisor.pump_overdue():
                 self.reporter.warning(f"pump on longer than pump_max_on_s={self.supervisor.limits.pump_max_on_s} "
                                       "s: switching it off")

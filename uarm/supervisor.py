@@ -9,7 +9,9 @@ hardware; SenseAct's safety box; an IEC 60204-1 style latched stop):
 - every target: the arm's own reachability, and the whole joint-interpolated G0 path (sampled in joint space,
   not only its end) above the table floor, outside every keep-out volume and inside the workspace;
 - the stale-move drop (a relative move that waited too long in the queue is not executed);
-- the watchdog decision: one stop per move that runs without fresh commands, never a flood;
+- the watchdog decision: one stop per move that runs without fresh commands, never a flood; and one notice per
+  silence, when the learner's cycle of relative moves stops for ``SILENCE_BOUNDS`` watchdog bounds (a cut link, a
+  stalled learner) while no move runs: the arm holds still, and the node says so;
 - the pump-on time limit;
 - the LATCH: once engaged (service, launcher key, CLI, watchdog fault) it refuses every motion and pump-on
   until released explicitly, and every refusal says that it is engaged, by whom and why.
@@ -36,6 +38,8 @@ from uarm.safety import SafetyGeometry
 
 _MM = 1000.0
 MOTION_KINDS = ("move", "goal")
+SILENCE_BOUNDS = 2.0
+"""A silence is noticed after this many watchdog bounds without a command since the last relative move."""
 
 
 class LatchedRefusal(ArmRefused):
@@ -92,10 +96,12 @@ class ArmSupervisor:
         self._lock = threading.Lock()
         self._latch = LatchState(False)
         self._last_command = clock()
+        self._last_kind = ""  # of the last motion command: a silence counts after a relative move only
+        self._silence_noticed = True  # nothing to notice before the first move
         self._watchdog_stopped: object | None = None  # the move the watchdog already stopped
         self._pump_on_since: float | None = None
         self.counts = {"refused": 0, "refused_latched": 0, "clipped": 0, "dropped_stale": 0, "watchdog_stops": 0,
-                       "pump_timeouts": 0}
+                       "watchdog_silences": 0, "pump_timeouts": 0}
 
     # ================================================================== the latch
     @property
@@ -229,10 +235,12 @@ class ArmSupervisor:
             self._refuse_if_latched("pump on")
 
     # ================================================================== queue, watchdog, pump timer
-    def note_command(self) -> None:
+    def note_command(self, kind: str = "move") -> None:
         """A new motion command arrived (the watchdog's heartbeat)."""
         with self._lock:
             self._last_command = self._clock()
+            self._last_kind = kind
+            self._silence_noticed = False
 
     def is_stale(self, kind: str, received: float) -> bool:
         """Whether a relative move that arrived at ``received`` (this clock) is too old to execute now."""
@@ -251,8 +259,21 @@ class ArmSupervisor:
             if self._clock() - self._last_command <= self.limits.watchdog_timeout_s:
                 return False
             self._watchdog_stopped = running
+            self._silence_noticed = True  # the stop says it: no second notice for this silence
             self.counts["watchdog_stops"] += 1
             return True
+
+    def watchdog_silence(self, running: object | None) -> float | None:
+        """The silence's length in seconds, once per silence: no command for ``SILENCE_BOUNDS`` watchdog bounds
+        since the last relative move, and no command running (the arm holds still); else None."""
+        with self._lock:
+            silent_s = self._clock() - self._last_command
+            if (running is not None or self._silence_noticed or self._last_kind != "move"
+                    or silent_s <= SILENCE_BOUNDS * self.limits.watchdog_timeout_s):
+                return None
+            self._silence_noticed = True
+            self.counts["watchdog_silences"] += 1
+            return silent_s
 
     def note_pump(self, on: bool) -> None:
         with self._lock:

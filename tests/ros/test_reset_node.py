@@ -73,7 +73,7 @@ def reset_node():
         rclpy.try_shutdown(context=context)
 
 
-@pytest.mark.parametrize("withhold", ["reply", "request"])
+@pytest.mark.parametrize("withhold", [None, "reply", "request"])
 def test_a_lost_reset_reply_or_request_is_recovered_in_about_reset_reply_s(reset_node, withhold):
     node = reset_node(withhold)
     probe = Probe(f"reset_caller_{withhold}")
@@ -88,9 +88,13 @@ def test_a_lost_reset_reply_or_request_is_recovered_in_about_reset_reply_s(reset
         probe.close()
     assert success and message == "stand-in reset 1 done", message
     assert node.routines == 1, "a retry ran the reset a second time"
-    if withhold == "reply":  # the outcome answers as soon as the reset ends: no new call
+    if withhold is None:  # the reply, never the outcome (which is published just before it)
+        assert (caller.recovered, caller.retries, warnings) == (0, 0, []), warnings
+        assert elapsed < ROUTINE_S + 1.0, elapsed
+        return
+    if withhold == "reply":  # the outcome answers at the first look after the reset ended: no new call
         assert (caller.recovered, caller.retries) == (1, 0), warnings
-        assert elapsed < ROUTINE_S + 1.5, elapsed
+        assert REPLY_S <= elapsed < REPLY_S + ROUTINE_S + 1.5, elapsed
     else:  # no reset started: called again after reply_s, the second call runs the one reset
         assert (caller.recovered, caller.retries) == (0, 1), warnings
         assert REPLY_S <= elapsed < 2 * REPLY_S + ROUTINE_S + 1.0, elapsed

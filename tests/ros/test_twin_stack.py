@@ -186,11 +186,11 @@ def test_a_reset_fault_pauses_the_learner_and_it_carries_on_to_its_step_count(tm
         assert "fault at env step 20 (reset)" in out and "learner fault:" in out
         reset_log, reset = stop(reset), None
         # the restarted reset node served the second training episode and the evaluation, and counts every call
-        totals = re.findall(r"\[resets: calls (\d+), succeeded (\d+), failed (\d+), aborted (\d+), busy (\d+), "
-                            r"attempts (\d+), retries (\d+)\]", reset_log)
+        totals = re.findall(r"\[resets: calls (\d+), succeeded (\d+), failed (\d+), aborted (\d+), joined (\d+), "
+                            r"busy (\d+), attempts (\d+), retries (\d+)\]", reset_log)
         assert totals, reset_log[-2000:]
-        calls, succeeded, failed, aborted, busy, attempts, retries = map(int, totals[-1])
-        assert calls == succeeded + failed + aborted + busy and succeeded >= 2 and attempts >= succeeded
+        calls, succeeded, failed, aborted, joined, busy, attempts, retries = map(int, totals[-1])
+        assert calls == succeeded + failed + aborted + joined + busy and succeeded >= 2 and attempts >= succeeded
     finally:
         if learner is not None and learner.poll() is None:
             stop(learner)

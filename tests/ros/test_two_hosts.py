@@ -170,7 +170,7 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
         wait_for(lambda: reset_log.exists() and "calls 2," in reset_log.read_text(), 300,
                  "the learner's first episode and second reset over the link")
         time.sleep(1.0)  # into the second episode
-        cut_at = time.monotonic()
+        cut_at, cut_wall = time.monotonic(), time.time()
         _ip("-n", robot_ns, "link", "set", veth_robot, "down")
         time.sleep(5.0)
         _ip("-n", robot_ns, "link", "set", veth_robot, "up")
@@ -205,5 +205,10 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
     for log in [*(logs / "robot").glob("*.log"), learner_log]:
         assert "Traceback" not in log.read_text(), log.name
     assert "Traceback" not in robot_out, robot_out[-2000:]
+    # The robot side noticed the silence on its own during the cut (its watchdog, two bounds after the last
+    # move; the bounded move in flight had ended by itself, so the arm held still with nothing to stop).
+    silences = [float(t) for t in re.findall(r"\[(\d+\.\d+)\] \[twin\]: watchdog: no command for [\d.]+ s after the "
+                                             r"last relative move", (logs / "robot" / "twin.log").read_text())]
+    assert any(cut_wall < t < cut_wall + 5.0 for t in silences), (cut_wall, silences)
     print(f"faults over the cut: {[f['where'] + ': ' + f.get('error', '')[:100] for f in faults]}")
     print(Path(logs / "robot" / "twin.log").read_text()[-1500:])

@@ -4,6 +4,7 @@ re-stop, the watchdog and the stale checks, driving the real serial client again
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -162,6 +163,19 @@ def test_the_watchdog_stops_a_relative_move_without_fresh_commands(arms) -> None
     (outcome,) = arm.recorder.wait_outcomes(1)
     assert outcome.reason == "interrupted" and arm.supervisor.counts["watchdog_stops"] == 1
     assert any("watchdog: no command" in message for message in arm.recorder.messages)
+
+
+def test_a_silence_after_relative_moves_is_noticed_once_and_stops_nothing(arms) -> None:
+    """A short move done, then no command (a cut link): noticed once, after two watchdog bounds; the arm holds
+    still, and nothing is stopped (nothing runs)."""
+    arm = arms(SupervisorLimits(watchdog_timeout_s=0.3), speed_mm_per_s=60.0)
+    arm.execution.submit("move", (0.0, 0.0, 0.002), None)
+    assert arm.recorder.wait_outcomes(1)[0].reason == "done", arm.recorder.messages
+    wait_until(lambda: arm.supervisor.counts["watchdog_silences"] == 1, 5.0, "the silence noticed")
+    time.sleep(0.7)
+    silences = [m for m in arm.recorder.messages if "after the last relative move" in m]
+    assert len(silences) == 1 and "the arm holds still" in silences[0], arm.recorder.messages
+    assert arm.supervisor.counts["watchdog_stops"] == 0
 
 
 class _LateMoves:

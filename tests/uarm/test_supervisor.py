@@ -185,6 +185,27 @@ def test_watchdog_stops_each_stale_move_once_never_a_flood(sup, clock):
     assert sup.counts["watchdog_stops"] == 2
 
 
+def test_a_silent_learner_is_noticed_once_per_silence_after_its_relative_moves(sup, clock):
+    assert sup.watchdog_silence(None) is None  # nothing sent yet: nothing to notice
+    sup.note_command("move")
+    clock.t += 1.5
+    assert sup.watchdog_silence(None) is None  # within 2 watchdog bounds (a late step, an episode's end)
+    clock.t += 0.6
+    assert sup.watchdog_silence(object()) is None  # a move still runs: the watchdog's stop is for it
+    assert sup.watchdog_silence(None) == pytest.approx(2.1)
+    clock.t += 5.0
+    assert sup.watchdog_silence(None) is None  # once per silence, never a flood
+    sup.note_command("goal")  # a routine's absolute goals are not the learner's cycle
+    clock.t += 5.0
+    assert sup.watchdog_silence(None) is None
+    sup.note_command("move")
+    clock.t += 1.1
+    assert sup.watchdog_should_stop(object(), "move")
+    clock.t += 2.0
+    assert sup.watchdog_silence(None) is None  # the stop already said it
+    assert sup.counts["watchdog_silences"] == 1 and sup.status()["watchdog_silences"] == "1"
+
+
 def test_pump_on_time_limit_fires_once(sup, clock):
     sup.note_pump(True)
     clock.t += 29.0
