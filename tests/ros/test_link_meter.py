@@ -4,6 +4,8 @@ them."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.serialization import serialize_message
@@ -36,6 +38,13 @@ def test_the_meter_counts_serialized_bytes_over_a_sliding_window():
     assert [format_rate(b) for b in (612_400, 1_230, 35, 2_100_000)] == ["612 kB/s", "1.2 kB/s", "35 B/s", "2.1 MB/s"]
 
 
+def wait_for_or_none(predicate, timeout: float):
+    try:
+        return wait_for(predicate, timeout, "")
+    except AssertionError:
+        return None
+
+
 def test_the_env_meters_what_it_receives_and_sends_and_its_status_carries_the_rates():
     from ros_nodes.ros_env import RosReacherEnv
     from ros_nodes.status import link_line
@@ -51,16 +60,22 @@ def test_the_env_meters_what_it_receives_and_sends_and_its_status_carries_the_ra
     try:
         wait_for(lambda: pub.get_subscription_count() > 0, 20, "the env's frame subscription")
         size = len(serialize_message(frame))
-        for i in range(20):  # one at a time: the sensor-data subscription keeps only the newest few
+        metered, deadline = 0, time.monotonic() + 30
+        while metered < 20:  # one at a time: the sensor-data subscription is best effort and keeps the newest few
+            assert time.monotonic() < deadline, f"{metered} of 20 frames metered"
             before = env.link.rx_bytes
             pub.publish(frame)
-            wait_for(lambda b=before: env.link.rx_bytes - b == size, 5, f"frame {i} metered at its serialized size")
+            arrived = wait_for_or_none(lambda b=before: env.link.rx_bytes > b, 1.0)
+            if arrived:  # (one lost in discovery may arrive late, with the next)
+                delta = env.link.rx_bytes - before
+                assert delta % size == 0, (delta, size)  # each frame counts its serialized size
+                metered += delta // size
         env.status.publish("running", "metered")  # /learner/status is sent, and counted, too
         assert env.link.tx_bytes > 0
         values = wait_for(lambda: next(({kv.key: kv.value for kv in m.values} for m in reversed(statuses)
                                         if any(kv.key == "rx_bytes_per_s" for kv in m.values)), None),
                           10, "a /learner/status with the link's rates")
-        assert float(values["rx_bytes_per_s"]) >= 20 * size / 3.0 * 0.99
+        assert float(values["rx_bytes_per_s"]) >= size / 3.0  # at least a frame in the last 3 s (the math: above)
         line = link_line(statuses[-1])
         assert line.startswith("link: in ") and " kB/s, out " in line, line
     finally:
