@@ -24,7 +24,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
-from sensor_msgs.msg import CameraInfo, Image, TimeReference
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, TimeReference
 from std_msgs.msg import Header, UInt8, UInt8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
@@ -36,6 +36,9 @@ CAMERAS = ("top", "front")
 DRIVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE)
 SENSOR_QOS = qos_profile_sensor_data
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Viewing images across a link: reliable (a JPEG is many DDS fragments: best effort loses whole frames on a lossy
+# link) and keep-last 1 (a slow link skips frames instead of queueing them).
+LINK_IMAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -67,6 +70,13 @@ def image_small(camera: str) -> Topic:
                  "stamp, on the twin stamped at its own render (small_rate_hz)")
 
 
+def image_compressed(camera: str) -> Topic:
+    return Topic(f"/{camera}/image_raw/compressed", CompressedImage, LINK_IMAGE_QOS, LINK_IMAGE_QOS,
+                 "format jpeg: the raw frame (its stamp) at jpeg_quality (80), at most jpeg_rate_hz, encoded only "
+                 "while someone subscribes: for viewing from another host (`sslrl view --compressed`), so raw "
+                 "frames never cross the link")
+
+
 def calibration(camera: str) -> Topic:
     return Topic(f"/calibration/{camera}", CameraInfo, LATCHED_QOS, LATCHED_QOS,
                  "fitted map: p = 3x4 projection from uarm_base metres to pixels, width/height of the fit")
@@ -91,8 +101,10 @@ FAULT_REASONS = ("link", "power")
 PUMP_STATUS = Topic("/uarm/pump_status", UInt8, DRIVER_QOS, COMMAND_QOS,
                     "0 off, 1 on and nothing held, 2 holding an object (firmware P2231)")
 DRIVER_STATUS = Topic("/uarm/status", DiagnosticArray, DRIVER_QOS, COMMAND_QOS,
-                      "driver health: dialect, connection, faults seen, watchdog, the stop latch (latch, "
-                      "latch_source, latch_reason)")
+                      "driver health: dialect, connection, faults seen, watchdog (watchdog_stops; "
+                      "watchdog_silences: no command for 2 bounds after a relative move, the arm holding still; "
+                      "watchdog_timeout_s: the learner checks its step cycle against it at start), the stop latch "
+                      "(latch, latch_source, latch_reason)")
 LATCH = Topic("/uarm/latch", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,
               "the stop latch, on every change and at 1 Hz: level ERROR engaged / OK released, message says by "
               "whom and why; values engaged, source, reason, count")
@@ -131,7 +143,14 @@ TARGET_FORGET = Service("/target/forget", Trigger, "drop the held cube estimate 
 
 # Routines.
 RESET = Service("/reset", Trigger, "the paper's automatic reset: pick the cube, drop it at random, re-detect it, "
-                                   "go to the start pose")
+                                   "go to the start pose; a call while a reset runs joins it (answered with its "
+                                   "outcome, no second reset)")
+RESET_OUTCOME = Topic("/reset/outcome", DiagnosticStatus, LATCHED_QOS, LATCHED_QOS,
+                      "the reset node's state, on every change and at 1 Hz, so that a learner whose /reset reply "
+                      "was lost reads it here: values state (running, idle), reset (number of the latest reset "
+                      "started, 0 none), started_stamp (its start), stamp (this message's), calls, success (the "
+                      "latest finished reset's, empty before the first); level OK / ERROR and message: the latest "
+                      "finished reset's reply")
 CALIBRATE = Service("/calibration/run", Trigger, "drive the arm through the calibration poses, fit and save "
                                                  "the map, publish it latched")
 
@@ -148,8 +167,9 @@ LEARNER_STATUS = Topic("/learner/status", DiagnosticStatus, LATCHED_QOS, LATCHED
                        "the learner's state, on every change and at 1 Hz: message says what happened; values state "
                        "(running, paused, latched: waiting for `sslrl resume`, fault, retrying, finished, stopped), "
                        "action (what the operator should do), env_step, steps, faults, the step timing late_steps, "
-                       "step_p50_s, step_p95_s, and retry_in_s while retrying; level OK running/finished, WARN "
-                       "paused/latched/retrying/stopped, ERROR fault")
+                       "step_p50_s, step_p95_s, the link rx_bytes_per_s and tx_bytes_per_s (the learner's messages "
+                       "each way, last 3 s), clock_offset_s on two hosts, and retry_in_s while retrying; level OK "
+                       "running/finished, WARN paused/latched/retrying/stopped, ERROR fault")
 
 # Two hosts: the learner host measures its clock against the robot host's (ros_nodes.clock_offset).
 CLOCK_PROBE = Topic("/clock_offset/probe", Header, COMMAND_QOS, COMMAND_QOS,
@@ -173,9 +193,9 @@ SPLIT_POLICY = Topic("/split/policy", UInt8MultiArray, LATCHED_QOS, LATCHED_QOS,
 
 TOPICS = [MOVE, GOAL, POSE, COMMAND_RESULT, PUMP_STATUS, DRIVER_STATUS, LATCH, TARGET, REWARD, TARGET_STATUS,
           TARGET_DEBUG,
-          TARGET_MASK, CALIBRATION_DEBUG, LEARNER_STATUS, CLOCK_PROBE, CLOCK_REPLY,
+          TARGET_MASK, CALIBRATION_DEBUG, RESET_OUTCOME, LEARNER_STATUS, CLOCK_PROBE, CLOCK_REPLY,
           SPLIT_ITEMS, SPLIT_ACKS, SPLIT_POLICY,
-          *[t for cam in CAMERAS for t in (image_raw(cam), image_small(cam), calibration(cam))]]
+          *[t for cam in CAMERAS for t in (image_raw(cam), image_compressed(cam), image_small(cam), calibration(cam))]]
 SERVICES = [PUMP, STOP, ARM_ESTOP, ARM_RELEASE, TARGET_FORGET, RESET, CALIBRATE, LEARNER_PAUSE, ESTOP, RESUME]
 
 
