@@ -43,9 +43,9 @@ def run(args: list[str] | None = None) -> dict:
                             fault_retries=train_cfg.fault_retries, fault_backoff_s=train_cfg.fault_backoff_s)
         actor.status_hooks.append(env.status.hook)
         timing = env.status.extra
-        env.status.extra = lambda: {**(timing() if timing else {}), "split": "remote-local",
-                                    "policy_version": actor.policy_version, "unacknowledged": len(actor.outbox),
-                                    "split_bytes_out": link.bytes_out, "split_bytes_in": link.bytes_in}
+        # The link to the learner host carries the /split messages only: the frames and moves stay on this host.
+        env.status.extra = lambda: {**(timing() if timing else {}), **link.meter.rates(), "split": "remote-local",
+                                    "policy_version": actor.policy_version, "unacknowledged": len(actor.outbox)}
         result = actor.run()
         result["env_stats"] = env.summary()
         result["link"] = {"bytes_out": link.bytes_out, "bytes_in": link.bytes_in, "corrupt": link.corrupt}

@@ -41,6 +41,13 @@ class LinkMeter:
     def sent(self, msg) -> None:
         self._add(self._tx, message_size(msg), "tx_bytes")
 
+    def count_received(self, size: int) -> None:
+        """A payload of ``size`` bytes received (where serializing it again would cost more than it tells)."""
+        self._add(self._rx, int(size), "rx_bytes")
+
+    def count_sent(self, size: int) -> None:
+        self._add(self._tx, int(size), "tx_bytes")
+
     def _add(self, samples: deque, size: int, total: str) -> None:
         now = self._clock()
         with self._lock:

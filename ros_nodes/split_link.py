@@ -11,6 +11,7 @@ from typing import Any
 from std_msgs.msg import UInt8MultiArray
 
 from ros_nodes import contract
+from ros_nodes.link_meter import LinkMeter
 from sslrl_core.remote.protocol import Policy, decode_ack, decode_policy
 from sslrl_core.remote.wire import WireError
 
@@ -22,10 +23,19 @@ def _message(data: bytes) -> UInt8MultiArray:
 
 
 class _Counted:
-    """Bytes of payload each way (``rates`` over the run; the link meter of /learner/status counts the rest)."""
+    """Bytes of payload each way: totals, and ``meter``'s rates over its last seconds (for /learner/status)."""
 
     def __init__(self) -> None:
-        self.bytes_in = self.bytes_out = self.corrupt = 0
+        self.corrupt = 0
+        self.meter = LinkMeter()
+
+    @property
+    def bytes_in(self) -> int:
+        return self.meter.rx_bytes
+
+    @property
+    def bytes_out(self) -> int:
+        return self.meter.tx_bytes
 
 
 class RosActorLink(_Counted):
@@ -45,12 +55,12 @@ class RosActorLink(_Counted):
                                  contract.SPLIT_ACKS.qos_sub)
 
     def send(self, data: bytes) -> None:
-        self.bytes_out += len(data)
+        self.meter.count_sent(len(data))
         self._items.publish(_message(data))
 
     def _on_policy(self, msg) -> None:
         data = msg.data.tobytes()
-        self.bytes_in += len(data)
+        self.meter.count_received(len(data))
         try:
             policy = decode_policy(data)
         except WireError as exc:
@@ -62,7 +72,7 @@ class RosActorLink(_Counted):
 
     def _on_ack(self, msg) -> None:
         data = msg.data.tobytes()
-        self.bytes_in += len(data)
+        self.meter.count_received(len(data))
         try:
             ack = decode_ack(data)
         except WireError as exc:
@@ -100,7 +110,7 @@ class RosLearnerLink(_Counted):
     def _on_item(self, msg) -> None:
         data = msg.data.tobytes()
         with self._cond:
-            self.bytes_in += len(data)
+            self.meter.count_received(len(data))
             self._received.append(data)
             self._cond.notify_all()
 
@@ -113,9 +123,9 @@ class RosLearnerLink(_Counted):
         return items
 
     def publish_policy(self, data: bytes) -> None:
-        self.bytes_out += len(data)
+        self.meter.count_sent(len(data))
         self._policy.publish(_message(data))
 
     def acknowledge(self, data: bytes) -> None:
-        self.bytes_out += len(data)
+        self.meter.count_sent(len(data))
         self._acks.publish(_message(data))

@@ -80,6 +80,9 @@ def link_line(msg) -> str | None:
     if "rx_bytes_per_s" not in values or "tx_bytes_per_s" not in values:
         return None
     rx, tx = float(values["rx_bytes_per_s"]), float(values["tx_bytes_per_s"])
+    if values.get("split") == "remote-local":
+        return (f"link: in {format_rate(rx)}, out {format_rate(tx)} (the actor's /split messages, last 3 s; policy "
+                f"v{values.get('policy_version', '?')}, {values.get('unacknowledged', '?')} items unacknowledged)")
     return f"link: in {format_rate(rx)}, out {format_rate(tx)} (the learner's messages, last 3 s)"
 
 

@@ -63,3 +63,15 @@ def test_actor_and_learner_links_over_rclpy_carry_every_transition_once_and_the_
     finally:
         robot.close()
         learner_host.close()
+
+
+def test_sslrl_status_names_the_actors_link_in_remote_local():
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    from ros_nodes.status import link_line
+
+    values = {"rx_bytes_per_s": "3100000", "tx_bytes_per_s": "612000", "split": "remote-local",
+              "policy_version": "41", "unacknowledged": "3"}
+    msg = DiagnosticStatus(values=[KeyValue(key=k, value=v) for k, v in values.items()])
+    assert link_line(msg) == ("link: in 3.1 MB/s, out 612 kB/s (the actor's /split messages, last 3 s; policy v41, "
+                              "3 items unacknowledged)")
