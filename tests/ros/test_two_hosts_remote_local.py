@@ -57,11 +57,16 @@ def test_remote_local_acts_through_a_5_s_link_cut_and_stores_every_transition_on
     summary, actor = _summary(learner_log.read_text(), "learner"), _summary(actor_log.read_text(), "actor")
     assert summary["env_steps"] == 150 and summary["dropped"] == 0 and summary["updates"] > 0
     assert FrameReplayBuffer.load(run / "ckpt" / "latest" / "replay.npz").transitions_written == 150
-    # the robot side never waited for the link: no step failed, no episode was cut, the cut only delayed items
-    assert actor["actor"]["faults"] == 0 and actor["actor"]["cut"] == 0 and actor["unacknowledged"] == 0
+    # the robot side never waited for the link: no step timed out, the cut only delayed the items (a step refused
+    # for want of a sure cube, "no target", is the twin's scene, not the link: it may cut an episode)
+    faults = [line for line in actor_log.read_text().splitlines() if line.startswith("actor: ") and "failed:" in line]
+    assert all("no target" in line for line in faults), faults
+    assert actor["actor"]["faults"] == len(faults) and actor["unacknowledged"] == 0
     assert actor["policy_version"] > 0  # weights crossed back
     episodes = read_jsonl(run / "train.jsonl")
-    assert [e["episode_length"] for e in episodes] == [50, 50, 50] and not any(e.get("cut_by_fault") for e in episodes)
+    assert sum(e["episode_length"] for e in episodes) == 150
+    assert sum(bool(e.get("cut_by_fault")) for e in episodes) == actor["actor"]["cut"]
+    assert all(e["episode_length"] == 50 for e in episodes if not any(k.startswith("cut_by") for k in e))
     for log in [*(logs / "robot").glob("*.log"), learner_log]:
         assert "Traceback" not in log.read_text(), log.name
     print(f"remote-local over the cut: {summary['duplicates']} duplicates dropped, {actor['resent']} items resent")
