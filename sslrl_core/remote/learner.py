@@ -15,6 +15,7 @@ import json
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Protocol
@@ -115,6 +116,12 @@ class RemoteLearner:
         self._checkpoint_t = time.monotonic()
         self._ack_t = 0.0
         self.policy_bytes = 0
+        self._stream = threading.Condition()
+        """Guards the inbox, the admitted items and the acknowledgements (the receiver thread's state)."""
+        self._admitted: deque[Item] = deque()
+        self._steps_admitted = self.env_steps
+        self._closing = threading.Event()
+        self._receiver = threading.Thread(target=self._receive_loop, name="remote-learner-receiver", daemon=True)
 
     # --- what the actor is told ----------------------------------------------------------------------
     @property
@@ -138,20 +145,46 @@ class RemoteLearner:
         self._policy_version_sent = self.updates
 
     def _acknowledge(self) -> None:
+        """(Holding ``_stream``.) The last item admitted, and the env steps admitted with it."""
         self._ack_t = time.monotonic()
         self.link.acknowledge(encode_ack(self.inbox.incarnation, self.inbox.last_seq,
-                                         {"env_steps": self.env_steps, "updates": self.updates}))
+                                         {"env_steps": self._steps_admitted, "updates": self.updates}))
 
     # --- the stream -----------------------------------------------------------------------------------
-    def _apply(self, data: bytes) -> bool:
+    def _receive_loop(self) -> None:
+        """The receiver thread: admit each item (in order, once), queue it for the loop and acknowledge at once,
+        so that slow updates never make the actor send its items again."""
+        while not self._closing.is_set():
+            received = self.link.receive(0.1)
+            with self._stream:
+                for data in received:
+                    self._admit(data)
+                if received or time.monotonic() - self._ack_t >= ACK_PERIOD_S:
+                    self._acknowledge()  # duplicates too: the ack that answered them may have been lost
+                if received:
+                    self._stream.notify_all()
+
+    def _admit(self, data: bytes) -> None:
         try:
             item = decode_item(data)
         except WireError as exc:
             self.rejected += 1
             print(f"learner: dropped a corrupt item from the robot host: {exc}", file=sys.stderr, flush=True)
-            return False
-        if not self.inbox.admit(item):
-            return False
+            return
+        if self.inbox.admit(item):
+            self._admitted.append(item)
+            self._steps_admitted += item.kind == "step"
+
+    def _take_admitted(self, wait_s: float) -> list[Item]:
+        """The items admitted since the last call, waiting up to ``wait_s`` for one."""
+        with self._stream:
+            if not self._admitted and wait_s > 0:
+                self._stream.wait(wait_s)
+            items = list(self._admitted)
+            self._admitted.clear()
+        return items
+
+    def _apply(self, item: Item) -> None:
         if item.kind == "reset":
             if self.episode_len:
                 self._end_episode(cut="a new episode began before this one ended")
@@ -169,7 +202,6 @@ class RemoteLearner:
                 self._end_episode(cut=str(item.info.get("reason", "")), why=str(item.info.get("why", "fault")))
         elif item.kind == "eval":
             self._take_eval(item)
-        return True
 
     def _end_episode(self, cut: str = "", why: str = "fault") -> None:
         """Log the episode that ended (``cut``: why it ended early; ``why``: fault, stop or end of the run)."""
@@ -226,18 +258,15 @@ class RemoteLearner:
         final_asked = False
         try:
             self._publish_policy()
-            self._acknowledge()
+            self._receiver.start()
             self._status("running", f"learning from the robot host's actor, env step {self.env_steps} of "
                                     f"{self.cfg.steps}")
             while True:
                 if stop_requested():
                     self._save()
                     raise KeyboardInterrupt
-                received = self.link.receive(0.0 if self._may_update() else 0.1)
-                for data in received:
-                    self._apply(data)
-                if received or time.monotonic() - self._ack_t >= ACK_PERIOD_S:
-                    self._acknowledge()  # duplicates too: the ack that answered them may have been lost
+                for item in self._take_admitted(0.0 if self._may_update() else 0.1):
+                    self._apply(item)
                 if self._may_update():
                     self.metrics.add(self.agent.train_step(self.replay, self.rng, self.env_steps))
                     self.updates += 1
@@ -268,6 +297,9 @@ class RemoteLearner:
             self._status("stopped", f"stopped at env step {self.env_steps}")
             raise
         finally:
+            self._closing.set()
+            if self._receiver.is_alive():
+                self._receiver.join(timeout=5.0)
             if previous is not None:
                 restore_handlers(previous)
             self._lock.close()
@@ -278,6 +310,15 @@ class RemoteLearner:
 
     # --- checkpoints ----------------------------------------------------------------------------------
     def _save(self) -> None:
+        """Everything admitted is applied first, and the receiver waits meanwhile: the checkpoint's place in the
+        stream is exactly what its replay buffer holds."""
+        with self._stream:
+            for item in self._admitted:
+                self._apply(item)
+            self._admitted.clear()
+            self._write_checkpoint()
+
+    def _write_checkpoint(self) -> None:
         self.logger.flush()
         offsets = {n: (self.out_dir / n).stat().st_size if (self.out_dir / n).exists() else 0 for n in LOGS}
         state = {
