@@ -8,6 +8,7 @@ import threading
 from collections import deque
 from typing import Any
 
+from rclpy.duration import Duration
 from std_msgs.msg import UInt8MultiArray
 
 from ros_nodes import contract
@@ -129,3 +130,9 @@ class RosLearnerLink(_Counted):
     def acknowledge(self, data: bytes) -> None:
         self.meter.count_sent(len(data))
         self._acks.publish(_message(data))
+
+    def flush(self, timeout_s: float) -> bool:
+        """Every policy and acknowledgement published has been acknowledged by the robot host's reader (DDS
+        reliability), or False after ``timeout_s``."""
+        deadline = Duration(seconds=timeout_s)
+        return self._policy.wait_for_all_acked(deadline) and self._acks.wait_for_all_acked(Duration(seconds=1))

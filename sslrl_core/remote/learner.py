@@ -47,6 +47,8 @@ from sslrl_core.workspace import LOGS, _lock_run, config_differences, resolve_de
 
 FORMAT = "remote-local-1"
 ACK_PERIOD_S = 0.5
+FINISH_FLUSH_S = 30.0
+"""How long the finished learner waits for the robot host to have its last word (a slow link: seconds)."""
 """Acknowledgements go out on every receipt and at least this often (a lost one is repeated)."""
 
 
@@ -59,6 +61,9 @@ class LearnerLink(Protocol):
     def publish_policy(self, data: bytes) -> None: ...
 
     def acknowledge(self, data: bytes) -> None: ...
+
+    def flush(self, timeout_s: float) -> bool:
+        """Wait until the robot host has everything published (True), for up to ``timeout_s``."""
 
 
 class RemoteLearner:
@@ -134,7 +139,7 @@ class RemoteLearner:
 
     def _publish_policy(self, finished: bool = False) -> None:
         weights = None
-        if self.updates > 0:
+        if self.updates > 0 and not finished:  # the last word is small: it must arrive before this host goes
             weights = {k: v.detach().cpu().numpy() for k, v in self.agent.actor.state_dict().items()}
         data = encode_policy(Policy(run=self._run_header(), version=self.updates, env_steps=self.env_steps,
                                     finished=finished, eval_request=self.eval_request, weights=weights),
@@ -289,6 +294,9 @@ class RemoteLearner:
                         self.next_checkpoint += self.cfg.checkpoint_every
             self._save()
             self._publish_policy(finished=True)
+            if not self.link.flush(FINISH_FLUSH_S):
+                print(f"learner: the robot host did not confirm the run's end within {FINISH_FLUSH_S:g} s; its actor "
+                      "stops when it hears it (or with its stack)", file=sys.stderr, flush=True)
             self._status("finished", f"finished: {self.env_steps} env steps, {self.episode} episodes, "
                                      f"{self.updates} updates")
         except KeyboardInterrupt:

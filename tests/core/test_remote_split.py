@@ -190,6 +190,9 @@ class FlakyLink:
             with self.cond:
                 self.acks.append(data)
 
+    def flush(self, timeout_s: float) -> bool:
+        return not self.cut
+
 
 def _train_cfg(steps: int, **extra) -> TrainConfig:
     values = {"env": "ros:reacher", "steps": steps, "seed_steps": 40, "image_size": 40, "eval_every": 60,
