@@ -230,8 +230,8 @@ class RemoteActor:
 
     def _wait_for_room(self) -> None:
         self.stats["outbox_waits"] += 1
-        self._status("waiting", f"the learner host has not acknowledged {len(self.outbox)} items: waiting for the "
-                                "link, the arm still", action="check the link to the learner host")
+        self._status("paused", f"the learner host has not acknowledged {len(self.outbox)} items: waiting for the "
+                               "link, the arm still", action="check the link to the learner host")
         print(f"actor: {len(self.outbox)} items unacknowledged (the outbox is full): waiting for the learner host",
               file=sys.stderr, flush=True)
         while self.outbox.full and not stop_requested():

@@ -200,6 +200,10 @@ def _train_cfg(steps: int, **extra) -> TrainConfig:
     return TrainConfig(**{**values, **extra})
 
 
+STATES_SEEN: set[str] = set()
+"""The actor's states, which /learner/status must know (ros_nodes.contract.LEARNER_STATES)."""
+
+
 def _actor_run(actor, out):
     try:
         out["actor"] = actor.run()
@@ -213,6 +217,7 @@ def _run_split(tmp_path, link, env, steps, resume=False, stop_after=None):
                             obs_space=env_space.observation_space, action_space=env_space.action_space,
                             policy_period_s=0.05, progress=False)
     actor = RemoteActor(env, link, outbox_steps=50, resend_s=0.2, fault_backoff_s=0.01, progress=False)
+    actor.status_hooks.append(lambda state, message, values: STATES_SEEN.add(state))
     out: dict = {}
     thread = threading.Thread(target=_actor_run, args=(actor, out), daemon=True)
     thread.start()
@@ -246,6 +251,10 @@ def test_actor_and_learner_over_a_lossy_link_store_every_transition_once_and_the
     evals = read_jsonl(tmp_path / "eval.jsonl")
     assert [e["step"] for e in evals][-1] == 120 and all(e["policy_version"] >= 0 for e in evals)
     assert (tmp_path / "ckpt" / "latest" / "replay.npz").exists()
+    from ros_nodes.contract import LEARNER_STATES
+
+    assert actor.stats["outbox_waits"] > 0 and "paused" in STATES_SEEN  # a full outbox was waited out
+    assert STATES_SEEN <= set(LEARNER_STATES), STATES_SEEN
 
 
 def test_a_stopped_learner_resumes_the_stream_where_its_checkpoint_left_it(tmp_path):
