@@ -21,8 +21,7 @@ from sslrl.bringup.network import check_kernel_buffers, network_checks
 from sslrl_core.checkpoint import load_checkpoint
 from sslrl_core.logger import read_jsonl
 from tests.ros.helpers import ROOT, stack_env, wait_for
-
-ROBOT_ADDRESS, LEARNER_ADDRESS = "10.228.0.1", "10.228.0.2"
+from tests.ros.netns import ROBOT_ADDRESS, NamespacesUnavailable, ip, make_two_hosts
 
 
 def test_the_robot_role_keeps_the_hardware_side_and_the_learner_role_the_learner():
@@ -88,31 +87,17 @@ def test_doctor_network_checks_the_shipped_profiles_and_names_what_is_wrong(tmp_
 
 
 # ------------------------------------------------------------------------------------ two namespaces
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=10)
-
-
 @pytest.fixture
 def two_hosts():
     """(robot namespace, learner namespace, the robot side's veth): two network namespaces joined by a veth pair."""
-    tag = f"{os.getpid() % 100000}"
-    robot, learner = f"sslrl{tag}r", f"sslrl{tag}l"
-    made = subprocess.run(["ip", "netns", "add", robot], capture_output=True, text=True)
-    if made.returncode != 0:
-        pytest.skip(f"network namespaces cannot be made here (ip netns add: {made.stderr.strip()}); needs root")
-    veth_robot, veth_learner = f"v{tag}r", f"v{tag}l"
     try:
-        _ip("netns", "add", learner)
-        _ip("link", "add", veth_robot, "type", "veth", "peer", "name", veth_learner)
-        for ns, veth, address in ((robot, veth_robot, ROBOT_ADDRESS), (learner, veth_learner, LEARNER_ADDRESS)):
-            _ip("link", "set", veth, "netns", ns)
-            _ip("-n", ns, "addr", "add", f"{address}/24", "dev", veth)
-            _ip("-n", ns, "link", "set", veth, "up")
-            _ip("-n", ns, "link", "set", "lo", "up")
-        yield robot, learner, veth_robot
+        hosts = make_two_hosts(f"{os.getpid() % 100000}")
+    except NamespacesUnavailable as exc:
+        pytest.skip(str(exc))
+    try:
+        yield hosts.robot, hosts.learner, hosts.veth_robot
     finally:
-        for ns in (robot, learner):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)  # takes its end of the veth along
+        hosts.remove()
 
 
 def _in_namespace(ns: str, *args: str, **kwargs) -> subprocess.Popen:
@@ -171,9 +156,9 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
                  "the learner's first episode and second reset over the link")
         time.sleep(1.0)  # into the second episode
         cut_at = time.monotonic()
-        _ip("-n", robot_ns, "link", "set", veth_robot, "down")
+        ip("-n", robot_ns, "link", "set", veth_robot, "down")
         time.sleep(5.0)
-        _ip("-n", robot_ns, "link", "set", veth_robot, "up")
+        ip("-n", robot_ns, "link", "set", veth_robot, "up")
         try:
             out = learner.communicate(timeout=300)[0]
         except subprocess.TimeoutExpired:
