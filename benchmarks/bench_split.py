@@ -318,17 +318,18 @@ def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp
                         return {**row, "available": False, "reason": f"{side} side: {line}"}
                     return {**row, "available": True, "error": f"{side} side exited {proc.returncode}: {line}"}
             status = learner_probe.statuses[-1]["status"] if learner_probe.statuses else {}
-            if status.get("state") == "running" and int(status.get("env_step", 0)) >= args.warmup_steps:
-                break
+            if status.get("state") == "running" and status.get("step_p50_s", "None") != "None":
+                break  # a step timed: the learner steps (its env_step is the count at its last change of state)
             if time.monotonic() - started > args.start_timeout:
                 return {**row, "available": True,
                         "error": f"the learner did not step in {args.start_timeout:.0f} s (status {status or 'none'})"}
             time.sleep(0.5)
         row["start_s"] = round(time.monotonic() - started, 1)
         print(f"bench_split: {mode} {link_name} jpeg {'on' if jpeg else 'off'}: the learner steps after "
-              f"{row['start_s']} s; measuring {args.seconds:g} s", file=sys.stderr, flush=True)
+              f"{row['start_s']} s; measuring {args.seconds:g} s after {args.warmup:g} s", file=sys.stderr,
+              flush=True)
 
-        t0 = time.time_ns() + 1_000_000_000
+        t0 = time.time_ns() + int(args.warmup * 1e9)
         t1 = t0 + int(args.seconds * 1e9)
         for probe in probes:
             probe.window(t0, t1)
@@ -401,18 +402,23 @@ def summary_lines(rows: list[dict]) -> list[str]:
     for r in done:
         small, viewer = r["small"], r["viewer"]
         what = "JPEG" if r["jpeg"] else "raw"
+        seen = f"the viewer {viewer['delivered_fraction']:.1%} of the {what} frames" if viewer["published"] else \
+            f"no {what} frames published for the viewer"
         lines.append(
             f"{r['mode']} over {r['link']}: the learner got {small['delivered_fraction'] or 0:.1%} of its small frames "
-            f"(p95 {small['latency_p95_ms']} ms, {small['robot_side_latency_p95_ms']} ms on the robot host), the "
-            f"viewer {viewer['delivered_fraction'] or 0:.1%} of the {what} frames; step p95 {r['step_p95_s']} s, "
-            f"control period p95 {r['moves']['period_p95_s']} s; "
-            f"{r['robot_to_learner_bytes_per_s'] / 1e6:.2f} MB/s robot -> learner, "
-            f"{r['learner_to_robot_bytes_per_s'] / 1e6:.3f} MB/s back")
+            f"(p95 {small['latency_p95_ms']} ms, {small['robot_side_latency_p95_ms']} ms on the robot host), {seen}; "
+            f"step p95 {r['step_p95_s']} s, control period p95 {r['moves']['period_p95_s']} s; "
+            f"{r['robot_to_learner_bytes_per_s'] / 1e6:.2f} MB/s robot -> learner (the probe's copy of the small "
+            f"frames {r['probe_small_bytes_per_s'] / 1e6:.2f} of it), {r['learner_to_robot_bytes_per_s'] / 1e6:.3f} "
+            f"MB/s back")
+    refused = {}
     for r in rows:
         if not r["available"]:
-            lines.append(f"{r['mode']}: not available ({r['reason']})")
+            refused.setdefault((r["mode"], r["reason"]), []).append(f"{r['link']}/jpeg {'on' if r['jpeg'] else 'off'}")
         elif "error" in r:
             lines.append(f"{r['mode']} over {r['link']}, jpeg {'on' if r['jpeg'] else 'off'}: failed ({r['error']})")
+    for (mode, reason), runs in refused.items():
+        lines.append(f"{mode}: not available ({', '.join(runs)}): {reason}")
     return lines
 
 
@@ -431,7 +437,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jpeg", default="on,off", help="on: the viewer probe takes the JPEG topics; off: the raw")
     parser.add_argument("--seconds", type=float, default=45.0, help="the measured window of each run")
     parser.add_argument("--small-size", type=int, default=100, help="the learner's frames (twin.small_size)")
-    parser.add_argument("--warmup-steps", type=int, default=20, help="learner steps before the window opens")
+    parser.add_argument("--warmup", type=float, default=5.0, help="seconds from the learner's first step to the "
+                                                                  "window")
     parser.add_argument("--start-timeout", type=float, default=300.0, help="seconds for the learner's first steps")
     parser.add_argument("--out", help="write the JSON summary here")
     args = parser.parse_args(argv)
