@@ -11,12 +11,15 @@ learner steps, the probes count the frames stamped in a window of --seconds:
 - frames delivered: the learner's small frames ``/<camera>/image_small`` and the viewer's frames (with JPEG the
   compressed topics ``/<camera>/image_raw/compressed``, without it the raw ``/<camera>/image_raw``, which is what
   a Foxglove view on the learner host would otherwise pull across the link), received in the learner namespace /
-  published (seen in the robot namespace), matched by header stamp;
+  published (seen in the robot namespace), matched by header stamp. In remote-local the actor takes the small
+  frames on the robot host: they are counted there ("N local") and not probed on the learner host, where a
+  subscriber would pull them across; what crosses is /split (the status's link meter, rx/tx_bytes_per_s);
 - frame latency p50 / p95: header stamp to receipt in the learner namespace (one kernel, one clock), beside the
   same in the robot namespace (the twin's render and publish, no link);
 - the learner's step p95: ``step_p95_s`` of /learner/status (each step's duration, action sent to observation
-  assembled, over the learner's whole run so far), its last publication after the window; and its control period
-  p95 in the window, from the arrival of its moves (/uarm/move) at the learner probe (step_period_s is 0.1 s);
+  assembled, over the run so far; in remote-local the actor's), its last publication after the window; and the
+  control period p95 in the window, from the arrival of the moves (/uarm/move) at the probe beside the node that
+  sends them (the learner's, or the robot's in remote-local; step_period_s is 0.1 s);
 - bytes per second each way: the robot-side veth's tx_bytes (robot -> learner) and rx_bytes (learner -> robot)
   over the window (kernel counters read with ``ip netns exec``), beside the tbf queue's drops. The learner probe's
   own copy of the small frames crosses too (a second subscriber: ``probe_small_bytes_per_s``).
@@ -150,9 +153,10 @@ def viewer_topics(jpeg: bool) -> list[str]:
 class Probe:
     """split_probe.py in a namespace; its JSON lines are read in a thread."""
 
-    def __init__(self, ns: str, name: str, topics: list[str], env: dict[str, str], learner: bool = False) -> None:
+    def __init__(self, ns: str, name: str, topics: list[str], env: dict[str, str], status: bool = False,
+                 moves: bool = False) -> None:
         cmd = [sys.executable, str(ROOT / "benchmarks" / "split_probe.py"), "--name", name, "--topics",
-               ",".join(topics)] + (["--status", "--moves"] if learner else [])
+               ",".join(topics)] + (["--status"] if status else []) + (["--moves"] if moves else [])
         self.proc = subprocess.Popen(in_namespace(ns, *cmd), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, env=env, cwd=ROOT)
         self.statuses: list[dict] = []
@@ -222,12 +226,13 @@ def twin_sets(small_size: int) -> list[str]:
     return ["--set", "twin.real_time=false", "--set", f"twin.small_size={small_size}"]
 
 
-def learner_sets(run_dir: Path, small_size: int) -> list[str]:
+def learner_sets(run_dir: Path | None, small_size: int) -> list[str]:
+    """The learner's settings; without ``run_dir`` the robot side's (remote-local's actor reads the same names)."""
     values = {"out": run_dir, "steps": 10**6, "seed_steps": 10**6, "batch_size": 8, "hidden_dim": 32,
               "replay_capacity": 2000, "episode_steps": 100, "eval_every": 0, "eval_episodes": 1,
               "checkpoint_every": 10**6, "image_size": small_size, "crop_size": small_size * 84 // 100,
               "step_period_s": 0.1, "step_timeout_s": 3, "fault_backoff_s": 0.5}
-    return [a for k, v in values.items() for a in ("--set", f"learner.{k}={v}")]
+    return [a for k, v in values.items() if v is not None for a in ("--set", f"learner.{k}={v}")]
 
 
 def _percentile_ms(values: list[float], q: float) -> float | None:
@@ -295,18 +300,23 @@ def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp
         shape_link(hosts, link)
         robot_env = stack_environment(stack_env(), network=network_environment(link.network, []))
         learner_env = stack_environment(stack_env(), network=network_environment(link.network, [ROBOT_ADDRESS]))
-        topics = small_topics() + viewer_topics(jpeg)
+        # remote-local acts on the robot host: its frames and moves stay there, only /split crosses the link (a
+        # probe of the small frames in the learner namespace would pull them across)
+        acts_on_robot = mode == "remote-local"
         robot = start_side(hosts.robot, ["--role", "robot", "--network", link.network, "--quiet", "--log-dir",
-                                         str(where / "robot"), *split, *twin_sets(args.small_size)],
-                           where / "robot.out")
+                                         str(where / "robot"), *split, *twin_sets(args.small_size),
+                                         *learner_sets(None, args.small_size)], where / "robot.out")
         procs.append(robot)
-        robot_probe = Probe(hosts.robot, "split_probe_robot", topics, robot_env)
+        robot_probe = Probe(hosts.robot, "split_probe_robot", small_topics() + viewer_topics(jpeg), robot_env,
+                            moves=acts_on_robot)
         probes.append(robot_probe)
         learner = start_side(hosts.learner, ["--robot-host", ROBOT_ADDRESS, "--network", link.network, "--quiet",
                                              "--log-dir", str(where / "learner"), *split,
                                              *learner_sets(where / "run", args.small_size)], where / "learner.out")
         procs.append(learner)
-        learner_probe = Probe(hosts.learner, "split_probe_learner", topics, learner_env, learner=True)
+        learner_probe = Probe(hosts.learner, "split_probe_learner",
+                              ([] if acts_on_robot else small_topics()) + viewer_topics(jpeg), learner_env,
+                              status=True, moves=not acts_on_robot)
         probes.append(learner_probe)
 
         started = time.monotonic()
@@ -351,15 +361,17 @@ def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp
 
     seconds = args.seconds
     row["available"] = True
-    row["small"] = stream_figures(small_topics(), robot_frames, learner_frames, seconds)
+    row["small"] = stream_figures(small_topics(), robot_frames, robot_frames if acts_on_robot else learner_frames,
+                                  seconds)
+    row["small"]["consumer"] = "robot host" if acts_on_robot else "learner host"
     row["viewer"] = stream_figures(viewer_topics(jpeg), robot_frames, learner_frames, seconds)
     row["viewer_missing"] = missing_viewer_line(viewer_topics(jpeg), robot_frames, jpeg)
-    small_bytes = sum(f[2] for t in small_topics() for f in learner_frames[t]["frames"])
+    small_bytes = 0 if acts_on_robot else sum(f[2] for t in small_topics() for f in learner_frames[t]["frames"])
     row["probe_small_bytes_per_s"] = round(small_bytes / seconds)
     row["robot_to_learner_bytes_per_s"] = round((tx1 - tx0) / seconds)
     row["learner_to_robot_bytes_per_s"] = round((rx1 - rx0) / seconds)
     row["tbf_dropped_packets"] = drops  # in the window, each side's queue towards the other
-    row["moves"] = move_periods(learner_frames["moves"])
+    row["moves"] = move_periods((robot_frames if acts_on_robot else learner_frames)["moves"])
     row["learner_status"] = status
     for key in ("step_p95_s", "step_p50_s", "late_steps", "env_step", "faults"):
         value = status.get(key)
@@ -374,6 +386,8 @@ HEADER = (f"{'mode':<13}{'link':<6}{'jpeg':<5}{'small frames':>14}{'p50/p95 ms':
 
 
 def _frames(figures: dict) -> str:
+    if figures.get("consumer") == "robot host":
+        return f"{figures['published']} local"
     return f"{figures['delivered']}/{figures['published']}"
 
 
@@ -404,13 +418,21 @@ def summary_lines(rows: list[dict]) -> list[str]:
         what = "JPEG" if r["jpeg"] else "raw"
         seen = f"the viewer {viewer['delivered_fraction']:.1%} of the {what} frames" if viewer["published"] else \
             f"no {what} frames published for the viewer"
+        if small["consumer"] == "robot host":
+            frames = (f"the actor took its small frames on the robot host (p95 {small['latency_p95_ms']} ms), "
+                      "none crossed")
+            copy = ""
+        else:
+            frames = (f"the learner got {small['delivered_fraction'] or 0:.1%} of its small frames (p95 "
+                      f"{small['latency_p95_ms']} ms, {small['robot_side_latency_p95_ms']} ms on the robot host)")
+            copy = f" (the probe's copy of the small frames {r['probe_small_bytes_per_s'] / 1e6:.2f} of it)"
+        meter = r["learner_status"]
+        metered = f"; its status's link meter: {float(meter['tx_bytes_per_s']) / 1e3:.1f} kB/s out, " \
+                  f"{float(meter['rx_bytes_per_s']) / 1e3:.1f} kB/s in" if "tx_bytes_per_s" in meter else ""
         lines.append(
-            f"{r['mode']} over {r['link']}: the learner got {small['delivered_fraction'] or 0:.1%} of its small frames "
-            f"(p95 {small['latency_p95_ms']} ms, {small['robot_side_latency_p95_ms']} ms on the robot host), {seen}; "
-            f"step p95 {r['step_p95_s']} s, control period p95 {r['moves']['period_p95_s']} s; "
-            f"{r['robot_to_learner_bytes_per_s'] / 1e6:.2f} MB/s robot -> learner (the probe's copy of the small "
-            f"frames {r['probe_small_bytes_per_s'] / 1e6:.2f} of it), {r['learner_to_robot_bytes_per_s'] / 1e6:.3f} "
-            f"MB/s back")
+            f"{r['mode']} over {r['link']}: {frames}, {seen}; step p95 {r['step_p95_s']} s, control period p95 "
+            f"{r['moves']['period_p95_s']} s; {r['robot_to_learner_bytes_per_s'] / 1e6:.2f} MB/s robot -> learner"
+            f"{copy}, {r['learner_to_robot_bytes_per_s'] / 1e6:.3f} MB/s back{metered}")
     refused = {}
     for r in rows:
         if not r["available"]:

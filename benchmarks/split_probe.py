@@ -3,7 +3,7 @@ topics it is given (header stamp, receipt time on the shared kernel clock, bytes
 /learner/status as a JSON line, with --moves it records when each /uarm/move arrives. When a line ``window T0_NS
 T1_NS`` arrives on stdin it waits until T1 plus --drain seconds and prints ``{"result": ...}``: per topic, the
 frames stamped inside the window and the number of publishers the graph shows for it (and the moves that arrived
-inside it). Frames are subscribed with the sensor-data QoS, as the learner and the view do.
+inside it). Each topic is subscribed with the QoS of ros_nodes.contract, as the learner and the view subscribe.
 
 Usage: python benchmarks/split_probe.py --name NAME [--topics /top/image_small,...] [--status] [--moves] [--drain 2]
 """
@@ -28,8 +28,13 @@ from sensor_msgs.msg import CompressedImage, Image  # noqa: E402
 from ros_nodes import contract  # noqa: E402
 
 
-def _type(topic: str) -> type:
-    return CompressedImage if topic.endswith("/compressed") else Image
+def _topic(name: str) -> tuple[type, object]:
+    """The type and subscriber QoS the contract gives a topic (as the learner and the view subscribe); a topic it
+    does not list: CompressedImage for .../compressed, else Image, with the sensor-data QoS."""
+    for topic in contract.TOPICS:
+        if topic.name == name:
+            return topic.type, topic.qos_sub
+    return (CompressedImage if name.endswith("/compressed") else Image), contract.SENSOR_QOS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
             frames[topic].append((contract.stamp_to_ns(msg.header.stamp), received, len(msg.data)))
 
     for topic in topics:
-        node.create_subscription(_type(topic), topic, lambda m, t=topic: on_frame(m, t), contract.SENSOR_QOS)
+        kind, qos = _topic(topic)
+        node.create_subscription(kind, topic, lambda m, t=topic: on_frame(m, t), qos)
     if args.moves:
         def on_move(_msg) -> None:
             with lock:

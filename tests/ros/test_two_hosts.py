@@ -21,7 +21,8 @@ from sslrl.bringup.network import check_kernel_buffers, network_checks
 from sslrl_core.checkpoint import load_checkpoint
 from sslrl_core.logger import read_jsonl
 from tests.ros.helpers import ROOT, stack_env, wait_for
-from tests.ros.netns import ROBOT_ADDRESS, NamespacesUnavailable, ip, make_two_hosts
+from tests.ros.netns import ROBOT_ADDRESS, NamespacesUnavailable, make_two_hosts
+from tests.ros.netns import ip as _ip
 
 
 def test_the_robot_role_keeps_the_hardware_side_and_the_learner_role_the_learner():
@@ -156,9 +157,9 @@ def test_robot_and_learner_on_two_hosts_run_200_steps_and_ride_through_a_5_s_lin
                  "the learner's first episode and second reset over the link")
         time.sleep(1.0)  # into the second episode
         cut_at = time.monotonic()
-        ip("-n", robot_ns, "link", "set", veth_robot, "down")
+        _ip("-n", robot_ns, "link", "set", veth_robot, "down")
         time.sleep(5.0)
-        ip("-n", robot_ns, "link", "set", veth_robot, "up")
+        _ip("-n", robot_ns, "link", "set", veth_robot, "up")
         try:
             out = learner.communicate(timeout=300)[0]
         except subprocess.TimeoutExpired:
