@@ -320,7 +320,7 @@ def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp
         probes.append(learner_probe)
 
         started = time.monotonic()
-        while True:  # until the learner steps over the link
+        while True:  # until the learner (remote-local: the actor) steps
             for side, proc in (("robot", robot), ("learner", learner)):
                 if proc.poll() is not None:
                     line = last_line(where / f"{side}.out")
@@ -335,7 +335,7 @@ def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp
                         "error": f"the learner did not step in {args.start_timeout:.0f} s (status {status or 'none'})"}
             time.sleep(0.5)
         row["start_s"] = round(time.monotonic() - started, 1)
-        print(f"bench_split: {mode} {link_name} jpeg {'on' if jpeg else 'off'}: the learner steps after "
+        print(f"bench_split: {mode} {link_name} jpeg {'on' if jpeg else 'off'}: steps began after "
               f"{row['start_s']} s; measuring {args.seconds:g} s after {args.warmup:g} s", file=sys.stderr,
               flush=True)
 
