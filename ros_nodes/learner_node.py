@@ -6,9 +6,9 @@ crop_magnitude, record_bag, record_split_mb, mode, max_updates_per_step), ``sslr
 (steps, seed, seed_steps, replay_capacity, image_size, eval_every, eval_episodes, checkpoint_every, log_every,
 device, num_threads, save_buffer, init_encoder, fault_retries, fault_backoff_s) and
 ``ros_nodes.ros_env.ReacherEnvConfig`` (episode_steps, max_step_m, step_timeout_s, reset_timeout_s,
-reset_wait_s, step_period_s, late_step_margin, clock_probe_s, allow_clock_offset): the same names, types, SI
-units, bounds and help as ``sslrl train``'s flags. A setting whose CLI default is "unset" (the preset's) is 0 or ""
-here. A run directory that holds a checkpoint is resumed.
+reset_reply_s, reset_wait_s, step_period_s, late_step_margin, clock_probe_s, allow_clock_offset): the same names,
+types, SI units, bounds and help as ``sslrl train``'s flags. A setting whose CLI default is "unset" (the preset's)
+is 0 or "" here. A run directory that holds a checkpoint is resumed.
 
 Render, seed steps and crops come from the preset (``elo-sac-v3`` renders 116 and crops 88 / 89 -> 84) unless the
 parameters set them; a crop window larger than an explicitly smaller render (a smoke run at 48 px) is clamped to
@@ -41,12 +41,13 @@ ROBOT_TRAIN = {"env": "ros:reacher", "frame_stack": 1, "action_repeat": 1}
 """What the robot fixes: one frame per camera per observation, one move per action."""
 
 
-def read_parameters(node) -> tuple[RunOptions, dict, ReacherEnvConfig]:
-    """(run options, the train settings given, the env's config without its image size), from the node's
-    parameters; any bad or unknown one is a one-line ValueError."""
+def read_parameters(node, *extra: type) -> tuple:
+    """(run options, the train settings given, the env's config without its image size, then one instance of each
+    ``extra`` settings class), from the node's parameters; any bad or unknown one is a one-line ValueError."""
     run_values, _ = declare_settings(node, RunOptions)
     train_values, train_given = declare_settings(node, TrainConfig)
     env_values, _ = declare_settings(node, ReacherEnvConfig)
+    extras = tuple(cls(**declare_settings(node, cls)[0]) for cls in extra)
     refuse_unknown(node)
     options = RunOptions(**run_values)
     # The robot's defaults (e.g. checkpoint_every 1000) are parameters' defaults; the preset's seed steps and render
@@ -54,7 +55,18 @@ def read_parameters(node) -> tuple[RunOptions, dict, ReacherEnvConfig]:
     given = {k: v for k, v in train_values.items() if k not in ("seed_steps", "image_size") or k in train_given}
     if options.crop_size and given.get("image_size") and options.crop_size > given["image_size"]:
         raise ValueError(f"learner: crop_size {options.crop_size} exceeds image_size {given['image_size']}")
-    return options, given, ReacherEnvConfig(**env_values)
+    return (options, given, ReacherEnvConfig(**env_values), *extras)
+
+
+def run_configs(node, options: RunOptions, given: dict) -> tuple[TrainConfig, object]:
+    """(train config, agent config) of the run the parameters describe (the preset's render size and crops unless
+    given; notes on clamped crops are logged)."""
+    preset = load_agent_config(options.agent)
+    train_cfg = train_config_for({**given, **ROBOT_TRAIN}, preset, fallback_image_size=TWIN_RENDER)
+    agent_cfg, notes = agent_for_run(options, train_cfg.image_size)
+    for note in notes:
+        node.get_logger().warning(note)
+    return train_cfg, agent_cfg
 
 
 def run(args: list[str] | None = None) -> dict:
@@ -62,15 +74,12 @@ def run(args: list[str] | None = None) -> dict:
     env = None
     try:
         options, given, env_cfg = read_parameters(node)
-        preset = load_agent_config(options.agent)
-        train_cfg = train_config_for({**given, **ROBOT_TRAIN}, preset, fallback_image_size=TWIN_RENDER)
-        agent_cfg, notes = agent_for_run(options, train_cfg.image_size)
-        for note in notes:
-            node.get_logger().warning(note)
+        train_cfg, agent_cfg = run_configs(node, options, given)
         env = RosReacherEnv(env_cfg, node=node, image_size=train_cfg.image_size)
         offset = env.measure_clock_offset()  # a robot on another host: its clock against ours, or a refusal
         if offset is not None:
             print(f"learner: {offset.describe()}", flush=True)
+        env.check_step_deadline()  # the step cycle against the driver's watchdog: one warning line if it does not fit
         out = Path(options.out)
         resume = (out / CHECKPOINT).exists()
         if resume:

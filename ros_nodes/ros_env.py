@@ -26,8 +26,11 @@ from ros_nodes import contract
 from ros_nodes.clock_offset import ClockOffset, ClockProbe, check_offset
 from ros_nodes.images import from_msg
 from ros_nodes.learner_status import LearnerStatus
+from ros_nodes.link_meter import LinkMeter
 from ros_nodes.params import motion_setting
-from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none, call_service
+from ros_nodes.reset_call import ResetCaller
+from ros_nodes.service_call import ServiceTimeout, ServiceUnavailable, call_or_none
+from ros_nodes.step_deadline import check_step_deadline
 from ros_nodes.step_timing import StepTiming
 from ros_nodes.waiting import Mailbox
 from sslrl_core.errors import EnvFault
@@ -73,6 +76,10 @@ class ReacherEnvConfig:
                                     unit="s", low=0, low_open=True, flag=None)
     reset_timeout_s: float = setting(120.0, help="how long one reset may take before it counts as a fault",
                                      unit="s", low=0, low_open=True, flag=None)
+    reset_reply_s: float = setting(5.0, help="how long a reset waits for the reset service's reply before it reads "
+                                             "the reset's outcome on /reset/outcome (a reply lost in a link cut), "
+                                             "and calls again if the request never arrived; well below "
+                                             "reset_timeout_s", unit="s", low=0, low_open=True, flag=None)
     reset_wait_s: float = setting(20.0, help="how long a reset waits for the reset service to appear before it "
                                              "counts as a fault", unit="s", low=0, low_open=True, flag=None)
     step_period_s: float = setting(0.0, help="control period: moves are sent on this cycle (0: as soon as the "
@@ -89,6 +96,9 @@ class ReacherEnvConfig:
 
     def __post_init__(self) -> None:
         check_settings(self, "reacher env option")
+        if self.reset_reply_s >= self.reset_timeout_s:
+            raise ValueError(f"reacher env option reset_reply_s ({self.reset_reply_s:g} s) must be below "
+                             f"reset_timeout_s ({self.reset_timeout_s:g} s)")
 
 
 def open_node(node_name: str, args: list[str] | None = None) -> tuple[Context, Node]:
@@ -136,21 +146,20 @@ class RosReacherEnv(gym.Env):
             self.context, self.node = open_node(node_name, args)
         else:
             self.context, self.node = node.context, node
+        self.link = LinkMeter()  # bytes per second each way, of every message this env receives and publishes
         self.move_pub = self.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
         for camera in contract.CAMERAS:
-            topic = contract.image_small(camera)
-            self.node.create_subscription(topic.type, topic.name, lambda m, c=camera: self._store(self._frames, c, m),
-                                          topic.qos_sub)
-        self.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, self._on_result,
-                                      contract.COMMAND_RESULT.qos_sub)
-        self.node.create_subscription(contract.REWARD.type, contract.REWARD.name, self._on_reward,
-                                      contract.REWARD.qos_sub)
-        self.node.create_subscription(contract.LATCH.type, contract.LATCH.name, self._on_latch,
-                                      contract.LATCH.qos_sub)
-        self.reset_client = self.node.create_client(contract.RESET.type, contract.RESET.name)
+            self._subscribe(contract.image_small(camera), lambda m, c=camera: self._store(self._frames, c, m))
+        self._subscribe(contract.COMMAND_RESULT, self._on_result)
+        self._subscribe(contract.REWARD, self._on_reward)
+        self._subscribe(contract.LATCH, self._on_latch)
+        self.watchdog_timeout_s: float | None = None  # the driver's bound, from its status (check_step_deadline)
+        self._subscribe(contract.DRIVER_STATUS, self._on_driver_status)
+        self.resetter = ResetCaller(self.node, config.reset_reply_s, meter=self.link)  # survives a lost reply
+        self.reset_client = self.resetter.client
         self.estop_client = self.node.create_client(contract.ARM_ESTOP.type, contract.ARM_ESTOP.name)
         self.node.create_service(contract.LEARNER_PAUSE.type, contract.LEARNER_PAUSE.name, self._on_pause)
-        self.status = LearnerStatus(self.node)
+        self.status = LearnerStatus(self.node, meter=self.link)
         self.timing = StepTiming(margin=config.late_step_margin, warn=self.node.get_logger().warning)
         """Late steps (warned at most every 10 s) and the step durations' p50 / p95."""
         self.status.extra = self._timing_values
@@ -164,6 +173,13 @@ class RosReacherEnv(gym.Env):
                       "no_target": 0, "operator_holds": 0}
 
     # --- callbacks --------------------------------------------------------------------------------------
+    def _subscribe(self, topic: contract.Topic, callback) -> None:
+        def metered(msg) -> None:
+            self.link.received(msg)
+            callback(msg)
+
+        self.node.create_subscription(topic.type, topic.name, metered, topic.qos_sub)
+
     def _store(self, table: dict, key: str, msg) -> None:
         self._mail.update(lambda: table.__setitem__(key, msg))
 
@@ -263,6 +279,22 @@ class RosReacherEnv(gym.Env):
             self.node.get_logger().info(offset.describe())
         return offset
 
+    def check_step_deadline(self, wait_s: float = 3.0) -> str | None:
+        """The step cycle against the driver's watchdog bound (read from its status, waiting up to ``wait_s``):
+        the warning line (also logged) when the cycle does not fit well inside it (``ros_nodes.step_deadline``)."""
+        with self._cond:
+            self._cond.wait_for(lambda: self.watchdog_timeout_s is not None, timeout=wait_s)
+            watchdog = self.watchdog_timeout_s
+        if watchdog is None:
+            self.node.get_logger().info(f"the driver's watchdog_timeout_s was not on {contract.DRIVER_STATUS.name} "
+                                        f"within {wait_s:g} s: the step cycle is not checked against it")
+            return None
+        round_trip = self.clock_offset.delay_s if self.clock_offset is not None else 0.0
+        warning = check_step_deadline(watchdog, self.step_period_s, self.config.late_step_margin, round_trip)
+        if warning:
+            self.node.get_logger().warning(warning)
+        return warning
+
     @property
     def _offset_ns(self) -> int:
         return self.clock_offset.offset_ns if self.clock_offset is not None else 0
@@ -276,12 +308,21 @@ class RosReacherEnv(gym.Env):
         values = {k: summary[k] for k in ("late_steps", "step_p50_s", "step_p95_s")}
         if self.clock_offset is not None:
             values["clock_offset_s"] = self.clock_offset.offset_s
+        values.update({k: round(v, 1) for k, v in self.link.rates().items()})  # rx_bytes_per_s, tx_bytes_per_s
         return values
 
     def summary(self) -> dict[str, Any]:
-        """The run's env statistics: counts, and the step timing (late_steps, step_p50_s, step_p95_s,
+        """The run's env statistics: counts (reset_retries: resets called again because the request was lost,
+        reset_replies_lost: outcomes read from /reset/outcome), and the step timing (late_steps, step_p50_s, step_p95_s,
         step_period_median_s)."""
-        return {**self.stats, **self.timing.summary()}
+        return {**self.stats, "reset_retries": self.resetter.retries, "reset_replies_lost": self.resetter.recovered,
+                **self.timing.summary()}
+
+    def _on_driver_status(self, msg) -> None:
+        for status in msg.status:
+            value = next((kv.value for kv in status.values if kv.key == "watchdog_timeout_s"), None)
+            if value is not None:
+                self._mail.update(lambda v=float(value): setattr(self, "watchdog_timeout_s", v))
 
     def _on_reward(self, msg) -> None:
         self._mail.update(lambda: setattr(self, "_reward", msg))
@@ -317,20 +358,19 @@ class RosReacherEnv(gym.Env):
         super().reset(seed=seed)
         self._wait_while_paused()  # the reset moves the arm too
         try:
-            response = call_service(self.reset_client, contract.RESET.type.Request(), self.reset_timeout_s,
-                                    wait_s=self.reset_wait_s)
+            success, message = self.resetter.call(self.reset_timeout_s, self.reset_wait_s, self._offset_ns)
         except ServiceUnavailable:
             raise RosTimeout(f"{contract.RESET.name} is not available: is the reset node running?") from None
         except ServiceTimeout:
             raise RosTimeout(f"{contract.RESET.name} did not finish in {self.reset_timeout_s} s") from None
-        if not response.success:
-            raise EnvFault(f"the reset failed: {response.message}",  # the workspace retries it after a backoff
+        if not success:
+            raise EnvFault(f"the reset failed: {message}",  # the workspace retries it after a backoff
                            action="none unless it repeats: then put the cube back inside the pickable area")
         self._t = 0
         self._next_step_at = None  # the cycle restarts after a reset
         self.timing.restart()
         now = contract.stamp_to_ns(self.node.get_clock().now().to_msg()) + self._offset_ns  # on the robot's clock
-        return self._frames_after(now, self.step_timeout_s), {"reset": response.message}
+        return self._frames_after(now, self.step_timeout_s), {"reset": message}
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float32)
@@ -353,6 +393,7 @@ class RosReacherEnv(gym.Env):
         msg.vector.x, msg.vector.y, msg.vector.z = (float(a) * self.max_step_m for a in action)
         key = contract.stamp_to_str(msg.header.stamp)
         self.move_pub.publish(msg)
+        self.link.sent(msg)
         result = self._mail.wait(lambda: self._results.pop(key, None), self.step_timeout_s,
                             f"the driver's result for move {key}")
         values = {kv.key: kv.value for kv in result.values}
