@@ -36,8 +36,8 @@ The learner is cheap: random actions only (seed steps cover the whole run: no up
 the learning), 100-step episodes on a 0.1 s control period, batch 8, hidden 32, a 2000-transition replay; the
 twin in fast physics (``twin.real_time=false``; the renders stay at their rates: raw 5 Hz, small 10 Hz, no raw
 frame mid-move) with the learner's frames at --small-size (100: the preset's). Needs root (namespaces and tc):
-without, one line and exit 2. A mode whose ``sslrl up`` refuses ``--split`` is a "not available" row; while
-``sslrl up`` has no --split option at all, remote-only runs without it (it is today's stack).
+without, one line and exit 2. A mode whose ``sslrl up`` refuses ``--split MODE`` (exit 2 on either side) is one
+"not available" row with its error line.
 
 Usage: python benchmarks/bench_split.py [--modes remote-only,remote-local] [--links wired,wifi] [--jpeg on,off]
        [--seconds 45] [--small-size 100] [--out split.json]
@@ -50,6 +50,7 @@ import json
 import os
 import queue
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -133,12 +134,6 @@ def tbf_dropped(hosts: TwoHosts, ns: str) -> int:
     text = _tc(ns, "-s", "qdisc", "show", "dev", hosts.veth(ns))
     match = re.search(r"qdisc tbf .*?\n\s*Sent \d+ bytes \d+ pkt \(dropped (\d+)", text)
     return int(match.group(1)) if match else 0
-
-
-def split_option_exists() -> bool:
-    helped = subprocess.run([sys.executable, "-m", "sslrl", "up", "--help"], capture_output=True, text=True,
-                            env=stack_env(), cwd=ROOT, timeout=120)
-    return "--split" in helped.stdout
 
 
 def small_topics() -> list[str]:
@@ -286,13 +281,12 @@ def missing_viewer_line(topics: list[str], robot: dict, jpeg: bool) -> str | Non
     return None
 
 
-def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp: Path, split_flag: bool,
-            index: int) -> dict:
+def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp: Path, index: int) -> dict:
     link = LINKS[link_name]
     row: dict = {"mode": mode, "link": link_name, "jpeg": jpeg, "load_avg_start": os.getloadavg()[0]}
     where = tmp / f"{mode}-{link_name}-jpeg-{'on' if jpeg else 'off'}"
     row["log_dir"] = str(where)
-    split = ["--split", mode] if split_flag or mode != "remote-only" else []
+    split = ["--split", mode]
     hosts = make_two_hosts(f"{os.getpid() % 10000}{index}")
     procs: list[subprocess.Popen] = []
     probes: list[Probe] = []
@@ -468,28 +462,25 @@ def main(argv: list[str] | None = None) -> int:
     links = _choices(args.links, tuple(LINKS), "--links")
     jpegs = [v == "on" for v in _choices(args.jpeg, ("on", "off"), "--jpeg")]
 
-    if subprocess.run(["which", "tc"], capture_output=True).returncode != 0:
+    if shutil.which("tc") is None:
         print("bench_split: no `tc` command (iproute2): the links cannot be shaped here", file=sys.stderr)
         return 2
-    split_flag = split_option_exists()
-    if not split_flag:
-        print("bench_split: `sslrl up` has no --split option: remote-only runs as today's stack, other modes are "
-              "refused", file=sys.stderr)
     tmp = Path(tempfile.mkdtemp(prefix="bench-split-"))
     print(f"bench_split: logs in {tmp}; {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}",
           file=sys.stderr, flush=True)
     rows: list[dict] = []
     runs = [(m, ln, j) for m in modes for ln in links for j in jpegs]
-    print(HEADER, flush=True)
     for index, (mode, link_name, jpeg) in enumerate(runs):
         print(f"bench_split: run {index + 1}/{len(runs)}: {mode}, {link_name}, jpeg {'on' if jpeg else 'off'}",
               file=sys.stderr, flush=True)
         try:
-            row = run_one(mode, link_name, jpeg, args, tmp, split_flag, index)
+            row = run_one(mode, link_name, jpeg, args, tmp, index)
         except (NamespacesUnavailable, LinkUnavailable) as exc:
             print(f"bench_split: skipped: {exc}", file=sys.stderr)
             return 2
         rows.append(row)
+        if len(rows) == 1:
+            print(HEADER)
         print(format_row(row), flush=True)
     print("\nsummary (the machine's load average at each run's start: "
           f"{', '.join(str(round(r['load_avg_start'], 2)) for r in rows)}):")
@@ -497,7 +488,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {line}")
     if args.out:
         summary = {"links": {k: asdict(v) for k, v in LINKS.items()}, "seconds": args.seconds,
-                   "small_size": args.small_size, "split_option": split_flag, "cpus": os.cpu_count(),
+                   "small_size": args.small_size, "cpus": os.cpu_count(),
                    "addresses": {"robot": ROBOT_ADDRESS, "learner": LEARNER_ADDRESS}, "runs": rows}
         Path(args.out).write_text(json.dumps(summary, indent=1))
         print(f"bench_split: wrote {args.out}", file=sys.stderr)
