@@ -221,12 +221,16 @@ def twin_sets(small_size: int) -> list[str]:
     return ["--set", "twin.real_time=false", "--set", f"twin.small_size={small_size}"]
 
 
-def learner_sets(run_dir: Path | None, small_size: int) -> list[str]:
-    """The learner's settings; without ``run_dir`` the robot side's (remote-local's actor reads the same names)."""
+def learner_sets(run_dir: Path | None, small_size: int, updates: bool = False) -> list[str]:
+    """The learner's settings; without ``run_dir`` the robot side's (remote-local's actor reads the same names).
+    ``updates``: the preset's own networks and batch, learning after 50 seed steps (remote-only: one update per
+    step, inside it; remote-local: beside the actor); else random actions only, no update."""
     values = {"out": run_dir, "steps": 10**6, "seed_steps": 10**6, "batch_size": 8, "hidden_dim": 32,
               "replay_capacity": 2000, "episode_steps": 100, "eval_every": 0, "eval_episodes": 1,
               "checkpoint_every": 10**6, "image_size": small_size, "crop_size": small_size * 84 // 100,
               "step_period_s": 0.1, "step_timeout_s": 3, "fault_backoff_s": 0.5}
+    if updates:
+        values.update(seed_steps=50, batch_size=None, hidden_dim=None, step_timeout_s=10)
     return [a for k, v in values.items() if v is not None for a in ("--set", f"learner.{k}={v}")]
 
 
@@ -299,14 +303,15 @@ def run_one(mode: str, link_name: str, jpeg: bool, args: argparse.Namespace, tmp
         acts_on_robot = mode == "remote-local"
         robot = start_side(hosts.robot, ["--role", "robot", "--network", link.network, "--quiet", "--log-dir",
                                          str(where / "robot"), *split, *twin_sets(args.small_size),
-                                         *learner_sets(None, args.small_size)], where / "robot.out")
+                                         *learner_sets(None, args.small_size, args.updates)], where / "robot.out")
         procs.append(robot)
         robot_probe = Probe(hosts.robot, "split_probe_robot", small_topics() + viewer_topics(jpeg), robot_env,
                             moves=acts_on_robot)
         probes.append(robot_probe)
         learner = start_side(hosts.learner, ["--robot-host", ROBOT_ADDRESS, "--network", link.network, "--quiet",
                                              "--log-dir", str(where / "learner"), *split,
-                                             *learner_sets(where / "run", args.small_size)], where / "learner.out")
+                                             *learner_sets(where / "run", args.small_size, args.updates)],
+                             where / "learner.out")
         procs.append(learner)
         learner_probe = Probe(hosts.learner, "split_probe_learner",
                               ([] if acts_on_robot else small_topics()) + viewer_topics(jpeg), learner_env,
@@ -456,6 +461,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--warmup", type=float, default=5.0, help="seconds from the learner's first step to the "
                                                                   "window")
     parser.add_argument("--start-timeout", type=float, default=300.0, help="seconds for the learner's first steps")
+    parser.add_argument("--updates", action="store_true",
+                        help="learn: the preset's networks and batch, updates after 50 seed steps (the mode's cost "
+                             "on the control cycle); default: random actions, no update (the link alone)")
     parser.add_argument("--out", help="write the JSON summary here")
     args = parser.parse_args(argv)
     modes = _choices(args.modes, MODES, "--modes")
