@@ -113,7 +113,8 @@ def test_every_node_declares_exactly_its_settings_with_units_and_bounds(context,
     (CalibrationNode, {"grid": [5, 0]}, "calibration: parameter grid[1] must be >= 1, got 0"),
     (CalibrationNode, {"heights_m": [0.03, 0.0]}, "calibration: parameter heights_m[1] must be > 0 (m), got 0.0"),
     (ViewNode, {"port": 70000}, "view: parameter port must be in [0, 65535], got 70000"),
-    (ViewNode, {"camera_stream": "hd"}, "view: parameter camera_stream must be one of small, raw, got 'hd'"),
+    (ViewNode, {"camera_stream": "hd"},
+     "view: parameter camera_stream must be one of small, raw, compressed, got 'hd'"),
 ])
 def test_a_bad_value_stops_the_node_with_one_line_naming_it(context, factory, overrides, message):
     if factory is TwinNode:
