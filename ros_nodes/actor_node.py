@@ -11,7 +11,6 @@ resend_s. The agent's configuration comes from the learner host with its first p
 
 from __future__ import annotations
 
-import json
 import signal
 import sys
 
@@ -21,13 +20,11 @@ if __name__ == "__main__":  # stopped while importing torch: nothing to save, no
 
 import torch
 
-from ros_nodes.learner_node import read_parameters, run_configs
-from ros_nodes.node_main import exit_with_parent
+from ros_nodes.learner_node import read_parameters, run_configs, torch_node_main
 from ros_nodes.ros_env import RosReacherEnv, open_node
 from ros_nodes.split_link import RosActorLink
 from sslrl_core.remote.actor import RemoteActor
 from sslrl_core.remote.options import SplitOptions
-from sslrl_core.stop import interrupt_on_signals, stop_signal
 
 
 def run(args: list[str] | None = None) -> dict:
@@ -61,16 +58,7 @@ def run(args: list[str] | None = None) -> dict:
 def main(args: list[str] | None = None) -> None:
     from sslrl_core.errors import FaultLimitError
 
-    interrupt_on_signals()
-    exit_with_parent()
-    try:
-        result = run(args if args is not None else sys.argv)
-    except KeyboardInterrupt as exc:
-        sys.exit(128 + stop_signal(exc))
-    except (ValueError, TimeoutError, FaultLimitError) as exc:
-        print(f"error: {exc}", file=sys.stderr, flush=True)
-        sys.exit(2)
-    print(json.dumps(result), flush=True)
+    torch_node_main(run, args, (ValueError, TimeoutError, FaultLimitError))
 
 
 if __name__ == "__main__":

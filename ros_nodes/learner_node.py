@@ -110,20 +110,27 @@ def run(args: list[str] | None = None) -> dict:
             context.try_shutdown()
 
 
-def main(args: list[str] | None = None) -> None:
-    from sslrl_core.errors import FaultLimitError
-
-    interrupt_on_signals()  # before training starts, a stop signal ends the learner at once, quietly
-    exit_with_parent()  # a dead `sslrl up` (or terminal) ends the learner too, checkpointing on the way out
+def torch_node_main(run, args: list[str] | None, errors: tuple[type[BaseException], ...]) -> None:
+    """The ``main`` of a node that learns or acts in its own torch process (the learner, remote-local's actor and
+    remote learner): a stop signal before training ends it at once and quietly, a dead parent ends it too
+    (checkpointing on the way out), ``errors`` (bad input, a robot that kept failing: the run is checkpointed)
+    are one line and exit 2, and the run's summary is the last line of its output."""
+    interrupt_on_signals()
+    exit_with_parent()
     try:
         result = run(args if args is not None else sys.argv)
-    except KeyboardInterrupt as exc:  # the workspace printed where the run stopped and how it resumes
+    except KeyboardInterrupt as exc:  # the loop printed where the run stopped and how it resumes
         sys.exit(128 + stop_signal(exc))
-    except (ValueError, FileExistsError, FileNotFoundError, FaultLimitError) as exc:  # bad input, a robot that
-        # kept failing (the run is checkpointed: `sslrl up` again resumes it)
+    except errors as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         sys.exit(2)
     print(json.dumps(result), flush=True)
+
+
+def main(args: list[str] | None = None) -> None:
+    from sslrl_core.errors import FaultLimitError
+
+    torch_node_main(run, args, (ValueError, FileExistsError, FileNotFoundError, FaultLimitError))
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ policy_period_s and policy_dtype. It needs no clock probe: every stamp is compar
 
 from __future__ import annotations
 
-import json
 import signal
 import sys
 import threading
@@ -26,13 +25,11 @@ import numpy as np
 from rclpy.executors import SingleThreadedExecutor
 
 from ros_nodes import contract
-from ros_nodes.learner_node import read_parameters, run_configs
-from ros_nodes.node_main import exit_with_parent
+from ros_nodes.learner_node import read_parameters, run_configs, torch_node_main
 from ros_nodes.ros_env import open_node
 from ros_nodes.split_link import RosLearnerLink
 from sslrl_core.remote.learner import RemoteLearner
 from sslrl_core.remote.options import SplitOptions
-from sslrl_core.stop import interrupt_on_signals, stop_signal
 from sslrl_core.workspace import CHECKPOINT
 
 
@@ -75,16 +72,7 @@ def run(args: list[str] | None = None) -> dict:
 def main(args: list[str] | None = None) -> None:
     from sslrl_core.errors import CheckpointError
 
-    interrupt_on_signals()
-    exit_with_parent()
-    try:
-        result = run(args if args is not None else sys.argv)
-    except KeyboardInterrupt as exc:
-        sys.exit(128 + stop_signal(exc))
-    except (ValueError, FileExistsError, FileNotFoundError, CheckpointError) as exc:
-        print(f"error: {exc}", file=sys.stderr, flush=True)
-        sys.exit(2)
-    print(json.dumps(result), flush=True)
+    torch_node_main(run, args, (ValueError, FileExistsError, FileNotFoundError, CheckpointError))
 
 
 if __name__ == "__main__":
