@@ -36,6 +36,7 @@ from uarm.supervisor import ArmSupervisor, LatchedRefusal
 _MM = 1000.0
 QUEUE_SIZE = 4
 STOP_ANSWER_WAIT_S = 0.01  # a stop waits this long for the arm's confirmation, then answers anyway
+STOP_BEFORE_NEXT_S = 5.0  # the next command waits this long for a stop still being sent, then is refused
 WATCHDOG_PERIOD_S = 0.05
 RACE_WINDOW_S = 0.5  # a command dispatched this shortly before a stop may reach the arm after it
 
@@ -141,6 +142,12 @@ class _Stopper:
             self._pump_off |= pump_off
             self._cond.notify_all()
             return self._cond.wait_for(lambda: self._completed >= ticket, timeout=wait_s)
+
+    def wait_done(self, wait_s: float) -> bool:
+        """Wait up to ``wait_s`` for every stop and pump off asked so far to have been sent; True if they were."""
+        with self._cond:
+            ticket = self._requested
+            return self._cond.wait_for(lambda: self._completed >= ticket or self._closing, timeout=wait_s)
 
     def _run(self) -> None:
         raise_priority(-10)
@@ -364,6 +371,14 @@ class ArmExecution:
                 cmd = self._queue.get(timeout=1.0 / self.settings.pose_rate_hz)  # read each time: set live
             except queue.Empty:
                 self._publish_pose_safely()
+                continue
+            # A command sent after a stop runs after that stop reached the arm: an e-stop's pump off still on the
+            # wire must not land after a "pump on" that followed the release (the pump would be off, the reply
+            # "pump on"). Unclaimed while it waits, so its caller may still cancel it.
+            if not self._stopper.wait_done(STOP_BEFORE_NEXT_S):
+                if cmd.claim():
+                    self._finish(cmd, False, f"not run: the last stop was still being sent to the arm after "
+                                 f"{STOP_BEFORE_NEXT_S:.0f} s (see /uarm/status)", reason=self._failure_reason())
                 continue
             with self._dispatch:
                 if not cmd.claim():

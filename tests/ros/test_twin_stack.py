@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import re
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -86,23 +85,31 @@ def test_watchdog_stops_a_move_when_commands_stop(tmp_path):
                  "-p", "watchdog_timeout_s:=0.4", "-p", "small_rate_hz:=2.0", "-p", "raw_rate_hz:=0.0")
     probe = Probe()
     try:
-        poses, results = [], []
+        poses, results, statuses = [], [], []
         probe.node.create_subscription(contract.POSE.type, contract.POSE.name, poses.append, contract.POSE.qos_sub)
         probe.node.create_subscription(contract.COMMAND_RESULT.type, contract.COMMAND_RESULT.name, results.append,
                                        contract.COMMAND_RESULT.qos_sub)
+        probe.node.create_subscription(contract.DRIVER_STATUS.type, contract.DRIVER_STATUS.name,
+                                       lambda m: statuses.append({kv.key: kv.value for kv in m.status[0].values}),
+                                       contract.DRIVER_STATUS.qos_sub)
         pub = probe.node.create_publisher(contract.MOVE.type, contract.MOVE.name, contract.MOVE.qos_pub)
-        wait_for(lambda: pub.get_subscription_count() > 0 and poses, 30, "the twin node")
+        # Poses come from the arm's worker thread as soon as it runs; /uarm/status from the node's executor, which
+        # starts only once the cameras are built (seconds on a loaded machine): wait for both, or the move would
+        # sit unread and its wall time would measure the node's start.
+        wait_for(lambda: pub.get_subscription_count() > 0 and poses and statuses, 60, "the twin node")
         start_x = poses[-1].point.x
         msg = Vector3Stamped()
         msg.header.stamp = probe.node.get_clock().now().to_msg()
         msg.vector.x = 0.015  # 15 mm at 5 mm/s would take 3 s: the watchdog must cut it after 0.4 s
-        t0 = time.monotonic()
         pub.publish(msg)
         result = wait_for(lambda: results[-1] if results else None, 10, "the move's result")
-        elapsed = time.monotonic() - t0
-        travelled = float(result.values[-3].value) - start_x
-        assert elapsed < 2.0, f"the move ran {elapsed:.2f} s: the watchdog did not stop it"
+        values = {kv.key: kv.value for kv in result.values}
+        assert values["reason"] == "interrupted", (result.message, values)
+        # Physical, not wall-clock: however slowly this machine runs the twin, a move the watchdog did not cut would
+        # cover the whole 15 mm (a twin behind real time covers less per wall second, never more).
+        travelled = float(values["x"]) - start_x
         assert 0.0 < travelled < 0.012, travelled
+        wait_for(lambda: statuses[-1].get("watchdog_stops") == "1", 5, "watchdog_stops 1 in /uarm/status")
         # A stopped arm stays put: compare poses across the next few idle publications (10 Hz).
         seen, first = len(poses), poses[-1].point.x
         wait_for(lambda: len(poses) >= seen + 4, 5, "more poses")

@@ -211,6 +211,34 @@ def test_a_move_that_reaches_the_arm_after_a_stop_is_stopped_again(arms) -> None
     assert np.linalg.norm(arm.rig.twin.position_mm() - np.array(LOW_M) * 1000.0) > 5.0
 
 
+class _SlowStops:
+    """The real backend, with each stop taking 0.5 s to leave (a loaded host, a slow line): an e-stop answers
+    before its stop and pump off have reached the arm."""
+
+    def __init__(self, backend: ArmBackend) -> None:
+        self._backend = backend
+
+    def __getattr__(self, name: str):
+        return getattr(self._backend, name)
+
+    def stop(self) -> None:
+        time.sleep(0.5)
+        self._backend.stop()
+
+
+def test_a_pump_on_after_a_release_lands_after_the_estops_pump_off(arms) -> None:
+    """Released and switched on while the e-stop's pump off is still on its way: the pump must end on, as its
+    reply says (the CI failure this reproduces: "pump on, status 0")."""
+    arm = arms(wrap=_SlowStops)
+    ok, message = arm.execution.stop_now(latch=True, source="test", reason="emergency stop requested")
+    assert ok and "confirmation pending" in message
+    assert arm.execution.release("test")[0]
+    ok, message = arm.execution.pump(True)
+    assert ok and message == "pump on, status 1", message
+    time.sleep(1.0)  # the e-stop's stop (0.5 s) and pump off have long been sent
+    assert arm.rig.twin.pump_status() == 1 and arm.recorder.pump_states[-1] == 1
+
+
 def test_a_full_queue_refuses_at_once(arms) -> None:
     arm = arms(speed_mm_per_s=30.0)
     arm.execution.submit("goal", LOW_M, None)
