@@ -21,7 +21,7 @@ if __name__ == "__main__":  # stopped while importing torch: nothing to save, no
 import torch
 
 from ros_nodes.learner_node import read_parameters, run_configs, torch_node_main
-from ros_nodes.ros_env import RosReacherEnv, open_node
+from ros_nodes.ros_env import RosReacherEnv, close_node, open_node
 from ros_nodes.split_link import RosActorLink
 from sslrl_core.remote.actor import RemoteActor
 from sslrl_core.remote.options import SplitOptions
@@ -39,20 +39,15 @@ def run(args: list[str] | None = None) -> dict:
         actor = RemoteActor(env, link, seed=train_cfg.seed, outbox_steps=split.outbox_steps, resend_s=split.resend_s,
                             fault_retries=train_cfg.fault_retries, fault_backoff_s=train_cfg.fault_backoff_s)
         actor.status_hooks.append(env.status.hook)
-        timing = env.status.extra
         # The link to the learner host carries the /split messages only: the frames and moves stay on this host.
-        env.status.extra = lambda: {**(timing() if timing else {}), **link.meter.rates(), "split": "remote-local",
-                                    "policy_version": actor.policy_version, "unacknowledged": len(actor.outbox)}
+        env.status.add_values(lambda: {**link.meter.rates(), "split": "remote-local", "env_step": actor.env_step,
+                                       "policy_version": actor.policy_version, "unacknowledged": len(actor.outbox)})
         result = actor.run()
         result["env_stats"] = env.summary()
         result["link"] = {"bytes_out": link.bytes_out, "bytes_in": link.bytes_in, "corrupt": link.corrupt}
         return result
     finally:
-        if env is not None:
-            env.close()
-        elif context.ok():
-            node.destroy_node()
-            context.try_shutdown()
+        close_node(context, node, env)
 
 
 def main(args: list[str] | None = None) -> None:

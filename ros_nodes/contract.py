@@ -186,7 +186,8 @@ SPLIT_ITEMS = Topic("/split/items", UInt8MultiArray, SPLIT_ITEMS_QOS, SPLIT_ITEM
                     "reset (first observation), step (action, reward, next observation, terminated, truncated), cut "
                     "(an episode ended by a fault or a stop), eval (returns the learner asked for)")
 SPLIT_ACKS = Topic("/split/acks", UInt8MultiArray, COMMAND_QOS, COMMAND_QOS,
-                   "the learner host's acknowledgements: the last item applied, its env steps and updates")
+                   "the learner host's acknowledgements: the last item applied, its env steps and updates, and "
+                   "gap (later items wait behind a lost one: the actor sends it again at once)")
 SPLIT_POLICY = Topic("/split/policy", UInt8MultiArray, LATCHED_QOS, LATCHED_QOS,
                      "the learner host's policy for the actor, at most every policy_period_s: the run's agent "
                      "configuration, the actor network's weights (float16 by default), evaluation requests, finished")

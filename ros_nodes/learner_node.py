@@ -28,7 +28,7 @@ if __name__ == "__main__":  # stopped while importing torch (a stack that stops 
 
 from ros_nodes.node_main import exit_with_parent
 from ros_nodes.params import declare_settings, refuse_unknown
-from ros_nodes.ros_env import ReacherEnvConfig, RosReacherEnv, open_node
+from ros_nodes.ros_env import ReacherEnvConfig, RosReacherEnv, close_node, open_node
 from sslrl_core.config import TrainConfig, load_agent_config
 from sslrl_core.run_config import RunOptions, agent_for_run, train_config_for
 from sslrl_core.stop import interrupt_on_signals, stop_signal
@@ -91,6 +91,7 @@ def run(args: list[str] | None = None) -> dict:
                               max_updates_per_step=options.max_updates_per_step, graceful_stop=True,
                               stop_cuts_episode=True)
         workspace.status_hooks.append(env.status.hook)
+        env.status.add_values(lambda: {"env_step": workspace.env_steps})  # live at each 1 Hz republish
         if options.record_bag:
             from sslrl.recording.cli import recorder_for_workspace
 
@@ -103,11 +104,7 @@ def run(args: list[str] | None = None) -> dict:
         result["status_changes"] = [state for state, _ in env.status.history]
         return result
     finally:
-        if env is not None:
-            env.close()
-        elif context.ok():
-            node.destroy_node()
-            context.try_shutdown()
+        close_node(context, node, env)
 
 
 def torch_node_main(run, args: list[str] | None, errors: tuple[type[BaseException], ...]) -> None:

@@ -63,6 +63,12 @@ class LearnerStatus:
         msg.values = [KeyValue(key="state", value=state)] + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         return msg
 
+    def add_values(self, values: Callable[[], dict[str, Any]]) -> None:
+        """Add ``values()`` to every publication from now on, over the extra values already set (live counts such as
+        env_step, which change between the state changes that publish)."""
+        previous = self.extra
+        self.extra = lambda: {**(previous() if previous is not None else {}), **values()}
+
     def hook(self, state: str, message: str, values: dict[str, Any]) -> None:
         """Workspace.status_hooks signature."""
         self.publish(state, message, values)

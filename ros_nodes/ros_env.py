@@ -109,6 +109,15 @@ def open_node(node_name: str, args: list[str] | None = None) -> tuple[Context, N
     return context, Node(node_name, context=context)
 
 
+def close_node(context: Context, node: Node, env: RosReacherEnv | None = None) -> None:
+    """Close what ``open_node`` opened: the env built on the node (which then owns it), or the node alone."""
+    if env is not None:
+        env.close()
+    elif context.ok():
+        node.destroy_node()
+        context.try_shutdown()
+
+
 class RosReacherEnv(gym.Env):
     """``config`` (or keyword overrides of its fields); ``node``: the caller's node (from ``open_node``), whose
     parameters it read the config from; else the env opens a node named ``node_name`` with ``args``."""

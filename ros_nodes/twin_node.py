@@ -27,6 +27,7 @@ from uarm.backend import ArmError, ArmRefused, MoveInterrupted
 from uarm.safety import SafetyGeometry
 
 _PHYSICS_CHUNK_S = 0.01
+_MAX_CATCH_UP_S = 0.25  # the most simulated time one tick adds to catch up with the wall clock
 
 
 @dataclass(frozen=True)
@@ -128,25 +129,34 @@ class TwinWorld:
 
     def _loop(self, on_tick) -> None:
         next_wall = time.monotonic()
+        chunk = _PHYSICS_CHUNK_S
         while not self._stop.is_set():
             if self.step_physics:
                 with self.lock:
-                    self.twin.run_for(_PHYSICS_CHUNK_S)
+                    self.twin.run_for(chunk)
                     if self.moving.is_set() and not self.twin.is_moving():
                         self.moving.clear()
                         self.arrived.set()
             with self.lock:
                 self.clock.record(self.twin.time_s, self.wall_clock_ns())
             on_tick()
-            next_wall += _PHYSICS_CHUNK_S
+            next_wall += chunk
+            chunk = _PHYSICS_CHUNK_S
             if self.real_time or not self.moving.is_set():
-                delay = next_wall - time.monotonic()
-                if delay > 0:
-                    if self.wake.wait(delay):
+                now = time.monotonic()
+                behind = now - next_wall
+                if behind <= 0:
+                    if self.wake.wait(-behind):
                         self.wake.clear()
                         next_wall = time.monotonic()  # woken early: restart the real-time schedule
                 else:
-                    next_wall = time.monotonic()  # fell behind: do not burst to catch up
+                    # A render took longer than a tick: the next tick simulates the time lost too (up to
+                    # _MAX_CATCH_UP_S, never a burst of ticks), so simulated time keeps to the wall clock. Without
+                    # it a realistic twin rendering 640x480 frames ran at a few % of real time, and a frame,
+                    # which shows the state its camera latency (in simulated time) back, was stamped seconds old.
+                    if behind > _MAX_CATCH_UP_S:
+                        next_wall, behind = now - _MAX_CATCH_UP_S, _MAX_CATCH_UP_S
+                    chunk += behind
             else:
                 next_wall = time.monotonic()
 

@@ -75,13 +75,15 @@ class RemoteActor:
 
     def _service(self) -> None:
         """Acks, resends and a newer policy: between steps only."""
+        gap = False
         for ack in self.link.take_acks():
             self.outbox.ack(str(ack["incarnation"]), int(ack["seq"]))
             if ack["incarnation"] == self.incarnation:
                 while self._unacked_steps and self._unacked_steps[0] <= int(ack["seq"]):
                     self._unacked_steps.popleft()
                 self.learner_env_steps = int(ack.get("env_steps", self.learner_env_steps))
-        for data in self.outbox.resend_due():
+                gap = bool(ack.get("gap", False))  # the newest ack's word
+        for data in (self.outbox.resend_gap() if gap else []) + self.outbox.resend_due():
             self.link.send(data)
         policy = self.link.latest_policy()
         if policy is not None and policy is not self.policy:
@@ -102,10 +104,15 @@ class RemoteActor:
     @property
     def remaining_steps(self) -> int:
         steps = int(self.policy.run["steps"]) if self.policy else 0
-        return steps - self.learner_env_steps - len(self._unacked_steps)
+        return steps - self.env_step
+
+    @property
+    def env_step(self) -> int:
+        """The run's env steps: those the learner has stored plus those still on their way."""
+        return self.learner_env_steps + len(self._unacked_steps)
 
     def _status(self, state: str, message: str, **values: Any) -> None:
-        values = {"env_step": self.learner_env_steps + len(self._unacked_steps), "policy_version": self.policy_version,
+        values = {"env_step": self.env_step, "policy_version": self.policy_version,
                   "unacknowledged": len(self.outbox), "faults": self.stats["faults"], **values}
         for hook in self.status_hooks:
             hook(state, message, values)
@@ -216,7 +223,7 @@ class RemoteActor:
     def _action(self, obs: np.ndarray, eval_mode: bool = False) -> np.ndarray:
         if self.policy_version < 0:  # no weights yet: the seed steps' uniform actions
             return self.agent.random_action(self.rng)
-        step = self.learner_env_steps + len(self._unacked_steps)
+        step = self.env_step
         return self.agent.act(obs, step, eval_mode=eval_mode)
 
     def _reset(self) -> np.ndarray | None:

@@ -153,7 +153,8 @@ class RemoteLearner:
         """(Holding ``_stream``.) The last item admitted, and the env steps admitted with it."""
         self._ack_t = time.monotonic()
         self.link.acknowledge(encode_ack(self.inbox.incarnation, self.inbox.last_seq,
-                                         {"env_steps": self._steps_admitted, "updates": self.updates}))
+                                         {"env_steps": self._steps_admitted, "updates": self.updates,
+                                          "gap": self.inbox.gap}))
 
     # --- the stream -----------------------------------------------------------------------------------
     def _receive_loop(self) -> None:
@@ -176,9 +177,9 @@ class RemoteLearner:
             self.rejected += 1
             print(f"learner: dropped a corrupt item from the robot host: {exc}", file=sys.stderr, flush=True)
             return
-        if self.inbox.admit(item):
-            self._admitted.append(item)
-            self._steps_admitted += item.kind == "step"
+        for ready in self.inbox.accept(item):
+            self._admitted.append(ready)
+            self._steps_admitted += ready.kind == "step"
 
     def _take_admitted(self, wait_s: float) -> list[Item]:
         """The items admitted since the last call, waiting up to ``wait_s`` for one."""

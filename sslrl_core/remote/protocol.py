@@ -6,7 +6,10 @@ terminated, truncated), ``cut`` (the episode in flight ended by a fault or a sto
 returns of an evaluation the learner asked for). The actor keeps each item in its ``Outbox`` until the learner
 acknowledges it, and sends the oldest unacknowledged ones again when acknowledgements stop coming (a link cut
 longer than DDS's own reliability covers). The learner's ``Inbox`` takes them in order, each once: a duplicate is
-dropped, and a gap only ever means items that the actor no longer holds (the learner resumed from an older
+dropped; an item that overtook a lost one waits in the inbox (up to ``early_max`` of them) while the
+acknowledgement says there is a gap, and the actor sends the one missing item again at once (selective repeat: a
+lost item costs one round trip, not the items sent after it). A gap that cannot be filled only ever means items
+that the actor no longer holds (the learner resumed from an older
 checkpoint than the actor's acknowledged items, or the actor restarted): then the episode in flight is dropped and
 the inbox starts again at the next reset.
 
@@ -139,6 +142,7 @@ class Outbox:
         self.resent = 0
         self._progress_t = time.monotonic()
         self._resend_t = 0.0
+        self._gap_resent: tuple[int, float] | None = None  # (seq, when) of the last item resent for a gap
 
     def __len__(self) -> int:
         return len(self._items)
@@ -172,6 +176,20 @@ class Outbox:
             self._items.popleft()
         self._progress_t = time.monotonic()
 
+    def resend_gap(self, now: float | None = None) -> list[bytes]:
+        """The oldest held item again, at once: the learner holds later items and misses this one (its ack says
+        ``gap``). The same item at most once per ``resend_s / 4`` (acks keep saying so until it arrives)."""
+        now = time.monotonic() if now is None else now
+        if not self._items:
+            return []
+        oldest = self._items[0]
+        if self._gap_resent is not None and self._gap_resent[0] == oldest.seq and \
+                now - self._gap_resent[1] < self.resend_s / 4:
+            return []
+        self._gap_resent = (oldest.seq, now)
+        self.resent += 1
+        return [self._encode(oldest)]
+
     def resend_due(self, now: float | None = None) -> list[bytes]:
         now = time.monotonic() if now is None else now
         if not self._items or now - self._progress_t < self.resend_s or now - self._resend_t < self.resend_s:
@@ -183,9 +201,13 @@ class Outbox:
 
 
 class Inbox:
-    """The learner's side of the stream: ``admit(item)`` says whether to apply it (in order, once each)."""
+    """The learner's side of the stream: ``accept(item)`` gives the items to apply now, in order, once each
+    (``admit`` decides for one item that arrived in order)."""
 
-    def __init__(self) -> None:
+    def __init__(self, early_max: int = 1024) -> None:
+        self.early_max = early_max
+        self._early: dict[int, Item] = {}
+        """Items that overtook a lost one, by seq, until it comes again (not checkpointed: the actor holds them)."""
         self.incarnation = ""
         self.last_seq = 0
         self.need_reset = True
@@ -193,6 +215,32 @@ class Inbox:
         self.duplicates = 0
         self.dropped = 0
         """Items dropped because the episode they belonged to was partly lost (see the module's docstring)."""
+
+    @property
+    def gap(self) -> bool:
+        """Items wait behind a missing one (the ack says so: the actor resends it at once)."""
+        return bool(self._early)
+
+    def accept(self, item: Item) -> list[Item]:
+        """The items to apply now: ``item`` when it comes in order, then the ones that waited behind it."""
+        if item.incarnation != self.incarnation:
+            self._early.clear()
+        if self.admit(item):
+            ready = [item]
+        else:
+            ready = []
+            if item.incarnation == self.incarnation and item.seq > self.last_seq + 1 and \
+                    item.first_held <= self.last_seq + 1:  # it overtook an item the actor still holds
+                if item.seq in self._early:
+                    self.duplicates += 1
+                elif len(self._early) < self.early_max:
+                    self._early[item.seq] = item
+        while (following := self._early.pop(self.last_seq + 1, None)) is not None:
+            if self.admit(following):
+                ready.append(following)
+        if self._early and min(self._early) <= self.last_seq:  # passed by a jump over items gone for good
+            self._early = {seq: it for seq, it in self._early.items() if seq > self.last_seq}
+        return ready
 
     def admit(self, item: Item) -> bool:
         if item.incarnation != self.incarnation:  # a new actor process: start at its oldest held item

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import deque
 
 import gymnasium as gym
 import numpy as np
@@ -15,6 +14,7 @@ from sslrl_core.config import TrainConfig
 from sslrl_core.logger import read_jsonl
 from sslrl_core.remote.actor import RemoteActor
 from sslrl_core.remote.learner import RemoteLearner
+from sslrl_core.remote.memory_link import MemoryLink
 from sslrl_core.remote.protocol import Inbox, Item, Outbox, Policy, decode_item, decode_policy, encode_policy
 from sslrl_core.remote.wire import WireError, pack, unpack
 from sslrl_core.stop import _StopRequest
@@ -85,6 +85,28 @@ def test_the_inbox_takes_each_item_once_in_order_and_restarts_at_a_reset_after_a
     assert not inbox2.admit(s) and inbox2.admit(r) and inbox2.incarnation == "actor2"
 
 
+def test_items_that_overtook_a_lost_one_wait_in_the_inbox_and_only_the_lost_one_is_sent_again():
+    box = Outbox("a", capacity=100, resend_s=1.0)
+    r1, s2, s3, s4, s5 = _items(box, "rssss")
+    inbox = Inbox()
+    assert inbox.accept(r1) == [r1] and not inbox.gap
+    assert inbox.accept(s3) == [] and inbox.accept(s4) == [] and inbox.gap  # s2 was lost on the way
+    assert inbox.accept(s4) == [] and inbox.duplicates == 1
+    box.ack("a", inbox.last_seq)  # the ack says "gap": the actor resends its oldest held item, s2, at once
+    now = time.monotonic()
+    (again,) = box.resend_gap(now)
+    assert decode_item(again).seq == 2 and box.resend_gap(now + 0.1) == []  # once per resend_s / 4
+    assert [decode_item(d).seq for d in box.resend_gap(now + 0.3)] == [2]
+    assert [i.seq for i in inbox.accept(decode_item(again))] == [2, 3, 4] and not inbox.gap
+    assert inbox.accept(s5) == [s5] and inbox.last_seq == 5 and inbox.dropped == 0
+    # a new actor process: what waited from the old one is forgotten
+    inbox.accept(_items(box, "ss")[1])
+    assert inbox.gap
+    other = Outbox("b", capacity=10)
+    (r,) = _items(other, "r")
+    assert inbox.accept(r) == [r] and not inbox.gap
+
+
 def test_the_outbox_holds_until_acknowledged_and_resends_the_oldest_when_acks_stop():
     box = Outbox("a", capacity=3, resend_s=1.0, resend_batch=2)
     _items(box, "rss")
@@ -129,71 +151,6 @@ class ToyReacher(gym.Env):
         return self._obs(), float(-abs(action[0] - 0.5)), False, self.t >= self.episode_steps, {}
 
 
-class FlakyLink:
-    """Both directions of the link in memory: drops ``loss`` of the items and acks, duplicates ``dup`` of the
-    items, and delivers nothing while ``cut`` is set."""
-
-    def __init__(self, loss: float = 0.0, dup: float = 0.0, seed: int = 0) -> None:
-        self.rng = np.random.default_rng(seed)
-        self.loss, self.dup, self.cut = loss, dup, False
-        self.cond = threading.Condition()
-        self.items: deque[bytes] = deque()
-        self.acks: deque[bytes] = deque()
-        self.policy: bytes | None = None
-        self._decoded: tuple[bytes, Policy] | None = None
-        self.sent = 0
-
-    def _lost(self) -> bool:
-        return self.cut or self.rng.random() < self.loss
-
-    # actor side
-    def send(self, data: bytes) -> None:
-        with self.cond:
-            self.sent += 1
-            if self._lost():
-                return
-            self.items.append(data)
-            if self.rng.random() < self.dup:
-                self.items.append(data)
-            self.cond.notify_all()
-
-    def latest_policy(self):
-        with self.cond:
-            data = self.policy
-        if data is None:
-            return None
-        if self._decoded is None or self._decoded[0] is not data:
-            self._decoded = (data, decode_policy(data))
-        return self._decoded[1]
-
-    def take_acks(self):
-        from sslrl_core.remote.protocol import decode_ack
-
-        with self.cond:
-            acks, self.acks = list(self.acks), deque()
-        return [decode_ack(a) for a in acks]
-
-    # learner side
-    def receive(self, timeout_s: float) -> list[bytes]:
-        with self.cond:
-            self.cond.wait_for(lambda: self.items, timeout=timeout_s)
-            items, self.items = list(self.items), deque()
-        return items
-
-    def publish_policy(self, data: bytes) -> None:
-        if not self.cut:
-            with self.cond:
-                self.policy = data
-
-    def acknowledge(self, data: bytes) -> None:
-        if not self._lost():
-            with self.cond:
-                self.acks.append(data)
-
-    def flush(self, timeout_s: float) -> bool:
-        return not self.cut
-
-
 def _train_cfg(steps: int, **extra) -> TrainConfig:
     values = {"env": "ros:reacher", "steps": steps, "seed_steps": 40, "image_size": 40, "eval_every": 60,
               "eval_episodes": 1, "checkpoint_every": 1000, "num_threads": 1, "replay_capacity": 2000}
@@ -236,7 +193,7 @@ def _run_split(tmp_path, link, env, steps, resume=False, stop_after=None):
 
 
 def test_actor_and_learner_over_a_lossy_link_store_every_transition_once_and_the_policy_comes_back(tmp_path):
-    link = FlakyLink(loss=0.15, dup=0.1, seed=3)
+    link = MemoryLink(loss=0.15, dup=0.1, seed=3)
     env = ToyReacher(fail_every=37)
     out, learner, actor = _run_split(tmp_path, link, env, steps=120)
     assert out["learner"]["env_steps"] == 120 and learner.replay.transitions_written == 120
@@ -258,10 +215,10 @@ def test_actor_and_learner_over_a_lossy_link_store_every_transition_once_and_the
 
 
 def test_a_stopped_learner_resumes_the_stream_where_its_checkpoint_left_it(tmp_path):
-    link = FlakyLink(seed=1)
+    link = MemoryLink(seed=1)
     with pytest.raises(KeyboardInterrupt):
         _run_split(tmp_path, link, ToyReacher(), steps=100, stop_after=50)
-    link2 = FlakyLink(seed=2)
+    link2 = MemoryLink(seed=2)
     out, learner, actor = _run_split(tmp_path, link2, ToyReacher(), steps=100, resume=True)
     assert out["learner"]["env_steps"] == 100 and learner.replay.transitions_written == 100
     train = read_jsonl(tmp_path / "train.jsonl")

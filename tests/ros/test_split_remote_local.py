@@ -75,3 +75,29 @@ def test_sslrl_status_names_the_actors_link_in_remote_local():
     msg = DiagnosticStatus(values=[KeyValue(key=k, value=v) for k, v in values.items()])
     assert link_line(msg) == ("link: in 3.1 MB/s, out 612 kB/s (the actor's /split messages, last 3 s; policy v41, "
                               "3 items unacknowledged)")
+
+
+def test_the_status_env_step_is_live_between_state_changes():
+    """`/learner/status` publishes on state changes and republishes at 1 Hz: the republish carries env_step as it
+    is then, not as it was at the last change (what `sslrl status` and bench_split read)."""
+    from ros_nodes.learner_status import LearnerStatus
+
+    class Sent:
+        def __init__(self) -> None:
+            self.messages = []
+
+        def sent(self, msg) -> None:
+            self.messages.append({kv.key: kv.value for kv in msg.values})
+
+    probe, meter, steps = Probe("status_live"), Sent(), [0]
+    try:
+        status = LearnerStatus(probe.node, meter)
+        status.extra = lambda: {"step_p50_s": 0.1}
+        status.add_values(lambda: {"env_step": steps[0]})
+        status.publish("running", "collecting", {"env_step": 0, "faults": 0})
+        steps[0] = 57
+        wait_for(lambda: meter.messages[-1]["env_step"] == "57", 10, "a republish with env_step 57")
+        assert meter.messages[-1]["state"] == "running" and meter.messages[-1]["step_p50_s"] == "0.1"
+        assert meter.messages[-1]["faults"] == "0" and meter.messages[0]["env_step"] == "0"
+    finally:
+        probe.close()
