@@ -15,8 +15,9 @@ transition after the seed steps) by more than ``--lag`` updates. The weights' st
 assumed: the env steps the actor played per policy it loaded.
 
 Writes ``OUT/eval.jsonl``, ``train.jsonl`` and ``config.yaml`` as ``sslrl train`` does (``eval.jsonl`` also
-records the policy version that played each evaluation), and ``OUT/remote_learning.json``: the curve beside the
-local one (``--compare``), the link's figures, the staleness, wall time. Prints the same as one JSON line.
+records the policy version that played each evaluation), ``OUT/remote_learning.json`` (the curve beside the local
+one of ``--compare``, the link's figures, the staleness, wall time; printed too, as one JSON line) and
+``OUT/learning.png`` (both curves; ``--plot-only`` draws it again from the logs).
 
 Measured (2-core machine shared with other jobs, one torch thread, seed 0; see the README's "two hosts" section):
 the figures are in ``docs/learning/pixel-easy-remote-local/remote_learning.json``.
@@ -82,6 +83,35 @@ def _local_curve(run: Path) -> dict[int, float]:
     return {int(r["step"]): float(r["mean_return"]) for r in read_jsonl(path)} if path.is_file() else {}
 
 
+def plot(out: Path, compare: Path) -> Path:
+    """``out/learning.png``: the remote-local curve beside the local run's, mean and std of each evaluation."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for run, label in ((compare, "local (sslrl train)"), (out, "remote-local (actor and learner apart)")):
+        evals = read_jsonl(run / "eval.jsonl") if (run / "eval.jsonl").is_file() else []
+        if not evals:
+            continue
+        steps = [int(e["step"]) for e in evals]
+        mean = [float(e["mean_return"]) for e in evals]
+        std = [float(e["std_return"]) for e in evals]
+        (line,) = ax.plot(steps, mean, marker="o", label=label)
+        ax.fill_between(steps, [m - d for m, d in zip(mean, std, strict=True)],
+                        [m + d for m, d in zip(mean, std, strict=True)], alpha=0.2, color=line.get_color())
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("evaluation return")
+    ax.set_title("SAC-Aug(100) on twin:reacher_easy, from pixels")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "learning.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
@@ -101,7 +131,11 @@ def main() -> int:
     ap.add_argument("--policy-period-s", type=float, default=2.0)
     ap.add_argument("--compare", default=str(LOCAL), help="a local run's directory: its curve goes beside")
     ap.add_argument("--image-size", type=int, default=None, help="frame side (default: the preset's)")
+    ap.add_argument("--plot-only", action="store_true", help="draw OUT/learning.png from the logs and exit")
     args = ap.parse_args()
+    if args.plot_only:
+        print(plot(Path(args.out), Path(args.compare)))
+        return 0
 
     # The configuration `sslrl train` builds from the same options (cmd_train): the preset, then the run's settings.
     options = RunOptions(agent=args.agent, out=args.out, batch_size=args.batch_size)
@@ -164,6 +198,7 @@ def main() -> int:
         "final": curve[-1] if curve else None
     }
     (Path(args.out) / "remote_learning.json").write_text(json.dumps(summary, indent=1))
+    plot(Path(args.out), Path(args.compare))
     print(json.dumps(summary))
     return 0
 

@@ -209,6 +209,8 @@ class Inbox:
         self._early: dict[int, Item] = {}
         """Items that overtook a lost one, by seq, until it comes again (not checkpointed: the actor holds them)."""
         self.incarnation = ""
+        self._retired: deque[str] = deque(maxlen=16)
+        """Earlier actor processes: a late item of theirs is a duplicate, never a new stream."""
         self.last_seq = 0
         self.need_reset = True
         """Items are dropped until the next reset (at the start, and after a gap that cannot be filled)."""
@@ -223,7 +225,7 @@ class Inbox:
 
     def accept(self, item: Item) -> list[Item]:
         """The items to apply now: ``item`` when it comes in order, then the ones that waited behind it."""
-        if item.incarnation != self.incarnation:
+        if item.incarnation != self.incarnation and item.incarnation not in self._retired:
             self._early.clear()
         if self.admit(item):
             ready = [item]
@@ -243,7 +245,12 @@ class Inbox:
         return ready
 
     def admit(self, item: Item) -> bool:
+        if item.incarnation in self._retired:  # delayed on the way from an actor process that has been replaced
+            self.duplicates += 1
+            return False
         if item.incarnation != self.incarnation:  # a new actor process: start at its oldest held item
+            if self.incarnation:
+                self._retired.append(self.incarnation)
             self.incarnation, self.last_seq, self.need_reset = item.incarnation, item.first_held - 1, True
         if item.seq <= self.last_seq:
             self.duplicates += 1
@@ -265,7 +272,7 @@ class Inbox:
 
     def state_dict(self) -> dict[str, Any]:
         return {"incarnation": self.incarnation, "last_seq": self.last_seq, "need_reset": self.need_reset,
-                "duplicates": self.duplicates, "dropped": self.dropped}
+                "duplicates": self.duplicates, "dropped": self.dropped, "retired": list(self._retired)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.incarnation = str(state["incarnation"])
@@ -273,3 +280,4 @@ class Inbox:
         self.need_reset = bool(state["need_reset"])
         self.duplicates = int(state.get("duplicates", 0))
         self.dropped = int(state.get("dropped", 0))
+        self._retired = deque((str(i) for i in state.get("retired", [])), maxlen=self._retired.maxlen)

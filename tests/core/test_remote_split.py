@@ -105,6 +105,12 @@ def test_items_that_overtook_a_lost_one_wait_in_the_inbox_and_only_the_lost_one_
     other = Outbox("b", capacity=10)
     (r,) = _items(other, "r")
     assert inbox.accept(r) == [r] and not inbox.gap
+    # ... and an item of the old process that was still on its way is a duplicate, not a stream to go back to
+    duplicates = inbox.duplicates
+    assert inbox.accept(s5) == [] and inbox.incarnation == "b" and inbox.duplicates == duplicates + 1
+    restored = Inbox()
+    restored.load_state_dict(inbox.state_dict())
+    assert restored.accept(s5) == [] and restored.incarnation == "b"
 
 
 def test_the_outbox_holds_until_acknowledged_and_resends_the_oldest_when_acks_stop():
