@@ -108,12 +108,16 @@ def test_a_red_mug_is_no_target_on_the_wire_and_the_learner_cuts_the_step():
             msg.point.x, msg.point.y, msg.point.z = 0.15, -0.2, 0.16
             pose_pub.publish(msg)
 
+        moved = []
+
         def feed():  # the cameras: the mug scene and small frames, every 0.1 s
             while not stop_feed.wait(0.1):
                 now = probe.node.get_clock().now().to_msg()
                 img_pub.publish(to_msg(scene, now, "top_camera"))
                 for pub in small_pubs:
                     pub.publish(to_msg(small, now, "camera"))
+                if moved:  # and, as the driver does, the pose periodically (its subscribers take it best effort:
+                    pose(now)  # one sample may be lost on a loaded host)
 
         def drive(move):  # the driver: every move done at once, its pose published
             reached = probe.node.get_clock().now().to_msg()
@@ -121,6 +125,7 @@ def test_a_red_mug_is_no_target_on_the_wire_and_the_learner_cuts_the_step():
                 KeyValue(key="command_stamp", value=contract.stamp_to_str(move.header.stamp)),
                 KeyValue(key="reached_stamp", value=contract.stamp_to_str(reached)),
                 KeyValue(key="reason", value="done")])
+            moved.append(reached)
             pose(reached)
             result_pub.publish(result)
 
