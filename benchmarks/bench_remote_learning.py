@@ -19,8 +19,10 @@ records the policy version that played each evaluation), ``OUT/remote_learning.j
 one of ``--compare``, the link's figures, the staleness, wall time; printed too, as one JSON line) and
 ``OUT/learning.png`` (both curves; ``--plot-only`` draws it again from the logs).
 
-Measured (2-core machine shared with other jobs, one torch thread, seed 0; see the README's "two hosts" section):
-the figures are in ``docs/learning/pixel-easy-remote-local/remote_learning.json``.
+Measured (2026-12-24, 2-core machine with a CI run beside it half the time, one torch thread, seed 0, 5 % loss,
+2 % duplicates; ``docs/learning/pixel-easy-remote-local``): 199.0 at 10k and 198.8 at 8k (local: 164.8 and 198.4);
+10,000 transitions stored once from 10,744 items (684 sent again, 351 duplicates dropped, none lost for good);
+15.6 env steps per policy loaded; 72 min wall.
 
 Usage: python benchmarks/bench_remote_learning.py --out runs/remote-easy [--steps 10000] [--loss 0.05]
        [--dup 0.02] [--lag 20] [--policy-period-s 2] [--compare docs/learning/pixel-easy/sac-aug-100]
@@ -76,6 +78,14 @@ class LearnerPaced(gym.Wrapper):
             time.sleep(0.005)
         self.waited_s += time.monotonic() - t0
         return self.env.step(action)
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the repository when it lies inside it (the JSON is committed)."""
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
 
 
 def _local_curve(run: Path) -> dict[int, float]:
@@ -194,7 +204,7 @@ def main() -> int:
         "policy": {"period_s": args.policy_period_s, "loads": stats["policy_loads"],
                    "env_steps_per_policy": round(stats["steps"] / max(1, stats["policy_loads"]), 1)},
         "actor_waited_s": round(paced.waited_s, 1), "wall_s": round(wall_s, 1), "cpu_s": round(cpu_s, 1),
-        "curve": curve, "compare": str(args.compare) if local else None,
+        "curve": curve, "compare": _shown(Path(args.compare)) if local else None,
         "final": curve[-1] if curve else None
     }
     (Path(args.out) / "remote_learning.json").write_text(json.dumps(summary, indent=1))
