@@ -235,7 +235,7 @@ def test_a_pump_on_after_a_release_lands_after_the_estops_pump_off(arms) -> None
     assert arm.execution.release("test")[0]
     ok, message = arm.execution.pump(True)
     assert ok and message == "pump on, status 1", message
-    time.sleep(1.0)  # the e-stop's stop (0.5 s) and pump off have long been sent
+    assert arm.execution._stopper.wait_done(5.0)  # the e-stop's stop and pump off are on the arm now
     assert arm.rig.twin.pump_status() == 1 and arm.recorder.pump_states[-1] == 1
 
 
